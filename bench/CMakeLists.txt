@@ -1,0 +1,4 @@
+# bench/: Google Benchmark programs.
+if(SPARSEPLAN_BUILD_SIM)
+  add_subdirectory(sim)
+endif()

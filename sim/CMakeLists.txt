@@ -1,0 +1,1 @@
+# sim/: MuJoCo 2.2 environments (see issue "Simulated environments"). Placeholder until that work lands.

@@ -1,0 +1,10 @@
+# tests/: unit tests mirror core/ folders; reference tests compare against PyTorch.
+add_subdirectory(io)
+add_subdirectory(ops)
+add_subdirectory(model)
+add_subdirectory(imagine)
+add_subdirectory(plan)
+add_subdirectory(reference)
+if(SPARSEPLAN_BUILD_SIM)
+  add_subdirectory(sim)
+endif()

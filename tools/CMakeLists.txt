@@ -1,0 +1,1 @@
+# tools/: thin command-line programs over the engine.
