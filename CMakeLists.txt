@@ -20,6 +20,10 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 add_compile_options(-Wall -Wextra)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 reports false positives inside its own AVX-512 intrinsics when Eigen inlines them.
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 if(SPARSEPLAN_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -4,6 +4,7 @@ add_library(sparseplan_io
   io/safetensors.cc
   io/model_config.cc
   io/model_bundle.cc
+  io/model_presets.cc
 )
 target_include_directories(sparseplan_io PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_io PUBLIC absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json)

@@ -1,1 +1,192 @@
-// placeholder
+#include "core/model/rollout.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "absl/strings/str_cat.h"
+
+namespace sparseplan {
+namespace {
+
+// One candidate being imagined: which problem, which candidate, and how many frames its ring holds.
+struct Item {
+  const RolloutProblem* problem;
+  int candidate;
+  int frames_in_ring;
+  int64_t ring_offset;  // floats into scratch.ring
+  int64_t goal_emb_offset;
+};
+
+}  // namespace
+
+absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProblem& p) {
+  const io::ModelConfig& c = model.config();
+  const RolloutContext& ctx = p.context;
+  const int num_hist = c.predictor.num_hist, P = c.num_patches();
+  if (ctx.history_frames < 1 || ctx.history_frames > num_hist) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("history: ", ctx.history_frames, " frames, the model needs 1..", num_hist));
+  }
+  if (!ctx.history_visual || !ctx.history_proprio || !ctx.goal_visual || !ctx.goal_proprio ||
+      (ctx.history_frames > 1 && !ctx.history_actions)) {
+    return absl::InvalidArgumentError("rollout context: missing history or goal buffers");
+  }
+  if (ctx.subset.empty() || static_cast<int>(ctx.subset.size()) > P) {
+    return absl::InvalidArgumentError(absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", P));
+  }
+  for (size_t i = 0; i < ctx.subset.size(); ++i) {
+    if (ctx.subset[i] < 0 || ctx.subset[i] >= P || (i > 0 && ctx.subset[i] <= ctx.subset[i - 1])) {
+      return absl::InvalidArgumentError(absl::StrCat("subset: indices must be strictly increasing in [0, ", P, ")"));
+    }
+  }
+  if (p.num_candidates < 1) return absl::InvalidArgumentError("candidates: need at least one");
+  if (p.horizon < 1) return absl::InvalidArgumentError("horizon: must be >= 1");
+  if (!p.candidates || !p.costs) return absl::InvalidArgumentError("rollout problem: missing buffers");
+  const int fsA = c.step_action_dim();
+  for (int k = 0; k < p.num_candidates; ++k)
+    for (int t = 0; t < p.horizon; ++t)
+      for (int d = 0; d < fsA; ++d)
+        if (!std::isfinite(p.candidates[(static_cast<int64_t>(k) * p.horizon + t) * fsA + d])) {
+          return absl::InvalidArgumentError(absl::StrCat("candidates[", k, "][", t, "][", d, "]: not finite"));
+        }
+  return absl::OkStatus();
+}
+
+void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> problems, RolloutScratch& scratch,
+                 ComputePool& pool, RolloutStats* stats) {
+  const io::ModelConfig& c = model.config();
+  const int P = c.num_patches(), E = c.encoder.width, D = c.token_width(), num_hist = c.predictor.num_hist;
+  const int pe = c.proprio.emb_dim, fsA = c.step_action_dim();
+  const int proprio_off = E, action_off = E + pe;
+  StageTimes* times = stats ? &stats->times : nullptr;
+
+  // Goal proprio embeddings, once per problem.
+  scratch.goal_proprio_emb.resize(problems.size() * pe);
+  for (size_t i = 0; i < problems.size(); ++i) {
+    model.EmbedProprio(problems[i].context.goal_proprio, 1, scratch.goal_proprio_emb.data() + i * pe, pe);
+  }
+
+  std::vector<Item> all;
+  for (size_t i = 0; i < problems.size(); ++i)
+    for (int k = 0; k < problems[i].num_candidates; ++k) all.push_back({&problems[i], k, 0, 0, int64_t(i) * pe});
+
+  size_t begin = 0;
+  while (begin < all.size()) {
+    // A group of items whose rings fit the chunk budget.
+    size_t end = begin;
+    int64_t ring_rows = 0;
+    while (end < all.size()) {
+      const int64_t r = static_cast<int64_t>(num_hist) * all[end].problem->context.subset.size();
+      if (end > begin && ring_rows + r > kRolloutChunkRows) break;
+      all[end].ring_offset = ring_rows * D;
+      ring_rows += r;
+      ++end;
+    }
+    std::span<Item> items(all.data() + begin, end - begin);
+    scratch.ring.resize(static_cast<size_t>(ring_rows) * D);
+    scratch.input.resize(static_cast<size_t>(ring_rows) * D);
+
+    {
+      // Observed frames become tokens [visual of kept patches | proprio emb | action emb]; the last
+      // observed frame carries the candidate's first action.
+      ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
+      for (Item& it : items) {
+        const RolloutContext& ctx = it.problem->context;
+        const int S = static_cast<int>(ctx.subset.size());
+        const float* chunk = it.problem->candidates + static_cast<int64_t>(it.candidate) * it.problem->horizon * fsA;
+        float* ring = scratch.ring.data() + it.ring_offset;
+        for (int f = 0; f < ctx.history_frames; ++f) {
+          float proprio_emb[64], action_emb[64];
+          model.EmbedProprio(ctx.history_proprio + static_cast<int64_t>(f) * c.proprio.dim, 1, proprio_emb, pe);
+          const float* act = f + 1 < ctx.history_frames ? ctx.history_actions + static_cast<int64_t>(f) * fsA : chunk;
+          model.EmbedActions(act, 1, action_emb, c.action.emb_dim);
+          for (int i = 0; i < S; ++i) {
+            float* tok = ring + (static_cast<int64_t>(f) * S + i) * D;
+            std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * P + ctx.subset[i]) * E, E * sizeof(float));
+            std::memcpy(tok + proprio_off, proprio_emb, pe * sizeof(float));
+            std::memcpy(tok + action_off, action_emb, c.action.emb_dim * sizeof(float));
+          }
+        }
+        it.frames_in_ring = ctx.history_frames;
+      }
+    }
+
+    int max_h = 0;
+    for (const Item& it : items) max_h = std::max(max_h, it.problem->horizon);
+    for (int step = 0; step < max_h; ++step) {
+      // Pack the window (the last min(num_hist, frames) frames) of every active item.
+      scratch.samples.clear();
+      int64_t rows = 0;
+      for (const Item& it : items) {
+        if (step >= it.problem->horizon) continue;
+        const int S = static_cast<int>(it.problem->context.subset.size());
+        const int F = it.frames_in_ring;
+        std::memcpy(scratch.input.data() + rows * D, scratch.ring.data() + it.ring_offset,
+                    static_cast<size_t>(F) * S * D * sizeof(float));
+        scratch.samples.push_back({rows, F, S, it.problem->context.subset.data(), nullptr});
+        rows += static_cast<int64_t>(F) * S;
+      }
+      model.predictor().Forward(scratch.samples, scratch.input.data(), rows, scratch.predictor, pool, times);
+      if (stats) {
+        ++stats->predictor_calls;
+        stats->samples += static_cast<int64_t>(scratch.samples.size());
+        stats->tokens += rows;
+      }
+
+      ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
+      size_t sample_index = 0;
+      for (Item& it : items) {
+        if (step >= it.problem->horizon) continue;
+        const PredictorSample& smp = scratch.samples[sample_index++];
+        const RolloutProblem& p = *it.problem;
+        const int S = smp.tokens_per_frame;
+        const float* predicted = scratch.input.data() + (smp.row_offset + static_cast<int64_t>(smp.frames - 1) * S) * D;
+        if (step + 1 < p.horizon) {
+          // Slide: drop the oldest frame when the ring is full, append the prediction with the next action.
+          float* ring = scratch.ring.data() + it.ring_offset;
+          const size_t frame_floats = static_cast<size_t>(S) * D;
+          if (it.frames_in_ring == num_hist) {
+            std::memmove(ring, ring + frame_floats, (num_hist - 1) * frame_floats * sizeof(float));
+            --it.frames_in_ring;
+          }
+          float* dst = ring + it.frames_in_ring * frame_floats;
+          std::memcpy(dst, predicted, frame_floats * sizeof(float));
+          float action_emb[64];
+          const float* next = p.candidates + (static_cast<int64_t>(it.candidate) * p.horizon + step + 1) * fsA;
+          model.EmbedActions(next, 1, action_emb, c.action.emb_dim);
+          for (int i = 0; i < S; ++i) std::memcpy(dst + i * D + action_off, action_emb, c.action.emb_dim * sizeof(float));
+          ++it.frames_in_ring;
+          continue;
+        }
+        // Final prediction: cost over the kept patches, proprio from the first kept patch.
+        const RolloutContext& ctx = p.context;
+        double visual = 0;
+        for (int i = 0; i < S; ++i) {
+          const float* a = predicted + static_cast<int64_t>(i) * D;
+          const float* g = ctx.goal_visual + static_cast<int64_t>(ctx.subset[i]) * E;
+          for (int k = 0; k < E; ++k) {
+            const double d = static_cast<double>(a[k]) - g[k];
+            visual += d * d;
+          }
+        }
+        double proprio = 0;
+        const float* goal_emb = scratch.goal_proprio_emb.data() + it.goal_emb_offset;
+        for (int k = 0; k < pe; ++k) {
+          const double d = static_cast<double>(predicted[proprio_off + k]) - goal_emb[k];
+          proprio += d * d;
+        }
+        const double alpha = ctx.alpha >= 0 ? ctx.alpha : c.alpha;
+        p.costs[it.candidate] =
+            static_cast<float>(visual / (static_cast<double>(S) * E) + alpha * proprio / std::max(pe, 1));
+        if (p.final_tokens) {
+          std::memcpy(p.final_tokens + static_cast<int64_t>(it.candidate) * S * D, predicted,
+                      static_cast<size_t>(S) * D * sizeof(float));
+        }
+      }
+    }
+    begin = end;
+  }
+}
+
+}  // namespace sparseplan

@@ -1,1 +1,79 @@
-// placeholder
+#include "core/ops/attention.h"
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace sparseplan {
+namespace {
+
+using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using ConstStrided = Eigen::Map<const RowMatrix, 0, Eigen::OuterStride<>>;
+using Strided = Eigen::Map<RowMatrix, 0, Eigen::OuterStride<>>;
+
+// Softmax of each row of scores (rows, cols) in place.
+void SoftmaxRows(RowMatrix& scores) {
+  for (Eigen::Index r = 0; r < scores.rows(); ++r) {
+    auto row = scores.row(r).array();
+    const float mx = row.maxCoeff();
+    row = (row - mx).exp();
+    row /= row.sum();
+  }
+}
+
+void AttendOneHead(const float* qkv, int64_t ld_qkv, int inner, int head, int dim_head,
+                   const AttentionSample& s, float* out, int64_t ld_out, float* row0_probs, RowMatrix& scores) {
+  const int S = s.tokens_per_frame;
+  const float scale = 1.0f / std::sqrt(static_cast<float>(dim_head));
+  const float* base = qkv + s.row_offset * ld_qkv + static_cast<int64_t>(head) * dim_head;
+  for (int f = 0; f < s.frames; ++f) {
+    const int64_t keys = static_cast<int64_t>(f + 1) * S;
+    ConstStrided Q(base + static_cast<int64_t>(f) * S * ld_qkv, S, dim_head, Eigen::OuterStride<>(ld_qkv));
+    ConstStrided K(base + inner, keys, dim_head, Eigen::OuterStride<>(ld_qkv));
+    ConstStrided V(base + 2 * inner, keys, dim_head, Eigen::OuterStride<>(ld_qkv));
+    scores.resize(S, keys);
+    scores.noalias() = (Q * scale) * K.transpose();
+    if (s.groups != nullptr) {
+      constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+      for (int i = 0; i < S; ++i) {
+        for (int64_t j = 0; j < keys; ++j) {
+          if (s.groups[i] != s.groups[j % S]) scores(i, j) = kNegInf;
+        }
+      }
+    }
+    SoftmaxRows(scores);
+    if (f == 0 && row0_probs != nullptr) {
+      // Only frame 0 holds token 0; later frames' keys are masked for it, so zeros fill the rest.
+      const int64_t n = static_cast<int64_t>(s.frames) * S;
+      for (int64_t j = 0; j < n; ++j) row0_probs[j] = j < keys ? scores(0, j) : 0.0f;
+    }
+    Strided O(out + (s.row_offset + static_cast<int64_t>(f) * S) * ld_out + static_cast<int64_t>(head) * dim_head,
+              S, dim_head, Eigen::OuterStride<>(ld_out));
+    O.noalias() = scores * V;
+  }
+}
+
+}  // namespace
+
+void FrameCausalAttention(ComputePool& pool, const float* qkv, int heads, int dim_head,
+                          std::span<const AttentionSample> samples, float* out, float* row0_probs) {
+  const int inner = heads * dim_head;
+  const int64_t ld_qkv = 3 * static_cast<int64_t>(inner);
+  const int64_t num_tasks = static_cast<int64_t>(samples.size()) * heads;
+  pool.ParallelFor(num_tasks, [&](int64_t task) {
+    const int64_t b = task / heads;
+    const int h = static_cast<int>(task % heads);
+    const AttentionSample& s = samples[b];
+    thread_local RowMatrix scores;  // reused scratch: one per thread, sized by the largest frame block
+    float* probs = nullptr;
+    if (row0_probs != nullptr) {
+      const int64_t n = static_cast<int64_t>(s.frames) * s.tokens_per_frame;
+      probs = row0_probs + (b * heads + h) * n;
+    }
+    AttendOneHead(qkv, ld_qkv, inner, h, dim_head, s, out, inner, probs, scores);
+  });
+}
+
+}  // namespace sparseplan
