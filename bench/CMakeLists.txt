@@ -1,4 +1,8 @@
-# bench/: Google Benchmark programs.
+# bench/: Google Benchmark programs (not run by ctest; results go to docs/BENCHMARKS.md).
+add_executable(engine_bench engine_bench.cc)
+target_link_libraries(engine_bench PRIVATE sparseplan_core benchmark::benchmark)
+target_include_directories(engine_bench PRIVATE ${PROJECT_SOURCE_DIR})
+
 if(SPARSEPLAN_BUILD_SIM)
   add_subdirectory(sim)
 endif()

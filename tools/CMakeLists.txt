@@ -1,1 +1,5 @@
-# tools/: thin command-line programs over the engine.
+# tools/: thin command-line programs over the engine (flags are parsed only here).
+find_package(CLI11 CONFIG REQUIRED)
+
+add_executable(sparseplan-engine engine_main.cc)
+target_link_libraries(sparseplan-engine PRIVATE sparseplan_core CLI11::CLI11 nlohmann_json::nlohmann_json)
