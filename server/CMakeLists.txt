@@ -1,0 +1,23 @@
+# server/: the planning server. Depends on core/ and proto/, never the reverse.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenSSL REQUIRED)
+
+add_library(sparseplan_server_lib
+  status_mapping.cc
+  cost_model.cc
+  model_repository.cc
+  batcher.cc
+  request_decoder.cc
+  session_store.cc
+  planner_core.cc
+)
+target_include_directories(sparseplan_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_core sparseplan_proto absl::synchronization absl::time
+  opencv_core opencv_imgproc opencv_imgcodecs)
+target_sources(sparseplan_server_lib PRIVATE auth.cc services.cc planning_server.cc)
+target_link_libraries(sparseplan_server_lib PUBLIC gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
+
+find_package(CLI11 CONFIG REQUIRED)
+add_executable(sparseplan-server server_main.cc)
+target_link_libraries(sparseplan-server PRIVATE sparseplan_server_lib CLI11::CLI11)
+target_compile_definitions(sparseplan-server PRIVATE SPARSEPLAN_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -1,0 +1,93 @@
+#include "server/cost_model.h"
+
+#include <algorithm>
+#include <chrono>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "core/imagine/token_subset.h"
+#include "core/model/rollout.h"
+#include "core/ops/rng.h"
+
+namespace sparseplan::server {
+namespace {
+
+// Predictor rows and attention pairs of a job: per step t the window has min(num_hist, F0 + t) frames.
+void Features(const RolloutShape& s, int num_hist, double* rows, double* pairs) {
+  *rows = 0;
+  *pairs = 0;
+  for (int t = 0; t < s.horizon; ++t) {
+    const int F = std::min(num_hist, s.history_frames + t);
+    *rows += static_cast<double>(F) * s.kept_tokens;
+    for (int f = 0; f < F; ++f) *pairs += static_cast<double>(s.kept_tokens) * (f + 1) * s.kept_tokens;
+  }
+  *rows *= s.candidates;
+  *pairs *= s.candidates;
+}
+
+double TimeRollout(const WorldModel& model, ComputePool& pool, int keep, int candidates) {
+  const io::ModelConfig& c = model.config();
+  const int P = model.num_patches(), E = c.encoder.width, H = 3, fsA = model.step_action_dim();
+  Rng rng(11);
+  std::vector<float> visual(static_cast<size_t>(P) * E), proprio(c.proprio.dim, 0.0f);
+  for (float& v : visual) v = static_cast<float>(rng.Normal());
+  std::vector<float> cand(static_cast<size_t>(candidates) * H * fsA, 0.1f), costs(candidates);
+  TokenSubset subset = RandomSubset(P, keep, rng);
+  RolloutContext ctx{1, visual.data(), proprio.data(), nullptr, visual.data(), proprio.data(), subset.indices, -1};
+  RolloutProblem problem{ctx, candidates, H, cand.data(), costs.data(), nullptr};
+  RolloutScratch scratch;
+  RunRollouts(model, std::span<const RolloutProblem>(&problem, 1), scratch, pool);  // warm-up
+  std::vector<double> times;
+  for (int r = 0; r < 3; ++r) {
+    auto t0 = std::chrono::steady_clock::now();
+    RunRollouts(model, std::span<const RolloutProblem>(&problem, 1), scratch, pool);
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(times.begin(), times.end());
+  return times[1];
+}
+
+}  // namespace
+
+CostModel CostModel::Calibrate(const WorldModel& model, ComputePool& pool) {
+  const int P = model.num_patches(), num_hist = model.config().predictor.num_hist;
+  // Enough candidates for stable timing at small scale, few enough to be quick at DINO-WM scale.
+  const int candidates = std::clamp(static_cast<int>(2000000 / (static_cast<double>(P) * P * 6)), 1, 16);
+  const double ratios[] = {0.0, 0.5, 0.8};
+  Eigen::MatrixXd A(3, 3);
+  Eigen::VectorXd b(3);
+  for (int i = 0; i < 3; ++i) {
+    const int keep = KeptCount(P, static_cast<float>(ratios[i]));
+    RolloutShape shape{candidates, 3, keep, 1};
+    double rows, pairs;
+    Features(shape, num_hist, &rows, &pairs);
+    A.row(i) << 1.0, rows, pairs;
+    b(i) = TimeRollout(model, pool, keep, candidates);
+  }
+  Eigen::Vector3d x = A.colPivHouseholderQr().solve(b);
+  // Noise can make a coefficient negative; costs never are.
+  return CostModel(num_hist, std::max(0.0, x(0)), std::max(1e-12, x(1)), std::max(0.0, x(2)));
+}
+
+double CostModel::RawPredictSeconds(const RolloutShape& shape) const {
+  double rows, pairs;
+  Features(shape, num_hist_, &rows, &pairs);
+  return c0_ + c_rows_ * rows + c_pairs_ * pairs;
+}
+
+double CostModel::PredictSeconds(const RolloutShape& shape) const { return RawPredictSeconds(shape) * correction(); }
+
+double CostModel::correction() const {
+  absl::MutexLock lock(&mu_);
+  return correction_;
+}
+
+void CostModel::Observe(double predicted_uncorrected, double measured_seconds) {
+  if (predicted_uncorrected <= 0 || measured_seconds <= 0) return;
+  const double ratio = std::clamp(measured_seconds / predicted_uncorrected, 0.1, 10.0);
+  absl::MutexLock lock(&mu_);
+  correction_ = 0.8 * correction_ + 0.2 * ratio;
+}
+
+}  // namespace sparseplan::server

@@ -1,0 +1,51 @@
+// CostModel: predicts the engine time of a rollout batch from its shape, for SLO-aware sparsity.
+//
+// time(s) = c0 + c_rows * predictor rows + c_pairs * attention query-key pairs, fitted at model load
+// from timed calibration rollouts at several drop ratios, then corrected online by an exponential
+// moving average of measured / predicted time.
+#ifndef SPARSEPLAN_SERVER_COST_MODEL_H_
+#define SPARSEPLAN_SERVER_COST_MODEL_H_
+
+#include <cstdint>
+
+#include "absl/synchronization/mutex.h"
+#include "core/model/world_model.h"
+#include "core/ops/compute_pool.h"
+
+namespace sparseplan::server {
+
+// The shape of a rollout job: K candidates, H steps, S kept tokens, F0 observed frames.
+struct RolloutShape {
+  int candidates = 1;
+  int horizon = 1;
+  int kept_tokens = 1;
+  int history_frames = 1;
+};
+
+// Thread-safe.
+class CostModel {
+ public:
+  // Times a few small rollouts on `model` (a fraction of a second at the small scale).
+  static CostModel Calibrate(const WorldModel& model, ComputePool& pool);
+  // Uncalibrated: a model that predicts from the FLOP count at a nominal speed.
+  CostModel(int num_hist, double c0, double c_rows, double c_pairs)
+      : num_hist_(num_hist), c0_(c0), c_rows_(c_rows), c_pairs_(c_pairs) {}
+  CostModel(const CostModel& o) : num_hist_(o.num_hist_), c0_(o.c0_), c_rows_(o.c_rows_), c_pairs_(o.c_pairs_) {}
+
+  // Predicted engine seconds for one rollout job, including the online correction.
+  double PredictSeconds(const RolloutShape& shape) const;
+  // Feeds a measurement of a job whose prediction (uncorrected) was `predicted`.
+  void Observe(double predicted_uncorrected, double measured_seconds);
+  double RawPredictSeconds(const RolloutShape& shape) const;
+  double correction() const;
+
+ private:
+  int num_hist_;
+  double c0_, c_rows_, c_pairs_;
+  mutable absl::Mutex mu_;
+  double correction_ ABSL_GUARDED_BY(mu_) = 1.0;
+};
+
+}  // namespace sparseplan::server
+
+#endif  // SPARSEPLAN_SERVER_COST_MODEL_H_

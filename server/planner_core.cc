@@ -1,0 +1,523 @@
+#include "server/planner_core.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/notification.h"
+#include "core/model/embedders.h"
+#include "core/ops/rng.h"
+#include "core/plan/ranking.h"
+
+namespace sparseplan::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings* out) {
+  out->set_queue_ms(t.queue * 1e3);
+  out->set_decode_ms(t.decode * 1e3);
+  out->set_encode_ms(t.encode * 1e3);
+  out->set_imagine_ms(t.imagine * 1e3);
+  out->set_total_ms(Since(start) * 1e3);
+}
+
+void FillReport(const Imagined& im, const DecodedSettings& s, int P, v1::ImaginationReport* out) {
+  out->set_drop_ratio(im.subset.drop_ratio());
+  out->set_tokens_kept(im.subset.size());
+  out->set_tokens_total(P);
+  out->set_selector(SelectorKindName(s.selector));
+  out->set_chosen_by_budget(im.chosen_by_budget);
+  out->set_predictor_calls(im.predictor_calls);
+  out->set_batched_with(im.batched_with);
+}
+
+void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c) {
+  c->set_start_timestep(start);
+  c->mutable_actions()->add_shape(rows);
+  c->mutable_actions()->add_shape(A);
+  c->mutable_actions()->mutable_values()->Add(raw, raw + rows * A);
+  c->set_cost(cost);
+  c->set_candidate_index(index);
+}
+
+// Contiguous history buffers for a RolloutContext.
+struct HistoryBuffers {
+  std::vector<float> visual, proprio, actions, goal_visual, goal_proprio;
+  int frames = 0;
+  RolloutContext Context() const {
+    RolloutContext c;
+    c.history_frames = frames;
+    c.history_visual = visual.data();
+    c.history_proprio = proprio.data();
+    c.history_actions = actions.empty() ? nullptr : actions.data();
+    c.goal_visual = goal_visual.data();
+    c.goal_proprio = goal_proprio.data();
+    return c;
+  }
+};
+
+void AppendFrame(const EncodedFrame& f, HistoryBuffers* h) {
+  h->visual.insert(h->visual.end(), f.visual.begin(), f.visual.end());
+  h->proprio.insert(h->proprio.end(), f.proprio.begin(), f.proprio.end());
+  ++h->frames;
+}
+
+std::string NewSessionId() {
+  static std::atomic<uint64_t> counter{0};
+  Rng rng(static_cast<uint64_t>(Clock::now().time_since_epoch().count()) ^ (counter.fetch_add(1) << 32));
+  return absl::StrCat("s-", absl::Hex(rng.Next(), absl::kZeroPad16));
+}
+
+absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref) {
+  return models.Get(ref.name().empty() ? "default" : ref.name(), ref.version());
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
+    const WorldModel& model, const std::vector<const v1::Image*>& images,
+    const std::vector<const google::protobuf::RepeatedField<float>*>& proprio, const std::vector<std::string>& fields,
+    TimingsAcc* timings) {
+  const io::ModelConfig& c = model.config();
+  auto t0 = Clock::now();
+  std::vector<DecodedImage> decoded;
+  std::vector<EncodedFrame> frames(images.size());
+  for (size_t i = 0; i < images.size(); ++i) {
+    auto img = DecodeImage(*images[i], c.encoder.image_size, options_.limits, fields[i] + ".image");
+    if (!img.ok()) return img.status();
+    decoded.push_back(std::move(*img));
+    auto p = DecodeProprio(model, *proprio[i], fields[i] + ".proprio");
+    if (!p.ok()) return p.status();
+    frames[i].proprio = std::move(*p);
+  }
+  timings->decode += Since(t0);
+  t0 = Clock::now();
+  std::vector<ImageView> views;
+  for (const DecodedImage& d : decoded) views.push_back({d.pixels.data(), d.size, d.size, 3, 0});
+  EncoderOutput out;
+  if (absl::Status st = model.encoder().Encode(views, pool_, &out); !st.ok()) return st;
+  const int P = c.num_patches(), E = c.encoder.width, heads = c.encoder.heads;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    frames[i].visual.assign(out.patch_tokens.begin() + i * P * E, out.patch_tokens.begin() + (i + 1) * P * E);
+    frames[i].cls_attention.assign(P, 0.0f);
+    for (int h = 0; h < heads; ++h)
+      for (int p = 0; p < P; ++p) frames[i].cls_attention[p] += out.cls_attention[(i * heads + h) * P + p] / heads;
+  }
+  timings->encode += Since(t0);
+  return frames;
+}
+
+absl::Status PlannerCore::RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
+                                 const CallContext& call, TimingsAcc* timings, int64_t* batched_with) {
+  absl::Notification done;
+  absl::Status result;
+  JobReport report;
+  RolloutJob job;
+  job.model = hosted;
+  job.problem = problem;
+  job.client_id = call.client_id;
+  job.deadline = call.deadline;
+  job.cancelled = call.cancelled;
+  job.done = [&](const absl::Status& st, const JobReport& r) {
+    result = st;
+    report = r;
+    done.Notify();
+  };
+  if (absl::Status st = batcher_.Schedule(std::move(job)); !st.ok()) return st;
+  done.WaitForNotification();  // the batcher completes every job it accepted, even when draining
+  timings->queue += report.queue_seconds;
+  timings->imagine += report.engine_seconds;
+  *batched_with = std::max<int64_t>(*batched_with, report.batch_jobs - 1);
+  return result;
+}
+
+absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const HostedModel>& hosted, RolloutContext context,
+                                              const DecodedSettings& settings, TokenSelector& selector,
+                                              std::span<const float> cls_attention, const float* candidates, int K,
+                                              int H, std::span<const float> warm_start, const CallContext& call,
+                                              TimingsAcc* timings) {
+  const WorldModel& model = *hosted->model;
+  const int P = model.num_patches();
+  Imagined im;
+  float drop = static_cast<float>(options_.default_drop_ratio);
+  if (settings.has_drop_ratio) drop = settings.drop_ratio;
+  if (settings.selector == SelectorKind::kFull) drop = 0.0f;
+  if (settings.has_budget && settings.selector != SelectorKind::kFull) {
+    // The smallest drop ratio whose predicted time (queue ahead + our jobs) fits the budget; when none
+    // does, the sparsest: imagination degrades before work is rejected.
+    const int jobs = candidates ? 1 : settings.cem.iterations;
+    const int k = candidates ? K : settings.cem.samples, h = candidates ? H : settings.cem.horizon;
+    const double queue = batcher_.queued_seconds();
+    drop = 0.9f;
+    for (int step = 0; step <= 9; ++step) {
+      const float d = step / 10.0f;
+      const double predicted = queue + jobs * hosted->cost->PredictSeconds({k, h, KeptCount(P, d), context.history_frames});
+      if (predicted * 1e3 <= settings.latency_budget_ms) {
+        drop = d;
+        break;
+      }
+    }
+    im.chosen_by_budget = true;
+  }
+  auto subset = selector.Select(drop, cls_attention);
+  if (!subset.ok()) return subset.status();
+  im.subset = std::move(*subset);
+  context.subset = im.subset.indices;
+  context.alpha = settings.alpha;
+
+  if (candidates != nullptr) {
+    im.costs.assign(K, 0.0f);
+    RolloutProblem problem{context, K, H, candidates, im.costs.data(), nullptr};
+    if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
+    if (absl::Status st = RunJob(hosted, problem, call, timings, &im.batched_with); !st.ok()) return st;
+    im.predictor_calls = H;
+    return im;
+  }
+  CemSearch search(settings.cem, model.step_action_dim(), model.normalized_action_low(),
+                   model.normalized_action_high(), warm_start);
+  std::vector<float> costs(settings.cem.samples);
+  while (!search.done()) {
+    RolloutProblem problem{context, settings.cem.samples, settings.cem.horizon, search.candidates().data(),
+                           costs.data(), nullptr};
+    if (search.iteration() == 0) {
+      if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
+    }
+    if (absl::Status st = RunJob(hosted, problem, call, timings, &im.batched_with); !st.ok()) return st;
+    im.predictor_calls += settings.cem.horizon;
+    search.Update(costs);
+  }
+  im.plan = search.mean();
+  im.best_costs = search.best_costs();
+  return im;
+}
+
+namespace {
+
+// Validates a one-shot History and returns its observation fields.
+absl::Status CheckHistory(const v1::History& history, int num_hist) {
+  const int n = history.observations_size();
+  if (n < 1 || n > num_hist) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("history.observations: ", n, " observations, the model takes 1..", num_hist));
+  }
+  for (int i = 0; i < n; ++i) {
+    if (history.observations(i).timestep() < 0) {
+      return absl::InvalidArgumentError(absl::StrCat("history.observations[", i, "].timestep: must be >= 0"));
+    }
+    if (i > 0 && history.observations(i).timestep() <= history.observations(i - 1).timestep()) {
+      return absl::InvalidArgumentError(absl::StrCat("history.observations[", i, "].timestep: must increase"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& request, const CallContext& call) {
+  const auto start = Clock::now();
+  TimingsAcc timings;
+  auto hosted = GetModel(models_, request.model());
+  if (!hosted.ok()) return hosted.status();
+  const WorldModel& model = *(*hosted)->model;
+  const io::ModelConfig& c = model.config();
+  auto settings = DecodeSettings(request.settings());
+  if (!settings.ok()) return settings.status();
+  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist); !st.ok()) return st;
+  int K = 0, H = 0;
+  auto candidates = DecodeCandidates(model, request.candidates(), options_.limits, &K, &H);
+  if (!candidates.ok()) return candidates.status();
+  const int F0 = request.history().observations_size();
+  auto actions = DecodeActions(model, request.history().executed_actions(), static_cast<int64_t>(F0 - 1) * c.frameskip,
+                               "history.executed_actions");
+  if (!actions.ok()) return actions.status();
+
+  std::vector<const v1::Image*> images;
+  std::vector<const google::protobuf::RepeatedField<float>*> proprio;
+  std::vector<std::string> fields;
+  for (int i = 0; i < F0; ++i) {
+    images.push_back(&request.history().observations(i).image());
+    proprio.push_back(&request.history().observations(i).proprio());
+    fields.push_back(absl::StrCat("history.observations[", i, "]"));
+  }
+  images.push_back(&request.goal().image());
+  proprio.push_back(&request.goal().proprio());
+  fields.push_back("goal");
+  auto frames = EncodeImages(model, images, proprio, fields, &timings);
+  if (!frames.ok()) return frames.status();
+
+  HistoryBuffers h;
+  for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], &h);
+  h.actions = std::move(*actions);
+  h.goal_visual = (*frames)[F0].visual;
+  h.goal_proprio = (*frames)[F0].proprio;
+  TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, (*frames)[F0 - 1].cls_attention, candidates->data(), K,
+                    H, {}, call, &timings);
+  if (!im.ok()) return im.status();
+
+  v1::RankResponse response;
+  const std::vector<int> order = StableArgsort(im->costs);
+  for (int i : order) {
+    v1::RankedCandidate* r = response.add_ranked();
+    r->set_index(i);
+    r->set_cost(im->costs[i]);
+  }
+  const int64_t rows = static_cast<int64_t>(H) * c.frameskip;
+  const float* best = request.candidates().values().data() + static_cast<int64_t>(order[0]) * rows * c.action.dim;
+  SetChunk(request.history().observations(F0 - 1).timestep(), best, rows, c.action.dim, im->costs[order[0]], order[0],
+           response.mutable_best());
+  FillReport(*im, *settings, model.num_patches(), response.mutable_imagination());
+  response.set_model_version((*hosted)->version);
+  FillTimings(timings, start, response.mutable_timings());
+  return response;
+}
+
+absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& request, const CallContext& call) {
+  const auto start = Clock::now();
+  TimingsAcc timings;
+  auto hosted = GetModel(models_, request.model());
+  if (!hosted.ok()) return hosted.status();
+  const WorldModel& model = *(*hosted)->model;
+  const io::ModelConfig& c = model.config();
+  auto settings = DecodeSettings(request.settings());
+  if (!settings.ok()) return settings.status();
+  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist); !st.ok()) return st;
+  const int F0 = request.history().observations_size();
+  auto actions = DecodeActions(model, request.history().executed_actions(), static_cast<int64_t>(F0 - 1) * c.frameskip,
+                               "history.executed_actions");
+  if (!actions.ok()) return actions.status();
+  std::vector<const v1::Image*> images;
+  std::vector<const google::protobuf::RepeatedField<float>*> proprio;
+  std::vector<std::string> fields;
+  for (int i = 0; i < F0; ++i) {
+    images.push_back(&request.history().observations(i).image());
+    proprio.push_back(&request.history().observations(i).proprio());
+    fields.push_back(absl::StrCat("history.observations[", i, "]"));
+  }
+  images.push_back(&request.goal().image());
+  proprio.push_back(&request.goal().proprio());
+  fields.push_back("goal");
+  auto frames = EncodeImages(model, images, proprio, fields, &timings);
+  if (!frames.ok()) return frames.status();
+  HistoryBuffers h;
+  for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], &h);
+  h.actions = std::move(*actions);
+  h.goal_visual = (*frames)[F0].visual;
+  h.goal_proprio = (*frames)[F0].proprio;
+  TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, (*frames)[F0 - 1].cls_attention, nullptr, 0, 0, {}, call,
+                    &timings);
+  if (!im.ok()) return im.status();
+
+  v1::PlanResponse response;
+  const int execute = settings->execute_steps == 0 ? settings->cem.horizon : settings->execute_steps;
+  const int64_t rows = static_cast<int64_t>(execute) * c.frameskip;
+  std::vector<float> raw(rows * c.action.dim);
+  DenormalizeVectors(c.action, im->plan.data(), static_cast<int64_t>(raw.size()), raw.data());
+  SetChunk(request.history().observations(F0 - 1).timestep(), raw.data(), rows, c.action.dim, im->best_costs.back(), -1,
+           response.mutable_chunk());
+  for (float v : im->best_costs) response.add_iteration_best_costs(v);
+  FillReport(*im, *settings, model.num_patches(), response.mutable_imagination());
+  response.set_model_version((*hosted)->version);
+  FillTimings(timings, start, response.mutable_timings());
+  return response;
+}
+
+absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession& open, const CallContext& call,
+                                                           v1::SessionOpened* opened) {
+  (void)call;
+  auto hosted = GetModel(models_, open.model());
+  if (!hosted.ok()) return hosted.status();
+  const WorldModel& model = *(*hosted)->model;
+  const io::ModelConfig& c = model.config();
+  auto settings = DecodeSettings(open.settings());
+  if (!settings.ok()) return settings.status();
+  if (open.session_id().size() > 128) return absl::InvalidArgumentError("open.session_id: longer than 128 bytes");
+  const int max_chunk = settings->cem.horizon * c.frameskip;
+  if (open.chunk_size() < 0 || open.chunk_size() > max_chunk) {
+    return absl::InvalidArgumentError(absl::StrCat("open.chunk_size: ", open.chunk_size(), " outside 0..", max_chunk));
+  }
+  auto session = std::make_shared<Session>();
+  session->id = open.session_id().empty() ? NewSessionId() : open.session_id();
+  session->model = *hosted;
+  session->settings = *settings;
+  session->chunk_size = open.chunk_size() == 0 ? max_chunk : open.chunk_size();
+
+  // Goal and optional resumption history, encoded together.
+  const v1::History& history = open.history();
+  const int F0 = history.observations_size();
+  if (F0 > 0) {
+    if (absl::Status st = CheckHistory(history, c.predictor.num_hist); !st.ok()) return st;
+    for (int i = 1; i < F0; ++i) {
+      if (history.observations(i).timestep() - history.observations(i - 1).timestep() != c.frameskip) {
+        return absl::InvalidArgumentError(absl::StrCat("open.history.observations[", i,
+                                                       "].timestep: frames must be frameskip (", c.frameskip,
+                                                       ") steps apart"));
+      }
+    }
+  }
+  auto actions = DecodeActions(model, history.executed_actions(), F0 > 0 ? static_cast<int64_t>(F0 - 1) * c.frameskip : 0,
+                               "open.history.executed_actions");
+  if (!actions.ok()) return actions.status();
+  std::vector<const v1::Image*> images{&open.goal().image()};
+  std::vector<const google::protobuf::RepeatedField<float>*> proprio{&open.goal().proprio()};
+  std::vector<std::string> fields{"open.goal"};
+  for (int i = 0; i < F0; ++i) {
+    images.push_back(&history.observations(i).image());
+    proprio.push_back(&history.observations(i).proprio());
+    fields.push_back(absl::StrCat("open.history.observations[", i, "]"));
+  }
+  TimingsAcc timings;
+  auto frames = EncodeImages(model, images, proprio, fields, &timings);
+  if (!frames.ok()) return frames.status();
+  {
+    absl::MutexLock lock(&session->mu);
+    session->goal = std::move((*frames)[0]);
+    for (int i = 0; i < F0; ++i) {
+      EncodedFrame f = std::move((*frames)[i + 1]);
+      f.timestep = history.observations(i).timestep();
+      session->last_timestep = f.timestep;
+      session->frames[f.timestep] = std::move(f);
+    }
+    // Raw executed actions between the resent frames, by timestep.
+    const int A = c.action.dim;
+    const v1::FloatArray& raw = history.executed_actions();
+    for (int64_t r = 0; F0 > 1 && r < static_cast<int64_t>(F0 - 1) * c.frameskip; ++r) {
+      session->actions[history.observations(0).timestep() + r] =
+          std::vector<float>(raw.values().begin() + r * A, raw.values().begin() + (r + 1) * A);
+    }
+    session->selector = std::make_unique<TokenSelector>(settings->selector, c.encoder.grid(), settings->seed);
+    session->last_used = absl::Now();
+  }
+  if (absl::Status st = sessions_.Add(session); !st.ok()) return st;
+  opened->set_session_id(session->id);
+  opened->set_model_version((*hosted)->version);
+  opened->set_num_hist(c.predictor.num_hist);
+  opened->set_frameskip(c.frameskip);
+  opened->set_action_dim(c.action.dim);
+  opened->set_proprio_dim(c.proprio.dim);
+  opened->set_image_size(c.encoder.image_size);
+  return session;
+}
+
+absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, const v1::StreamObservation& request,
+                                                          const CallContext& call) {
+  const auto start = Clock::now();
+  TimingsAcc timings;
+  const std::shared_ptr<const HostedModel> hosted = session.model;
+  const WorldModel& model = *hosted->model;
+  const io::ModelConfig& c = model.config();
+  const int A = c.action.dim, fs = c.frameskip, num_hist = c.predictor.num_hist;
+  const v1::Observation& obs = request.observation();
+  absl::MutexLock lock(&session.mu);
+  session.last_used = absl::Now();
+  const int64_t t = obs.timestep();
+  if (t < 0) return absl::InvalidArgumentError("observation.timestep: must be >= 0");
+  if (t <= session.last_timestep) {
+    return absl::InvalidArgumentError(absl::StrCat("observation.timestep: ", t,
+                                                   " is not after the session's last observation (",
+                                                   session.last_timestep, ")"));
+  }
+  if (t - std::max<int64_t>(session.last_timestep, 0) > (int64_t{1} << 40)) {
+    return absl::InvalidArgumentError("observation.timestep: implausible jump");
+  }
+  // Executed actions end at t: row i was executed at timestep t - n + i.
+  int64_t n = 0;
+  if (request.executed_actions().values_size() > 0 || request.executed_actions().shape_size() > 0) {
+    auto decoded = DecodeActions(model, request.executed_actions(), -1, "observation.executed_actions");
+    if (!decoded.ok()) return decoded.status();
+    n = request.executed_actions().shape(0);
+    if (session.last_timestep >= 0 && n > t - session.last_timestep) {
+      return absl::InvalidArgumentError(absl::StrCat("observation.executed_actions: ", n,
+                                                     " actions but only ", t - session.last_timestep,
+                                                     " timesteps passed since the last observation"));
+    }
+    if (n > t) return absl::InvalidArgumentError("observation.executed_actions: more actions than timesteps");
+  }
+  int K = 0, H = 0;
+  std::vector<float> candidates;
+  if (request.has_candidates()) {
+    auto decoded = DecodeCandidates(model, request.candidates(), options_.limits, &K, &H);
+    if (!decoded.ok()) return decoded.status();
+    candidates = std::move(*decoded);
+  }
+  std::vector<const v1::Image*> images{&obs.image()};
+  std::vector<const google::protobuf::RepeatedField<float>*> proprio{&obs.proprio()};
+  auto frames = EncodeImages(model, images, proprio, {"observation"}, &timings);
+  if (!frames.ok()) return frames.status();
+  // Only now, with everything validated, does the session change.
+  for (int64_t i = 0; i < n; ++i) {
+    const float* row = request.executed_actions().values().data() + i * A;
+    session.actions[t - n + i] = std::vector<float>(row, row + A);
+  }
+  EncodedFrame frame = std::move((*frames)[0]);
+  frame.timestep = t;
+  session.frames[t] = std::move(frame);
+  session.last_timestep = t;
+  // Forget what no window can use any more.
+  const int64_t horizon_back = t - static_cast<int64_t>(num_hist) * fs;
+  session.frames.erase(session.frames.begin(), session.frames.lower_bound(horizon_back));
+  session.actions.erase(session.actions.begin(), session.actions.lower_bound(horizon_back));
+
+  // History: frames at t, t - fs, ... while the frame and every action in between are known.
+  std::vector<const EncodedFrame*> window{&session.frames[t]};
+  while (static_cast<int>(window.size()) < num_hist) {
+    const int64_t prev = window.back()->timestep - fs;
+    auto it = session.frames.find(prev);
+    if (it == session.frames.end()) break;
+    bool complete = true;
+    for (int64_t s = prev; s < prev + fs; ++s) complete = complete && session.actions.count(s);
+    if (!complete) break;
+    window.push_back(&it->second);
+  }
+  std::reverse(window.begin(), window.end());
+  HistoryBuffers h;
+  for (const EncodedFrame* f : window) AppendFrame(*f, &h);
+  for (size_t i = 0; i + 1 < window.size(); ++i) {
+    for (int64_t s = window[i]->timestep; s < window[i]->timestep + fs; ++s) {
+      std::vector<float> norm(A);
+      NormalizeVectors(c.action, session.actions[s].data(), A, norm.data());
+      h.actions.insert(h.actions.end(), norm.begin(), norm.end());
+    }
+  }
+  h.goal_visual = session.goal.visual;
+  h.goal_proprio = session.goal.proprio;
+
+  std::vector<float> warm;
+  const DecodedSettings& s = session.settings;
+  if (candidates.empty() && s.warm_start && !session.warm_plan.empty() && (t - session.warm_plan_timestep) % fs == 0) {
+    const int64_t shift = (t - session.warm_plan_timestep) / fs;
+    const int Da = model.step_action_dim();
+    if (shift > 0 && shift < s.cem.horizon) {
+      warm.assign(static_cast<size_t>(s.cem.horizon) * Da, 0.0f);
+      std::copy(session.warm_plan.begin() + shift * Da, session.warm_plan.end(), warm.begin());
+    }
+  }
+  auto im = Imagine(hosted, h.Context(), s, *session.selector, window.back()->cls_attention,
+                    candidates.empty() ? nullptr : candidates.data(), K, H, warm, call, &timings);
+  if (!im.ok()) return im.status();
+
+  v1::ActionChunkReply reply;
+  reply.set_observation_timestep(t);
+  if (!candidates.empty()) {
+    const std::vector<int> order = StableArgsort(im->costs);
+    const int64_t rows = std::min<int64_t>(static_cast<int64_t>(H) * fs, session.chunk_size);
+    const float* best = request.candidates().values().data() + static_cast<int64_t>(order[0]) * H * fs * A;
+    SetChunk(t, best, rows, A, im->costs[order[0]], order[0], reply.mutable_chunk());
+  } else {
+    session.warm_plan = im->plan;
+    session.warm_plan_timestep = t;
+    const int64_t rows = session.chunk_size;
+    std::vector<float> raw(rows * A);
+    DenormalizeVectors(c.action, im->plan.data(), static_cast<int64_t>(raw.size()), raw.data());
+    SetChunk(t, raw.data(), rows, A, im->best_costs.back(), -1, reply.mutable_chunk());
+  }
+  FillReport(*im, s, model.num_patches(), reply.mutable_imagination());
+  FillTimings(timings, start, reply.mutable_timings());
+  return reply;
+}
+
+}  // namespace sparseplan::server

@@ -1,0 +1,93 @@
+// PlannerCore: the transport-independent request handlers behind Planner.Rank / Plan / Stream.
+// The gRPC services and the JSON gateway both call these, so behaviour, limits and errors are the
+// same on every transport.
+#ifndef SPARSEPLAN_SERVER_PLANNER_CORE_H_
+#define SPARSEPLAN_SERVER_PLANNER_CORE_H_
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "server/batcher.h"
+#include "server/model_repository.h"
+#include "server/request_decoder.h"
+#include "server/session_store.h"
+#include "core/imagine/token_subset.h"
+#include "sparseplan/v1/planner.pb.h"
+
+namespace sparseplan::server {
+
+// Who is calling and until when.
+struct CallContext {
+  std::string client_id;                          // fairness key (peer address or session id)
+  absl::Time deadline = absl::InfiniteFuture();
+  std::function<bool()> cancelled;                // optional
+};
+
+struct PlannerCoreOptions {
+  DecodeLimits limits;
+  double default_drop_ratio = 0.5;  // when a request sets neither drop_ratio nor latency_budget_ms
+};
+
+// Server-side time accumulated by one request, in seconds.
+struct TimingsAcc {
+  double decode = 0, encode = 0, queue = 0, imagine = 0;
+};
+
+// The outcome of one imagination (ranking pass or CEM search).
+struct Imagined {
+  std::vector<float> costs;        // ranking: (K)
+  std::vector<float> plan;         // CEM: (H, fs*A) normalized mean
+  std::vector<float> best_costs;   // CEM: per iteration
+  TokenSubset subset;
+  bool chosen_by_budget = false;
+  int64_t predictor_calls = 0;
+  int64_t batched_with = 0;
+};
+
+// Thread-safe; each call blocks its caller until the answer is ready.
+class PlannerCore {
+ public:
+  PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher, SessionStore& sessions,
+              ComputePool& pool)
+      : options_(options), models_(models), batcher_(batcher), sessions_(sessions), pool_(pool) {}
+
+  absl::StatusOr<v1::RankResponse> Rank(const v1::RankRequest& request, const CallContext& call);
+  absl::StatusOr<v1::PlanResponse> Plan(const v1::PlanRequest& request, const CallContext& call);
+
+  // Stream: opens (or re-opens, discarding old state) a session.
+  absl::StatusOr<std::shared_ptr<Session>> Open(const v1::OpenSession& open, const CallContext& call,
+                                                v1::SessionOpened* opened);
+  // Stream: one observation in, one action chunk out.
+  absl::StatusOr<v1::ActionChunkReply> Observe(Session& session, const v1::StreamObservation& observation,
+                                               const CallContext& call);
+  void Close(Session& session) { sessions_.Remove(session); }
+
+  ModelRepository& models() { return models_; }
+  SessionStore& sessions() { return sessions_; }
+
+ private:
+  absl::StatusOr<Imagined> Imagine(const std::shared_ptr<const HostedModel>& hosted, RolloutContext context, const DecodedSettings& settings, TokenSelector& selector,
+                                   std::span<const float> cls_attention, const float* candidates, int K, int H,
+                                   std::span<const float> warm_start, const CallContext& call, TimingsAcc* timings);
+  // Decodes, validates and encodes images with their proprio (one encoder call for all).
+  absl::StatusOr<std::vector<EncodedFrame>> EncodeImages(const WorldModel& model,
+                                                         const std::vector<const v1::Image*>& images,
+                                                         const std::vector<const google::protobuf::RepeatedField<float>*>& proprio,
+                                                         const std::vector<std::string>& fields, TimingsAcc* timings);
+  // One batcher job, waited for.
+  absl::Status RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
+                      const CallContext& call, TimingsAcc* timings, int64_t* batched_with);
+
+  PlannerCoreOptions options_;
+  ModelRepository& models_;
+  Batcher& batcher_;
+  SessionStore& sessions_;
+  ComputePool& pool_;
+};
+
+}  // namespace sparseplan::server
+
+#endif  // SPARSEPLAN_SERVER_PLANNER_CORE_H_

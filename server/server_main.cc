@@ -1,0 +1,175 @@
+// sparseplan-server: the planning server. Flags override the JSON --config file; see --help.
+#include <signal.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "CLI/CLI.hpp"
+#include "nlohmann/json.hpp"
+#include "server/planning_server.h"
+
+namespace {
+
+int g_signal_pipe[2] = {-1, -1};
+
+void OnSignal(int) {
+  const char c = 1;
+  [[maybe_unused]] ssize_t n = write(g_signal_pipe[1], &c, 1);
+}
+
+std::vector<std::string> ReadKeyFile(const std::string& path, bool* ok) {
+  std::vector<std::string> keys;
+  std::ifstream in(path);
+  *ok = static_cast<bool>(in);
+  std::string line;
+  while (std::getline(in, line)) {
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (!line.empty() && line[0] != '#') keys.push_back(line);
+  }
+  return keys;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using sparseplan::server::ServerOptions;
+  ServerOptions o;
+#ifdef SPARSEPLAN_MODELS_DIR
+  o.models.default_model_dir = std::string(SPARSEPLAN_MODELS_DIR) + "/default";
+#endif
+  std::string config_path, port_file, api_key_file, admin_key_file;
+  std::vector<std::string> api_keys, admin_keys;
+  bool no_batching = false, no_calibrate = false, quiet = false;
+  double idle_timeout_s = 300, drain_grace_s = 10;
+
+  // A JSON config supplies defaults; flags given on the command line win. The config's keys are the
+  // long flag names without dashes ("listen", "max-batch-rows", ...).
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--config" && i + 1 < argc) config_path = argv[i + 1];
+    if (a.rfind("--config=", 0) == 0) config_path = a.substr(9);
+  }
+
+  CLI::App app{"sparseplan-server: serves world-model planning (Planner, Models, Health) over gRPC"};
+  app.add_option("--config", config_path, "JSON file of option defaults (keys: long flag names)");
+  app.add_option("--listen", o.listen, "host:port to serve on (port 0: any free port)");
+  app.add_option("--port-file", port_file, "write the bound port to this file once serving");
+  app.add_option("--threads", o.compute_threads, "compute threads (0: all cores)")->check(CLI::Range(0, 512));
+  app.add_option("--model-repository", o.models.root, "folder of <name>/<version>/ model bundles");
+  app.add_option("--default-model", o.models.default_model_dir, "bundle folder served as model 'default'");
+  app.add_flag("--no-calibrate", no_calibrate, "skip timing calibration at model load (SLO predictions coarser)");
+  app.add_flag("--no-batching", no_batching, "run every rollout job alone (for comparison)");
+  app.add_option("--max-batch-rows", o.batcher.max_batch_rows, "token rows per engine call")->check(CLI::Range(1, 1 << 24));
+  app.add_option("--max-queue-delay-us", o.batcher.max_queue_delay_us, "max wait for a batch to fill")
+      ->check(CLI::Range(0, 10000000));
+  app.add_option("--max-queued-jobs", o.batcher.max_queued_jobs, "admission bound")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--session-idle-timeout-s", idle_timeout_s, "free sessions idle this long")->check(CLI::Range(1.0, 86400.0));
+  app.add_option("--max-sessions", o.sessions.max_sessions, "most concurrent sessions")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--api-key", api_keys, "planning API key (repeatable; none: planning is open)");
+  app.add_option("--api-key-file", api_key_file, "file of planning API keys, one per line");
+  app.add_option("--admin-key", admin_keys, "admin API key for Models.Load/Unload (repeatable)");
+  app.add_option("--admin-key-file", admin_key_file, "file of admin API keys, one per line");
+  app.add_option("--tls-cert", o.tls.cert_file, "PEM certificate chain (enables TLS)");
+  app.add_option("--tls-key", o.tls.key_file, "PEM private key");
+  app.add_option("--tls-client-ca", o.tls.client_ca_file, "PEM CA for client certificates (mutual TLS)");
+  app.add_flag("--tls-require-client-cert", o.tls.require_client_cert, "reject clients without a valid certificate");
+  app.add_flag("--allow-insecure-remote", o.allow_insecure_remote, "allow plaintext on a non-loopback address");
+  app.add_option("--drain-grace-s", drain_grace_s, "seconds in-flight work may take after SIGTERM")
+      ->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--max-message-bytes", o.max_message_bytes, "largest request or response")
+      ->check(CLI::Range(1 << 16, 1 << 30));
+  app.add_flag("--quiet", quiet, "no per-request log lines");
+
+  if (!config_path.empty()) {
+    std::ifstream in(config_path);
+    if (!in) {
+      std::cerr << "sparseplan-server: --config: cannot read '" << config_path << "'\n";
+      return 2;
+    }
+    std::stringstream ss;
+    ss << in.rdbuf();
+    nlohmann::json j = nlohmann::json::parse(ss.str(), nullptr, false);
+    if (j.is_discarded() || !j.is_object()) {
+      std::cerr << "sparseplan-server: --config: '" << config_path << "' is not a JSON object\n";
+      return 2;
+    }
+    // Feed the config through the same parser as flags, so it is validated identically.
+    std::vector<std::string> args;
+    for (auto& [key, value] : j.items()) {
+      CLI::Option* opt = app.get_option_no_throw("--" + key);
+      if (opt == nullptr || key == "config") {
+        std::cerr << "sparseplan-server: --config: unknown key '" << key << "'\n";
+        return 2;
+      }
+      auto add = [&](const nlohmann::json& v) {
+        args.push_back("--" + key);
+        args.push_back(v.is_string() ? v.get<std::string>() : v.dump());
+      };
+      if (value.is_boolean()) {
+        if (value.get<bool>()) args.push_back("--" + key);
+      } else if (value.is_array()) {
+        for (const auto& v : value) add(v);
+      } else {
+        add(value);
+      }
+    }
+    std::vector<const char*> cargv{argv[0]};
+    for (const std::string& a : args) cargv.push_back(a.c_str());
+    try {
+      app.parse(static_cast<int>(cargv.size()), const_cast<char**>(cargv.data()));
+    } catch (const CLI::ParseError& e) {
+      std::cerr << "sparseplan-server: --config: " << e.what() << "\n";
+      return 2;
+    }
+  }
+  CLI11_PARSE(app, argc, argv);
+
+  o.batcher.enabled = !no_batching;
+  o.models.calibrate = !no_calibrate;
+  o.log_requests = !quiet;
+  o.sessions.idle_timeout = absl::Seconds(idle_timeout_s);
+  o.drain_grace = absl::Seconds(drain_grace_s);
+  for (const std::string& k : api_keys) o.auth.planning_keys.insert(k);
+  for (const std::string& k : admin_keys) o.auth.admin_keys.insert(k);
+  for (auto [file, set] : {std::pair{&api_key_file, &o.auth.planning_keys}, std::pair{&admin_key_file, &o.auth.admin_keys}}) {
+    if (file->empty()) continue;
+    bool ok;
+    for (const std::string& k : ReadKeyFile(*file, &ok)) set->insert(k);
+    if (!ok) {
+      std::cerr << "sparseplan-server: cannot read key file '" << *file << "'\n";
+      return 2;
+    }
+  }
+
+  if (pipe(g_signal_pipe) != 0) return 1;
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  auto server = sparseplan::server::PlanningServer::Start(o);
+  if (!server.ok()) {
+    std::cerr << "sparseplan-server: " << server.status().message() << "\n";
+    return server.status().code() == absl::StatusCode::kInvalidArgument ? 2 : 1;
+  }
+  std::fprintf(stderr, "sparseplan-server: serving on port %d (%s, batching %s, %d model(s))\n", (*server)->port(),
+               o.tls.cert_file.empty() ? "plaintext" : "TLS", o.batcher.enabled ? "on" : "off",
+               static_cast<int>((*server)->models().List().size()));
+  if (!port_file.empty()) {
+    std::ofstream(port_file) << (*server)->port() << "\n";
+  }
+  char c;
+  while (read(g_signal_pipe[0], &c, 1) < 0 && errno == EINTR) {
+  }
+  std::fprintf(stderr, "sparseplan-server: draining (grace %.1f s)\n", drain_grace_s);
+  (*server)->Drain();
+  (*server)->Wait();
+  std::fprintf(stderr, "sparseplan-server: stopped\n");
+  return 0;
+}
