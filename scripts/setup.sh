@@ -22,6 +22,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # test-time references and third-party clients (never linked into the product)
   python3 python3-numpy python3-torch python3-grpcio
+  # the BLAS behind python3-torch for the PyTorch baseline of the benchmarks (netlib BLAS otherwise)
+  libopenblas0-pthread
 )
 
 SUDO=""

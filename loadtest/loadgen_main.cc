@@ -1,0 +1,290 @@
+// sparseplan-loadgen: drives a planning server with many simulated robots and reports latency
+// percentiles, throughput and errors by code.
+//
+// Closed loop (default): each of --robots robots sends its next request as soon as the previous one
+// answered (a robot replanning as fast as it can). Open loop (--rate R): requests arrive as a Poisson
+// process of R per second regardless of answers, so slow answers cannot hide queueing (no coordinated
+// omission); latency is measured from each request's scheduled arrival time.
+#include <grpcpp/grpcpp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "CLI/CLI.hpp"
+#include "nlohmann/json.hpp"
+#include "sparseplan/v1/models.grpc.pb.h"
+#include "sparseplan/v1/planner.grpc.pb.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+namespace v1 = sparseplan::v1;
+
+struct Flags {
+  std::string target = "127.0.0.1:50051";
+  std::string mode = "rank";  // rank | plan
+  int robots = 16;
+  double duration_s = 20;
+  double warmup_s = 2;
+  double rate = 0;  // > 0: open loop
+  int candidates = 10;
+  int horizon = 5;
+  float drop_ratio = 0.5f;
+  int cem_samples = 100, cem_topk = 10, cem_iterations = 10;
+  double deadline_ms = 60000;
+  std::string api_key, tls_ca, model;
+  bool json = false;
+  uint64_t seed = 1;
+};
+
+struct Sample {
+  double latency_ms;
+  int code;
+  double server_queue_ms, server_total_ms;
+};
+
+struct Results {
+  std::mutex mu;
+  std::vector<Sample> samples;
+  void Add(const Sample& s) {
+    std::lock_guard<std::mutex> lock(mu);
+    samples.push_back(s);
+  }
+};
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p / 100.0 * v.size())) - (p > 0 ? 1 : 0));
+  return v[i];
+}
+
+v1::Image SyntheticImage(int size, int robot, int step) {
+  v1::Image img;
+  v1::RawImage* raw = img.mutable_raw();
+  raw->set_width(size);
+  raw->set_height(size);
+  raw->set_channels(3);
+  std::string data(static_cast<size_t>(size) * size * 3, 0);
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x) {
+      char* p = &data[(static_cast<size_t>(y) * size + x) * 3];
+      p[0] = static_cast<char>((x * 4 + robot * 13 + step) & 0xff);
+      p[1] = static_cast<char>((y * 4 + robot * 7) & 0xff);
+      p[2] = static_cast<char>(90);
+    }
+  raw->set_data(std::move(data));
+  return img;
+}
+
+struct ModelShape {
+  int image_size = 64, frameskip = 5, action_dim = 2, proprio_dim = 4;
+  std::vector<float> low, high;
+};
+
+// One request of the chosen mode; returns the gRPC code.
+int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int robot, int step, std::mt19937_64& rng,
+               Sample* s) {
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::microseconds(static_cast<int64_t>(f.deadline_ms * 1e3)));
+  if (!f.api_key.empty()) ctx.AddMetadata("x-api-key", f.api_key);
+  v1::History history;
+  v1::Observation* obs = history.add_observations();
+  *obs->mutable_image() = SyntheticImage(m.image_size, robot, step);
+  for (int i = 0; i < m.proprio_dim; ++i) obs->add_proprio(0.0f);
+  obs->set_timestep(step);
+  v1::Goal goal;
+  *goal.mutable_image() = SyntheticImage(m.image_size, robot + 1000, 0);
+  for (int i = 0; i < m.proprio_dim; ++i) goal.add_proprio(0.5f);
+  v1::PlanningSettings settings;
+  settings.set_drop_ratio(f.drop_ratio);
+  settings.set_seed(f.seed + robot * 1000003ull + step);
+  settings.mutable_cem()->set_horizon(f.horizon);
+  settings.mutable_cem()->set_samples(f.cem_samples);
+  settings.mutable_cem()->set_topk(f.cem_topk);
+  settings.mutable_cem()->set_iterations(f.cem_iterations);
+  grpc::Status st;
+  if (f.mode == "plan") {
+    v1::PlanRequest req;
+    req.mutable_model()->set_name(f.model);
+    *req.mutable_history() = history;
+    *req.mutable_goal() = goal;
+    *req.mutable_settings() = settings;
+    v1::PlanResponse resp;
+    st = stub.Plan(&ctx, req, &resp);
+    s->server_queue_ms = resp.timings().queue_ms();
+    s->server_total_ms = resp.timings().total_ms();
+  } else {
+    v1::RankRequest req;
+    req.mutable_model()->set_name(f.model);
+    *req.mutable_history() = history;
+    *req.mutable_goal() = goal;
+    *req.mutable_settings() = settings;
+    v1::FloatArray* c = req.mutable_candidates();
+    const int rows = f.horizon * m.frameskip;
+    c->add_shape(f.candidates);
+    c->add_shape(rows);
+    c->add_shape(m.action_dim);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int k = 0; k < f.candidates * rows; ++k)
+      for (int a = 0; a < m.action_dim; ++a) c->add_values(m.low[a] + (m.high[a] - m.low[a]) * u(rng));
+    v1::RankResponse resp;
+    st = stub.Rank(&ctx, req, &resp);
+    s->server_queue_ms = resp.timings().queue_ms();
+    s->server_total_ms = resp.timings().total_ms();
+  }
+  return st.error_code();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Flags f;
+  CLI::App app{"sparseplan-loadgen: many simulated robots against a planning server"};
+  app.add_option("--target", f.target, "server host:port");
+  app.add_option("--mode", f.mode, "rank (K given candidates) or plan (server-side CEM)")->check(CLI::IsMember({"rank", "plan"}));
+  app.add_option("--robots", f.robots, "concurrent robots (closed loop) or client threads (open loop)")->check(CLI::Range(1, 4096));
+  app.add_option("--duration-s", f.duration_s, "measured seconds")->check(CLI::Range(0.1, 86400.0));
+  app.add_option("--warmup-s", f.warmup_s, "unmeasured seconds first")->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--rate", f.rate, "open loop: Poisson arrivals per second over all robots (0: closed loop)")->check(CLI::Range(0.0, 1e6));
+  app.add_option("--candidates", f.candidates, "K candidates per Rank")->check(CLI::Range(1, 4096));
+  app.add_option("--horizon", f.horizon, "H planned steps")->check(CLI::Range(1, 64));
+  app.add_option("--drop-ratio", f.drop_ratio, "token drop ratio")->check(CLI::Range(0.0, 0.99));
+  app.add_option("--cem-samples", f.cem_samples, "CEM samples (plan mode)");
+  app.add_option("--cem-topk", f.cem_topk, "CEM elites (plan mode)");
+  app.add_option("--cem-iterations", f.cem_iterations, "CEM iterations (plan mode)");
+  app.add_option("--deadline-ms", f.deadline_ms, "per-request deadline");
+  app.add_option("--model", f.model, "model name (default: the server's default)");
+  app.add_option("--api-key", f.api_key, "x-api-key to send");
+  app.add_option("--tls-ca", f.tls_ca, "PEM CA: connect with TLS");
+  app.add_option("--seed", f.seed, "seed for candidates and planning");
+  app.add_flag("--json", f.json, "print one JSON object");
+  CLI11_PARSE(app, argc, argv);
+
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (!f.tls_ca.empty()) {
+    std::ifstream in(f.tls_ca);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    grpc::SslCredentialsOptions o;
+    o.pem_root_certs = ss.str();
+    creds = grpc::SslCredentials(o);
+  }
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(64 << 20);
+  auto channel = grpc::CreateCustomChannel(f.target, creds, args);
+  if (!channel->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(10))) {
+    std::cerr << "sparseplan-loadgen: cannot connect to " << f.target << "\n";
+    return 1;
+  }
+  ModelShape shape;
+  {
+    auto models = v1::Models::NewStub(channel);
+    grpc::ClientContext ctx;
+    if (!f.api_key.empty()) ctx.AddMetadata("x-api-key", f.api_key);
+    v1::DescribeModelRequest req;
+    req.mutable_model()->set_name(f.model.empty() ? "default" : f.model);
+    v1::ModelDescription d;
+    grpc::Status st = models->Describe(&ctx, req, &d);
+    if (!st.ok()) {
+      std::cerr << "sparseplan-loadgen: Models.Describe: " << st.error_message() << "\n";
+      return 1;
+    }
+    shape = {d.image_size(), d.frameskip(), d.action_dim(), d.proprio_dim(),
+             std::vector<float>(d.action_low().begin(), d.action_low().end()),
+             std::vector<float>(d.action_high().begin(), d.action_high().end())};
+  }
+
+  Results results;
+  const auto start = Clock::now();
+  const auto measure_from = start + std::chrono::microseconds(static_cast<int64_t>(f.warmup_s * 1e6));
+  const auto stop_at = measure_from + std::chrono::microseconds(static_cast<int64_t>(f.duration_s * 1e6));
+  std::vector<std::thread> threads;
+  std::atomic<int64_t> next_arrival_index{0};
+  // Open loop: arrival times are fixed in advance from one Poisson stream shared by all threads.
+  std::vector<Clock::time_point> arrivals;
+  if (f.rate > 0) {
+    std::mt19937_64 rng(f.seed);
+    std::exponential_distribution<double> gap(f.rate);
+    for (auto t = start; t < stop_at;) {
+      t += std::chrono::microseconds(static_cast<int64_t>(gap(rng) * 1e6));
+      arrivals.push_back(t);
+    }
+  }
+  for (int r = 0; r < f.robots; ++r) {
+    threads.emplace_back([&, r] {
+      auto stub = v1::Planner::NewStub(channel);
+      std::mt19937_64 rng(f.seed * 7919 + r);
+      for (int step = 0;; ++step) {
+        Clock::time_point scheduled;
+        if (f.rate > 0) {
+          const int64_t i = next_arrival_index.fetch_add(1);
+          if (i >= static_cast<int64_t>(arrivals.size())) return;
+          scheduled = arrivals[i];
+          std::this_thread::sleep_until(scheduled);
+        } else {
+          scheduled = Clock::now();
+          if (scheduled >= stop_at) return;
+        }
+        Sample s{};
+        s.code = OneRequest(*stub, f, shape, r, step * shape.frameskip, rng, &s);
+        const auto done = Clock::now();
+        s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
+        if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  const double wall = std::chrono::duration<double>(std::min(Clock::now(), stop_at) - measure_from).count();
+
+  std::vector<double> ok_latency, queue_ms;
+  std::map<std::string, int> by_code;
+  for (const Sample& s : results.samples) {
+    by_code[std::to_string(s.code)]++;
+    if (s.code == 0) {
+      ok_latency.push_back(s.latency_ms);
+      queue_ms.push_back(s.server_queue_ms);
+    }
+  }
+  nlohmann::json out = {{"target", f.target},
+                        {"mode", f.mode},
+                        {"robots", f.robots},
+                        {"open_loop_rate", f.rate},
+                        {"candidates", f.candidates},
+                        {"drop_ratio", f.drop_ratio},
+                        {"seconds", wall},
+                        {"requests", results.samples.size()},
+                        {"ok", ok_latency.size()},
+                        {"throughput_rps", ok_latency.size() / std::max(wall, 1e-9)},
+                        {"latency_ms",
+                         {{"p50", Percentile(ok_latency, 50)},
+                          {"p90", Percentile(ok_latency, 90)},
+                          {"p99", Percentile(ok_latency, 99)},
+                          {"p999", Percentile(ok_latency, 99.9)}}},
+                        {"server_queue_ms_p50", Percentile(queue_ms, 50)},
+                        {"codes", by_code}};
+  if (f.json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::printf("%s x%d robots (%s): %zu ok of %zu in %.1f s = %.2f req/s; latency ms p50 %.1f p90 %.1f p99 %.1f "
+                "p99.9 %.1f; server queue p50 %.1f ms\n",
+                f.mode.c_str(), f.robots, f.rate > 0 ? "open loop" : "closed loop", ok_latency.size(),
+                results.samples.size(), wall, ok_latency.size() / std::max(wall, 1e-9), Percentile(ok_latency, 50),
+                Percentile(ok_latency, 90), Percentile(ok_latency, 99), Percentile(ok_latency, 99.9),
+                Percentile(queue_ms, 50));
+    for (const auto& [code, n] : by_code) std::printf("  code %s: %d\n", code.c_str(), n);
+  }
+  return 0;
+}

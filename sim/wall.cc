@@ -1,0 +1,99 @@
+#include "sim/wall.h"
+
+#include <cmath>
+#include <utility>
+
+namespace sparseplan::sim {
+namespace {
+
+constexpr double kSegmentHalfLength = 3.0;  // divider segments in wall.xml
+constexpr double kRoomInner = 0.15 + 0.25;  // divider half-thickness + agent radius + margin
+constexpr double kRoomOuter = 3.0 - 0.25;   // border face - agent radius - margin
+
+// A uniform point in the room on side `side` (-1 left, +1 right).
+std::pair<double, double> PointInRoom(SimRandom& rng, double side) {
+  return {side * rng.Uniform(kRoomInner, kRoomOuter), rng.Uniform(-kRoomOuter, kRoomOuter)};
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<Wall>> Wall::Create(const EnvOptions& options) {
+  absl::StatusOr<ModelPtr> model = LoadEnvModel(options, "wall.xml");
+  if (!model.ok()) return model.status();
+  const mjModel* m = model->get();
+  const int upper = mj_name2id(m, mjOBJ_BODY, "divider_upper");
+  const int lower = mj_name2id(m, mjOBJ_BODY, "divider_lower");
+  if (m->nq != 2 || m->nu != 2 || upper < 0 || lower < 0 || m->body_mocapid[upper] < 0 ||
+      m->body_mocapid[lower] < 0) {
+    return absl::InvalidArgumentError(
+        "wall: the model must have 2 slide joints, 2 actuators and 2 mocap dividers");
+  }
+  absl::StatusOr<DataPtr> data = MakeData(m);
+  if (!data.ok()) return data.status();
+  return std::unique_ptr<Wall>(
+      new Wall(options, *std::move(model), *std::move(data), m->body_mocapid[upper], m->body_mocapid[lower]));
+}
+
+Wall::Wall(const EnvOptions& options, ModelPtr model, DataPtr data, int upper, int lower)
+    : MujocoEnv("wall", options, std::move(model), std::move(data), /*frame_skip=*/5,
+                ActionBounds{{-1.0, -1.0}, {1.0, 1.0}}),
+      upper_mocap_(upper),
+      lower_mocap_(lower) {}
+
+void Wall::PlaceDoor(double door) {
+  door_ = door;
+  mjData* d = mutable_data();
+  d->mocap_pos[3 * upper_mocap_ + 1] = door + kDoorHalfWidth + kSegmentHalfLength;
+  d->mocap_pos[3 * lower_mocap_ + 1] = door - kDoorHalfWidth - kSegmentHalfLength;
+}
+
+absl::Status Wall::ResetEpisode(SimRandom& rng) {
+  PlaceDoor(rng.Uniform(-kMaxDoor, kMaxDoor));
+  const double side = rng.Uniform() < 0.5 ? -1.0 : 1.0;
+  const auto [x, y] = PointInRoom(rng, side);
+  mjData* d = mutable_data();
+  d->qpos[0] = x;
+  d->qpos[1] = y;
+  return absl::OkStatus();
+}
+
+absl::Status Wall::Advance(std::span<const double> action) {
+  const double velocity[2] = {action[0] * kMaxSpeed, action[1] * kMaxSpeed};
+  return MujocoEnv::Advance(velocity);
+}
+
+std::vector<double> Wall::State() const {
+  const mjData* d = data();
+  return {d->qpos[0], d->qpos[1], d->qvel[0], d->qvel[1], door_};
+}
+
+absl::Status Wall::SetState(std::span<const double> state) {
+  if (absl::Status s = CheckStateSize(state); !s.ok()) return s;
+  if (std::abs(state[4]) > kMaxDoor) {
+    return absl::InvalidArgumentError("wall: state[4] (door) is outside [-1.8, 1.8]");
+  }
+  mjData* d = mutable_data();
+  d->qpos[0] = state[0];
+  d->qpos[1] = state[1];
+  d->qvel[0] = state[2];
+  d->qvel[1] = state[3];
+  PlaceDoor(state[4]);
+  return AfterStateChange();
+}
+
+std::vector<double> Wall::Proprio() const { return {data()->qpos[0], data()->qpos[1]}; }
+
+std::vector<double> Wall::SampleGoalState(uint64_t seed) const {
+  SimRandom rng(seed);
+  const double side = data()->qpos[0] < 0 ? 1.0 : -1.0;
+  const auto [x, y] = PointInRoom(rng, side);
+  return {x, y, 0.0, 0.0, door_};
+}
+
+double Wall::DistanceToGoal(std::span<const double> goal) const {
+  return std::hypot(data()->qpos[0] - goal[0], data()->qpos[1] - goal[1]);
+}
+
+bool Wall::IsSuccess(std::span<const double> goal) const { return DistanceToGoal(goal) < kSuccessRadius; }
+
+}  // namespace sparseplan::sim
