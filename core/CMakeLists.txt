@@ -49,3 +49,6 @@ target_link_libraries(sparseplan_plan PUBLIC sparseplan_model sparseplan_imagine
 # Everything a consumer of the engine needs.
 add_library(sparseplan_core INTERFACE)
 target_link_libraries(sparseplan_core INTERFACE sparseplan_io sparseplan_ops sparseplan_model sparseplan_imagine sparseplan_plan)
+
+# CEM samples are replayed bit for bit by the PyTorch reference: keep mean + sigma * z unfused.
+set_source_files_properties(plan/cem.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

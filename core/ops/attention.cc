@@ -13,8 +13,10 @@ using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 using ConstStrided = Eigen::Map<const RowMatrix, 0, Eigen::OuterStride<>>;
 using Strided = Eigen::Map<RowMatrix, 0, Eigen::OuterStride<>>;
 
+using ScoreMap = Eigen::Map<RowMatrix>;
+
 // Softmax of each row of scores (rows, cols) in place.
-void SoftmaxRows(RowMatrix& scores) {
+void SoftmaxRows(ScoreMap& scores) {
   for (Eigen::Index r = 0; r < scores.rows(); ++r) {
     auto row = scores.row(r).array();
     const float mx = row.maxCoeff();
@@ -24,7 +26,7 @@ void SoftmaxRows(RowMatrix& scores) {
 }
 
 void AttendOneHead(const float* qkv, int64_t ld_qkv, int inner, int head, int dim_head,
-                   const AttentionSample& s, float* out, int64_t ld_out, float* row0_probs, RowMatrix& scores) {
+                   const AttentionSample& s, float* out, int64_t ld_out, float* row0_probs, float* score_buffer) {
   const int S = s.tokens_per_frame;
   const float scale = 1.0f / std::sqrt(static_cast<float>(dim_head));
   const float* base = qkv + s.row_offset * ld_qkv + static_cast<int64_t>(head) * dim_head;
@@ -33,7 +35,7 @@ void AttendOneHead(const float* qkv, int64_t ld_qkv, int inner, int head, int di
     ConstStrided Q(base + static_cast<int64_t>(f) * S * ld_qkv, S, dim_head, Eigen::OuterStride<>(ld_qkv));
     ConstStrided K(base + inner, keys, dim_head, Eigen::OuterStride<>(ld_qkv));
     ConstStrided V(base + 2 * inner, keys, dim_head, Eigen::OuterStride<>(ld_qkv));
-    scores.resize(S, keys);
+    ScoreMap scores(score_buffer, S, keys);
     scores.noalias() = (Q * scale) * K.transpose();
     if (s.groups != nullptr) {
       constexpr float kNegInf = -std::numeric_limits<float>::infinity();
@@ -66,13 +68,17 @@ void FrameCausalAttention(ComputePool& pool, const float* qkv, int heads, int di
     const int64_t b = task / heads;
     const int h = static_cast<int>(task % heads);
     const AttentionSample& s = samples[b];
-    thread_local RowMatrix scores;  // reused scratch: one per thread, sized by the largest frame block
+    // Reused scratch, one per thread, grown to the largest (S, F*S) block seen: reallocating per frame
+    // would page-fault a fresh mapping for every (sample, head, frame).
+    thread_local std::vector<float> scores;
+    const size_t need = static_cast<size_t>(s.tokens_per_frame) * s.frames * s.tokens_per_frame;
+    if (scores.size() < need) scores.resize(need);
     float* probs = nullptr;
     if (row0_probs != nullptr) {
       const int64_t n = static_cast<int64_t>(s.frames) * s.tokens_per_frame;
       probs = row0_probs + (b * heads + h) * n;
     }
-    AttendOneHead(qkv, ld_qkv, inner, h, dim_head, s, out, inner, probs, scores);
+    AttendOneHead(qkv, ld_qkv, inner, h, dim_head, s, out, inner, probs, scores.data());
   });
 }
 
