@@ -166,12 +166,13 @@ absl::StatusOr<std::unique_ptr<ModelBundle>> LoadModelBundleFiles(const ModelCon
   }
   if (!errors.empty()) {
     constexpr size_t kMaxListed = 20;
+    const size_t total = errors.size();
     std::string more;
     if (errors.size() > kMaxListed) {
       more = absl::StrCat("; and ", errors.size() - kMaxListed, " more");
       errors.resize(kMaxListed);
     }
-    return absl::InvalidArgumentError(absl::StrCat(weights_path, ": ", errors.size(), " problem(s): ",
+    return absl::InvalidArgumentError(absl::StrCat(weights_path, ": ", total, " problem(s): ",
                                                    absl::StrJoin(errors, "; "), more));
   }
   return bundle;

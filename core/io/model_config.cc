@@ -169,10 +169,14 @@ absl::StatusOr<ModelConfig> ParseModelConfig(const std::string& json_text) {
       r.Error("encoder.variant", absl::StrCat("unknown '", variant, "' (expected dino_v1 or dinov2)"));
     }
     r.Int(*e, "image_size", "encoder.image_size", &ec.image_size, true);
+    const size_t errors_before_patch = errors.size();
     r.Int(*e, "patch_size", "encoder.patch_size", &ec.patch_size, true);
+    const bool patch_ok = errors.size() == errors_before_patch;
     r.Int(*e, "width", "encoder.width", &ec.width, true);
     r.Int(*e, "depth", "encoder.depth", &ec.depth, true);
+    const size_t errors_before_heads = errors.size();
     r.Int(*e, "heads", "encoder.heads", &ec.heads, true);
+    const bool heads_ok = errors.size() == errors_before_heads;
     r.Int(*e, "mlp_width", "encoder.mlp_width", &ec.mlp_width, true);
     r.Float(*e, "layer_norm_eps", "encoder.layer_norm_eps", &ec.layer_norm_eps, false);
     ec.pos_embed_grid = ec.patch_size > 0 ? ec.image_size / ec.patch_size : 0;
@@ -186,10 +190,10 @@ absl::StatusOr<ModelConfig> ParseModelConfig(const std::string& json_text) {
       ec.pixel_std[i] = stdv[i];
       if (!(stdv[i] > 0)) r.Error(absl::StrCat("encoder.pixel_std[", i, "]"), "must be > 0");
     }
-    if (ec.patch_size > 0 && ec.image_size % ec.patch_size != 0) {
+    if (patch_ok && ec.patch_size > 0 && ec.image_size % ec.patch_size != 0) {
       r.Error("encoder.image_size", absl::StrCat("must be a multiple of patch_size (", ec.patch_size, ")"));
     }
-    if (ec.heads > 0 && ec.width % ec.heads != 0) {
+    if (heads_ok && ec.heads > 0 && ec.width % ec.heads != 0) {
       r.Error("encoder.width", absl::StrCat("must be a multiple of heads (", ec.heads, ")"));
     }
     if (!(ec.layer_norm_eps > 0)) r.Error("encoder.layer_norm_eps", "must be > 0");

@@ -70,7 +70,9 @@ void FrameCausalAttention(ComputePool& pool, const float* qkv, int heads, int di
     const AttentionSample& s = samples[b];
     // Reused scratch, one per thread, grown to the largest (S, F*S) block seen: reallocating per frame
     // would page-fault a fresh mapping for every (sample, head, frame).
-    thread_local std::vector<float> scores;
+    // Aligned, because Eigen's vectorized row sums split by alignment: an unaligned buffer would make the
+    // summation order (and the last bits) depend on which thread ran the task.
+    thread_local std::vector<float, Eigen::aligned_allocator<float>> scores;
     const size_t need = static_cast<size_t>(s.tokens_per_frame) * s.frames * s.tokens_per_frame;
     if (scores.size() < need) scores.resize(need);
     float* probs = nullptr;

@@ -1,1 +1,5 @@
-# tests/plan
+# tests/plan: candidate ranking, the CEM state machine (on analytic costs and on a small random model) and
+# the MPC planner.
+sparseplan_test(plan_ranking_test SOURCES ranking_test.cc LIBS sparseplan_core)
+sparseplan_test(plan_cem_test SOURCES cem_test.cc LIBS sparseplan_core)
+sparseplan_test(plan_mpc_test SOURCES mpc_test.cc LIBS sparseplan_core)
