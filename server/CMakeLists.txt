@@ -1,6 +1,11 @@
 # server/: the planning server. Depends on core/ and proto/, never the reverse.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(OpenSSL REQUIRED)
+find_package(prometheus-cpp CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+# Debian's cpp-httplib is a compiled library: its pkg-config defines (CPPHTTPLIB_OPENSSL_SUPPORT, ...)
+# must reach every file that includes httplib.h, so the target is linked PUBLIC.
+pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_library(sparseplan_server_lib
   status_mapping.cc
@@ -16,6 +21,10 @@ target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_core sparseplan_pr
   opencv_core opencv_imgproc opencv_imgcodecs)
 target_sources(sparseplan_server_lib PRIVATE auth.cc services.cc planning_server.cc)
 target_link_libraries(sparseplan_server_lib PUBLIC gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
+# Metrics and the HTTP listeners (JSON gateway, /metrics and probes).
+target_sources(sparseplan_server_lib PRIVATE metrics.cc metrics_endpoint.cc http_listener.cc json_mapping.cc
+  json_gateway.cc)
+target_link_libraries(sparseplan_server_lib PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
 
 find_package(CLI11 CONFIG REQUIRED)
 add_executable(sparseplan-server server_main.cc)

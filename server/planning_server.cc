@@ -1,14 +1,16 @@
 #include "server/planning_server.h"
 
-#include <cstdio>
-#include <fstream>
-#include <sstream>
-
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string_view>
+
 #include "absl/strings/str_cat.h"
 #include "nlohmann/json.hpp"
+#include "server/metrics_endpoint.h"
 
 namespace sparseplan::server {
 namespace {
@@ -41,6 +43,20 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
         "listen: refusing plaintext on non-loopback address ", options.listen,
         "; configure --tls-cert/--tls-key or pass --allow-insecure-remote"));
   }
+  // Addresses are checked before anything slow (model loads) happens.
+  for (const auto& [flag, address] : {std::pair{"http-listen", &options.http_listen},
+                                      std::pair{"metrics-listen", &options.metrics_listen}}) {
+    std::string host;
+    int port = 0;
+    if (address->empty()) continue;
+    if (absl::Status st = ParseHostPort(*address, flag, &host, &port); !st.ok()) return st;
+  }
+  if (!tls && !options.http_listen.empty() && !IsLoopbackAddress(options.http_listen) &&
+      !options.allow_insecure_remote) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("http-listen: refusing plaintext on non-loopback address ", options.http_listen,
+                     "; configure --tls-cert/--tls-key or pass --allow-insecure-remote"));
+  }
   if (options.tls.require_client_cert && options.tls.client_ca_file.empty()) {
     return absl::InvalidArgumentError("tls: --tls-require-client-cert needs --tls-client-ca");
   }
@@ -48,13 +64,26 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   s->options_ = options;
   s->pool_ = std::make_unique<ComputePool>(options.compute_threads > 0 ? options.compute_threads
                                                                        : ComputePool::DefaultThreads());
+  s->batcher_ = std::make_unique<Batcher>(options.batcher, *s->pool_);
+  s->sessions_ = std::make_unique<SessionStore>(options.sessions);
+  s->metrics_ = std::make_unique<ServerMetrics>();
+  // The probe endpoint comes up before the (possibly slow) model loads: live, not yet ready.
+  if (!options.metrics_listen.empty()) {
+    MetricsEndpointHooks hooks;
+    hooks.scrape = [raw = s.get()] {
+      raw->SampleEngine();
+      return raw->metrics_->Text();
+    };
+    hooks.readiness = [raw = s.get()] { return raw->Readiness(); };
+    auto endpoint = StartMetricsEndpoint(options.metrics_listen, std::move(hooks));
+    if (!endpoint.ok()) return endpoint.status();
+    s->metrics_endpoint_ = std::move(*endpoint);
+  }
   auto models = ModelRepository::Create(options.models, *s->pool_);
   if (!models.ok()) return models.status();
   s->models_ = std::move(*models);
-  s->batcher_ = std::make_unique<Batcher>(options.batcher, *s->pool_);
-  s->sessions_ = std::make_unique<SessionStore>(options.sessions);
   s->core_ = std::make_unique<PlannerCore>(options.planner, *s->models_, *s->batcher_, *s->sessions_, *s->pool_);
-  RpcObserver observer = [raw = s.get()](const RpcRecord& r) { raw->LogRpc(r); };
+  RpcObserver observer = [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "grpc"); };
   s->planner_service_ = std::make_unique<PlannerService>(*s->core_, s->options_.auth, s->draining_, observer);
   s->models_service_ = std::make_unique<ModelsService>(*s->models_, s->options_.auth, observer);
 
@@ -82,6 +111,9 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
+  // gRPC sets SO_REUSEPORT by default: a second server on the same port would start and silently
+  // share its connections. Refuse, like the HTTP listeners.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddListeningPort(options.listen, creds, &s->port_);
   builder.RegisterService(s->planner_service_.get());
   builder.RegisterService(s->models_service_.get());
@@ -91,14 +123,29 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   if (!s->server_ || s->port_ == 0) {
     return absl::UnavailableError(absl::StrCat("listen: cannot bind ", options.listen));
   }
+  if (!options.http_listen.empty()) {
+    HttpListenerOptions http;
+    http.listen = options.http_listen;
+    http.flag = "http-listen";
+    http.tls = options.tls;
+    http.threads = options.http_threads;
+    http.max_body_bytes = static_cast<size_t>(options.max_message_bytes);
+    auto gateway = JsonGateway::Start(http, *s->core_, *s->models_, s->options_.auth, s->draining_,
+                                      [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "http"); });
+    if (!gateway.ok()) return gateway.status();
+    s->gateway_ = std::move(*gateway);
+  }
   s->server_->GetHealthCheckService()->SetServingStatus(true);
   s->server_->GetHealthCheckService()->SetServingStatus("sparseplan.v1.Planner", true);
-  s->sweeper_ = std::thread([raw = s.get()] {
-    while (!raw->stop_sweeper_) {
-      for (int i = 0; i < 10 && !raw->stop_sweeper_; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      raw->sessions_->SweepIdle(absl::Now());
+  s->housekeeping_ = std::thread([raw = s.get()] {
+    // Metrics every 100 ms (batch sizes are interval means: finer is truer), idle sweeps every second.
+    for (int tick = 1; !raw->stop_housekeeping_.WaitForNotificationWithTimeout(absl::Milliseconds(100));
+         ++tick) {
+      raw->SampleEngine();
+      if (tick % 10 == 0) raw->sessions_->SweepIdle(absl::Now());
     }
   });
+  s->serving_ = true;
   return s;
 }
 
@@ -113,35 +160,59 @@ void PlanningServer::Drain() {
     if (drained_) return;
     drained_ = true;
   }
+  terminating_ = true;  // /readyz answers 503 from here on
+  if (server_) server_->GetHealthCheckService()->SetServingStatus(false);
+  if (serving_ && options_.drain_delay > absl::ZeroDuration()) absl::SleepFor(options_.drain_delay);
   draining_ = true;
+  const absl::Time deadline = absl::Now() + options_.drain_grace;
   if (server_) {
-    server_->GetHealthCheckService()->SetServingStatus(false);
     // Unary calls already running finish; streams notice draining_ between messages; after the grace
     // period everything still open is cancelled.
-    server_->Shutdown(std::chrono::system_clock::now() + absl::ToChronoSeconds(options_.drain_grace));
+    server_->Shutdown(absl::ToChronoTime(deadline));
   }
+  // HTTP calls ran alongside; they get what is left of the same grace period.
+  if (gateway_) gateway_->Shutdown(deadline);
   if (batcher_) batcher_->Shutdown();
-  stop_sweeper_ = true;
-  if (sweeper_.joinable()) sweeper_.join();
+  if (!stop_housekeeping_.HasBeenNotified()) stop_housekeeping_.Notify();
+  if (housekeeping_.joinable()) housekeeping_.join();
+  if (metrics_endpoint_) metrics_endpoint_->Stop();
 }
 
 void PlanningServer::Wait() {
   if (server_) server_->Wait();
 }
 
-void PlanningServer::LogRpc(const RpcRecord& r) {
+absl::Status PlanningServer::Readiness() const {
+  if (!serving_) return absl::UnavailableError("starting: loading models");
+  if (terminating_) return absl::UnavailableError("draining: shutting down");
+  if (!models_->HasModels()) return absl::UnavailableError("no model loaded");
+  return absl::OkStatus();
+}
+
+void PlanningServer::SampleEngine() {
+  metrics_->Sample(batcher_->counters(), batcher_->queued_jobs(), sessions_->size());
+}
+
+void PlanningServer::ObserveRpc(const RpcRecord& r, const char* transport) {
+  metrics_->RecordRpc(r);
+  LogRpc(r, transport);
+}
+
+void PlanningServer::LogRpc(const RpcRecord& r, const char* transport) {
   if (!options_.log_requests) return;
   nlohmann::json line = {{"ts", absl::FormatTime(absl::RFC3339_full, absl::Now(), absl::UTCTimeZone())},
                          {"method", r.method},
                          {"peer", r.peer},
                          {"code", absl::StatusCodeToString(r.code)},
                          {"total_ms", r.total_ms}};
+  if (std::string_view(transport) != "grpc") line["transport"] = transport;
   if (!r.session.empty()) line["session"] = r.session;
   if (!r.model.empty()) line["model"] = r.model;
   if (r.queue_ms > 0) line["queue_ms"] = r.queue_ms;
   if (r.imagine_ms > 0) line["imagine_ms"] = r.imagine_ms;
   if (r.drop_ratio >= 0) line["drop_ratio"] = r.drop_ratio;
-  const std::string text = line.dump() + "\n";
+  // Replace, not throw, on invalid UTF-8: session ids and model names come from clients.
+  const std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   absl::MutexLock lock(&log_mu_);
   std::fputs(text.c_str(), stderr);
 }

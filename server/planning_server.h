@@ -1,33 +1,32 @@
 // PlanningServer: assembles the compute pool, model repository, batcher, sessions and the gRPC
-// services (Planner, Models, Health, reflection) behind one listening port, with TLS and drain.
+// services (Planner, Models, Health, reflection) behind one listening port, with TLS and drain; and,
+// when configured, the JSON gateway (the same APIs over HTTP/1.1) and the metrics/probe endpoint.
 #ifndef SPARSEPLAN_SERVER_PLANNING_SERVER_H_
 #define SPARSEPLAN_SERVER_PLANNING_SERVER_H_
+
+#include <grpcpp/grpcpp.h>
 
 #include <atomic>
 #include <memory>
 #include <string>
 #include <thread>
 
-#include <grpcpp/grpcpp.h>
-
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
 #include "server/auth.h"
 #include "server/batcher.h"
+#include "server/http_listener.h"
+#include "server/json_gateway.h"
+#include "server/metrics.h"
 #include "server/model_repository.h"
 #include "server/planner_core.h"
 #include "server/services.h"
 #include "server/session_store.h"
+#include "server/tls_options.h"
 
 namespace sparseplan::server {
-
-struct TlsOptions {
-  std::string cert_file;       // PEM server certificate chain; empty: no TLS
-  std::string key_file;        // PEM private key
-  std::string client_ca_file;  // PEM CA that client certificates must chain to (mutual TLS)
-  bool require_client_cert = false;
-};
 
 struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free port
@@ -37,11 +36,19 @@ struct ServerOptions {
   SessionStoreOptions sessions;
   PlannerCoreOptions planner;
   AuthPolicy auth;
-  TlsOptions tls;
+  TlsOptions tls;                           // for the gRPC port and the JSON gateway alike
   bool allow_insecure_remote = false;       // serve plaintext on a non-loopback address
-  int max_message_bytes = 64 << 20;
+  int max_message_bytes = 64 << 20;         // also the largest JSON gateway request body
   absl::Duration drain_grace = absl::Seconds(10);  // in-flight work may finish within this on drain
+  // On Drain, first stay fully serving this long while readiness (/readyz, gRPC health) already
+  // reports not-ready, so load balancers stop routing here before new calls are refused.
+  absl::Duration drain_delay = absl::ZeroDuration();
   bool log_requests = true;                 // one JSON line per RPC on stderr
+  std::string http_listen;                  // JSON gateway host:port; "" (default): no gateway
+  int http_threads = 16;                    // gateway workers; an open keep-alive connection holds one
+  // /metrics, /healthz, /readyz host:port (plain HTTP, no keys); "" (default): off. The
+  // sparseplan-server binary's flag defaults to 127.0.0.1:9464.
+  std::string metrics_listen;
 };
 
 // True for 127.0.0.0/8, localhost, ::1 (with or without brackets).
@@ -55,8 +62,14 @@ class PlanningServer {
   ~PlanningServer();
 
   int port() const { return port_; }
-  // Graceful drain: health NOT_SERVING, new calls get UNAVAILABLE, streams end with UNAVAILABLE,
-  // in-flight unary calls finish (up to the grace period), then the engine stops. Idempotent.
+  // Bound ports of the JSON gateway and the metrics endpoint; 0 when that listener is off.
+  int http_port() const { return gateway_ ? gateway_->port() : 0; }
+  int metrics_port() const { return metrics_endpoint_ ? metrics_endpoint_->port() : 0; }
+
+  // Graceful drain: health NOT_SERVING and /readyz 503 at once; after drain_delay, new calls get
+  // UNAVAILABLE (HTTP 503), streams end with UNAVAILABLE, in-flight unary calls on both transports
+  // finish (up to the grace period), then the engine and the metrics endpoint stop. Blocks;
+  // idempotent.
   void Drain();
   // Blocks until the server has shut down.
   void Wait();
@@ -64,18 +77,30 @@ class PlanningServer {
   PlannerCore& core() { return *core_; }
   ModelRepository& models() { return *models_; }
   Batcher& batcher() { return *batcher_; }
+  const ServerMetrics& metrics() const { return *metrics_; }
+
+  // OK when serving, not draining and at least one model is loaded; otherwise UNAVAILABLE saying why.
+  absl::Status Readiness() const;
 
  private:
   PlanningServer() = default;
-  void LogRpc(const RpcRecord& record);
+  // One finished call: a metrics record and (unless quiet) a JSON log line; `transport` is "grpc"
+  // or "http" (the log line names it only for http, keeping the gRPC line as it was).
+  void ObserveRpc(const RpcRecord& record, const char* transport);
+  void LogRpc(const RpcRecord& record, const char* transport);
+  // Feeds the batcher counters and session count into the metrics.
+  void SampleEngine();
 
   ServerOptions options_;
   std::unique_ptr<ComputePool> pool_;
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<Batcher> batcher_;
   std::unique_ptr<SessionStore> sessions_;
+  std::unique_ptr<ServerMetrics> metrics_;
   std::unique_ptr<PlannerCore> core_;
-  std::atomic<bool> draining_{false};
+  std::atomic<bool> serving_{false};      // every listener is up
+  std::atomic<bool> terminating_{false};  // Drain has begun: not ready
+  std::atomic<bool> draining_{false};     // new calls are refused
   std::unique_ptr<PlannerService> planner_service_;
   std::unique_ptr<ModelsService> models_service_;
   std::unique_ptr<grpc::Server> server_;
@@ -83,8 +108,10 @@ class PlanningServer {
   absl::Mutex drain_mu_;
   bool drained_ ABSL_GUARDED_BY(drain_mu_) = false;
   absl::Mutex log_mu_;
-  std::thread sweeper_;
-  std::atomic<bool> stop_sweeper_{false};
+  std::thread housekeeping_;  // idle-session sweeps and metrics samples
+  absl::Notification stop_housekeeping_;
+  std::unique_ptr<JsonGateway> gateway_;
+  std::unique_ptr<HttpListener> metrics_endpoint_;
 };
 
 }  // namespace sparseplan::server

@@ -22,6 +22,17 @@ void OnSignal(int) {
   [[maybe_unused]] ssize_t n = write(g_signal_pipe[1], &c, 1);
 }
 
+// Writes the port next to `path` and renames it into place, so a reader never sees a partial file.
+bool WritePortFile(const std::string& path, int port) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << port << "\n";
+    if (!out) return false;
+  }
+  return std::rename(tmp.c_str(), path.c_str()) == 0;
+}
+
 std::vector<std::string> ReadKeyFile(const std::string& path, bool* ok) {
   std::vector<std::string> keys;
   std::ifstream in(path);
@@ -42,10 +53,11 @@ int main(int argc, char** argv) {
 #ifdef SPARSEPLAN_MODELS_DIR
   o.models.default_model_dir = std::string(SPARSEPLAN_MODELS_DIR) + "/default";
 #endif
-  std::string config_path, port_file, api_key_file, admin_key_file;
+  std::string config_path, port_file, http_port_file, metrics_port_file, api_key_file, admin_key_file;
   std::vector<std::string> api_keys, admin_keys;
   bool no_batching = false, no_calibrate = false, quiet = false;
-  double idle_timeout_s = 300, drain_grace_s = 10;
+  double idle_timeout_s = 300, drain_grace_s = 10, drain_delay_s = 0;
+  o.metrics_listen = "127.0.0.1:9464";
 
   // A JSON config supplies defaults; flags given on the command line win. The config's keys are the
   // long flag names without dashes ("listen", "max-batch-rows", ...).
@@ -55,10 +67,24 @@ int main(int argc, char** argv) {
     if (a.rfind("--config=", 0) == 0) config_path = a.substr(9);
   }
 
-  CLI::App app{"sparseplan-server: serves world-model planning (Planner, Models, Health) over gRPC"};
+  CLI::App app{
+      "sparseplan-server: serves world-model planning (Planner, Models, Health) over gRPC, "
+      "optionally as JSON over HTTP, with Prometheus metrics and probes"};
   app.add_option("--config", config_path, "JSON file of option defaults (keys: long flag names)");
   app.add_option("--listen", o.listen, "host:port to serve on (port 0: any free port)");
-  app.add_option("--port-file", port_file, "write the bound port to this file once serving");
+  app.add_option("--port-file", port_file,
+                 "write the bound gRPC port to this file once serving (written last)");
+  app.add_option("--http-listen", o.http_listen,
+                 "host:port of the JSON gateway (\"\": off; TLS as --tls-cert)")
+      ->capture_default_str();
+  app.add_option("--http-port-file", http_port_file, "write the bound JSON gateway port to this file");
+  app.add_option("--http-threads", o.http_threads, "JSON gateway worker threads (one per open connection)")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  app.add_option("--metrics-listen", o.metrics_listen,
+                 "host:port of /metrics, /healthz, /readyz (plain HTTP; \"\": off)")
+      ->capture_default_str();
+  app.add_option("--metrics-port-file", metrics_port_file, "write the bound metrics port to this file");
   app.add_option("--threads", o.compute_threads, "compute threads (0: all cores)")->check(CLI::Range(0, 512));
   app.add_option("--model-repository", o.models.root, "folder of <name>/<version>/ model bundles");
   app.add_option("--default-model", o.models.default_model_dir, "bundle folder served as model 'default'");
@@ -81,6 +107,10 @@ int main(int argc, char** argv) {
   app.add_flag("--allow-insecure-remote", o.allow_insecure_remote, "allow plaintext on a non-loopback address");
   app.add_option("--drain-grace-s", drain_grace_s, "seconds in-flight work may take after SIGTERM")
       ->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--drain-delay-s", drain_delay_s,
+                 "after SIGTERM, seconds to keep serving while reporting not-ready, before draining")
+      ->check(CLI::Range(0.0, 3600.0))
+      ->capture_default_str();
   app.add_option("--max-message-bytes", o.max_message_bytes, "largest request or response")
       ->check(CLI::Range(1 << 16, 1 << 30));
   app.add_flag("--quiet", quiet, "no per-request log lines");
@@ -134,6 +164,15 @@ int main(int argc, char** argv) {
   o.log_requests = !quiet;
   o.sessions.idle_timeout = absl::Seconds(idle_timeout_s);
   o.drain_grace = absl::Seconds(drain_grace_s);
+  o.drain_delay = absl::Seconds(drain_delay_s);
+  if (!http_port_file.empty() && o.http_listen.empty()) {
+    std::cerr << "sparseplan-server: --http-port-file needs --http-listen\n";
+    return 2;
+  }
+  if (!metrics_port_file.empty() && o.metrics_listen.empty()) {
+    std::cerr << "sparseplan-server: --metrics-port-file needs --metrics-listen\n";
+    return 2;
+  }
   for (const std::string& k : api_keys) o.auth.planning_keys.insert(k);
   for (const std::string& k : admin_keys) o.auth.admin_keys.insert(k);
   for (auto [file, set] : {std::pair{&api_key_file, &o.auth.planning_keys}, std::pair{&admin_key_file, &o.auth.admin_keys}}) {
@@ -158,16 +197,27 @@ int main(int argc, char** argv) {
     std::cerr << "sparseplan-server: " << server.status().message() << "\n";
     return server.status().code() == absl::StatusCode::kInvalidArgument ? 2 : 1;
   }
-  std::fprintf(stderr, "sparseplan-server: serving on port %d (%s, batching %s, %d model(s))\n", (*server)->port(),
+  const auto& srv = **server;
+  std::fprintf(stderr, "sparseplan-server: serving on port %d (%s, batching %s, %d model(s))", srv.port(),
                o.tls.cert_file.empty() ? "plaintext" : "TLS", o.batcher.enabled ? "on" : "off",
                static_cast<int>((*server)->models().List().size()));
-  if (!port_file.empty()) {
-    std::ofstream(port_file) << (*server)->port() << "\n";
+  if (srv.http_port() > 0) std::fprintf(stderr, ", JSON gateway on port %d", srv.http_port());
+  if (srv.metrics_port() > 0) std::fprintf(stderr, ", metrics on port %d", srv.metrics_port());
+  std::fprintf(stderr, "\n");
+  // The gRPC port file goes last: once it exists, every listener is up.
+  for (auto [file, port] :
+       {std::pair{&http_port_file, srv.http_port()}, std::pair{&metrics_port_file, srv.metrics_port()},
+        std::pair{&port_file, srv.port()}}) {
+    if (!file->empty() && !WritePortFile(*file, port)) {
+      std::cerr << "sparseplan-server: cannot write port file '" << *file << "'\n";
+      return 1;
+    }
   }
   char c;
   while (read(g_signal_pipe[0], &c, 1) < 0 && errno == EINTR) {
   }
-  std::fprintf(stderr, "sparseplan-server: draining (grace %.1f s)\n", drain_grace_s);
+  std::fprintf(stderr, "sparseplan-server: draining (delay %.1f s, grace %.1f s)\n", drain_delay_s,
+               drain_grace_s);
   (*server)->Drain();
   (*server)->Wait();
   std::fprintf(stderr, "sparseplan-server: stopped\n");
