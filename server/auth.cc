@@ -24,18 +24,20 @@ std::string ExtractApiKey(const std::string& x_api_key, const std::string& autho
 }
 
 absl::Status AuthPolicy::Check(const std::string& presented, Role role) const {
-  const std::set<std::string>& required = role == Role::kAdmin ? admin_keys : planning_keys;
-  if (role == Role::kPlanning && planning_keys.empty() && admin_keys.empty()) return absl::OkStatus();
-  if (role == Role::kAdmin && admin_keys.empty()) return absl::OkStatus();
+  // Open: planning without planning keys; administration only when no key of any kind is configured.
+  if (role == Role::kPlanning && planning_keys.empty()) return absl::OkStatus();
+  if (role == Role::kAdmin && admin_keys.empty() && planning_keys.empty()) return absl::OkStatus();
   if (presented.empty()) {
     return absl::UnauthenticatedError("missing API key: send it in the x-api-key metadata entry");
   }
-  if (Contains(required, presented)) return absl::OkStatus();
-  if (role == Role::kPlanning && Contains(admin_keys, presented)) return absl::OkStatus();
+  if (Contains(admin_keys, presented)) return absl::OkStatus();  // admin keys allow both roles
+  if (role == Role::kPlanning && Contains(planning_keys, presented)) return absl::OkStatus();
+  // A planning key on an admin call: with admin keys configured, known but not allowed; without any,
+  // administration needs a planning key (configuring keys never leaves Load/Unload anonymous).
   if (role == Role::kAdmin && Contains(planning_keys, presented)) {
+    if (admin_keys.empty()) return absl::OkStatus();
     return absl::PermissionDeniedError("this API key may plan but not administer models");
   }
-  (void)required;
   return absl::UnauthenticatedError("unknown API key");
 }
 

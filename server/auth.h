@@ -13,8 +13,10 @@ enum class Role { kPlanning, kAdmin };
 
 // Keys travel in the "x-api-key" metadata entry (or "authorization: Bearer <key>").
 struct AuthPolicy {
-  std::set<std::string> planning_keys;  // empty: planning calls need no key
-  std::set<std::string> admin_keys;     // empty: admin calls need no key; admin keys also allow planning
+  std::set<std::string> planning_keys;  // empty: planning calls need no key (even with admin keys set)
+  // Admin keys also allow planning. Empty: admin calls need a planning key when planning keys are set,
+  // and no key only when neither set is configured (keys never leave Load/Unload anonymous).
+  std::set<std::string> admin_keys;
 
   // OK, UNAUTHENTICATED (no key or unknown key) or PERMISSION_DENIED (a planning key on an admin call).
   // `presented` is the key the caller sent ("" when none).

@@ -35,7 +35,7 @@ absl::Status Batcher::Schedule(RolloutJob job) {
   {
     absl::MutexLock lock(&mu_);
     if (stopping_) return absl::UnavailableError("server is shutting down");
-    if (queued_ >= options_.max_queued_jobs) {
+    if (queued_ >= options_.max_queued_jobs && !job.continuation) {
       ++counters_.jobs_rejected;
       absl::Status st = absl::ResourceExhaustedError(
           absl::StrCat("planner queue is full (", queued_, " jobs); retry later"));
@@ -135,12 +135,13 @@ void Batcher::Loop() {
     for (Queued& q : batch) {
       JobReport report;
       report.queue_seconds = absl::ToDoubleSeconds(now - q.enqueued);
-      if (q.job.cancelled && q.job.cancelled()) {
-        ++cancelled;
-        q.job.done(absl::CancelledError("request cancelled before imagination"), report);
-      } else if (now >= q.job.deadline) {
+      // Deadline first: gRPC also reports a call whose deadline passed as cancelled.
+      if (now >= q.job.deadline) {
         ++expired;
         q.job.done(absl::DeadlineExceededError("deadline expired while queued; no imagination was run"), report);
+      } else if (q.job.cancelled && q.job.cancelled()) {
+        ++cancelled;
+        q.job.done(absl::CancelledError("request cancelled before imagination"), report);
       } else {
         live.push_back(std::move(q));
       }

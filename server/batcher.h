@@ -47,6 +47,9 @@ struct RolloutJob {
   std::string client_id;   // fairness key: session id or peer
   absl::Time deadline = absl::InfiniteFuture();
   std::function<bool()> cancelled;  // optional; polled before compute
+  // A later job of a request whose first job was admitted (e.g. CEM iteration >= 1): never refused for
+  // queue length, so admitted requests complete; the bound then only holds back new requests.
+  bool continuation = false;
   // Called exactly once, on the batcher thread, with OK, DEADLINE_EXCEEDED, CANCELLED or UNAVAILABLE.
   std::function<void(const absl::Status&, const JobReport&)> done;
 };
@@ -57,8 +60,8 @@ class Batcher {
   Batcher(const BatcherOptions& options, ComputePool& pool);
   ~Batcher();  // Shutdown()
 
-  // Queues a job. RESOURCE_EXHAUSTED (with a retry hint) when the queue is full, UNAVAILABLE after
-  // Shutdown. Never blocks on compute.
+  // Queues a job. RESOURCE_EXHAUSTED (with a retry hint) when the queue is full and the job is not a
+  // continuation, UNAVAILABLE after Shutdown. Never blocks on compute.
   absl::Status Schedule(RolloutJob job);
 
   // Stops accepting jobs, finishes the queued ones, joins the engine thread.

@@ -71,6 +71,19 @@ std::string NewSessionId() {
   return absl::StrCat("s-", absl::Hex(rng.Next(), absl::kZeroPad16));
 }
 
+// Work for a caller that has gone (deadline passed, call cancelled) is not started: `stage` says
+// which compute was skipped.
+absl::Status CheckCallLive(const CallContext& call, const char* stage) {
+  // Deadline first: gRPC also reports a call whose deadline passed as cancelled.
+  if (absl::Now() >= call.deadline) {
+    return absl::DeadlineExceededError(absl::StrCat("deadline expired before ", stage, "; nothing was run"));
+  }
+  if (call.cancelled && call.cancelled()) {
+    return absl::CancelledError(absl::StrCat("request cancelled before ", stage));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref) {
   return models.Get(ref.name().empty() ? "default" : ref.name(), ref.version());
 }
@@ -80,7 +93,7 @@ absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& mod
 absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
     const WorldModel& model, const std::vector<const v1::Image*>& images,
     const std::vector<const google::protobuf::RepeatedField<float>*>& proprio, const std::vector<std::string>& fields,
-    TimingsAcc* timings) {
+    const CallContext& call, TimingsAcc* timings) {
   const io::ModelConfig& c = model.config();
   auto t0 = Clock::now();
   std::vector<DecodedImage> decoded;
@@ -94,6 +107,8 @@ absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
     frames[i].proprio = std::move(*p);
   }
   timings->decode += Since(t0);
+  // Everything is validated; the encoder is the first real compute.
+  if (absl::Status st = CheckCallLive(call, "encoding"); !st.ok()) return st;
   t0 = Clock::now();
   std::vector<ImageView> views;
   for (const DecodedImage& d : decoded) views.push_back({d.pixels.data(), d.size, d.size, 3, 0});
@@ -111,7 +126,8 @@ absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
 }
 
 absl::Status PlannerCore::RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
-                                 const CallContext& call, TimingsAcc* timings, int64_t* batched_with) {
+                                 const CallContext& call, bool continuation, TimingsAcc* timings,
+                                 int64_t* batched_with) {
   absl::Notification done;
   absl::Status result;
   JobReport report;
@@ -126,6 +142,8 @@ absl::Status PlannerCore::RunJob(const std::shared_ptr<const HostedModel>& hoste
     report = r;
     done.Notify();
   };
+  job.continuation = continuation;
+  if (absl::Status st = CheckCallLive(call, "imagination"); !st.ok()) return st;
   if (absl::Status st = batcher_.Schedule(std::move(job)); !st.ok()) return st;
   done.WaitForNotification();  // the batcher completes every job it accepted, even when draining
   timings->queue += report.queue_seconds;
@@ -172,7 +190,9 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     im.costs.assign(K, 0.0f);
     RolloutProblem problem{context, K, H, candidates, im.costs.data(), nullptr};
     if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
-    if (absl::Status st = RunJob(hosted, problem, call, timings, &im.batched_with); !st.ok()) return st;
+    if (absl::Status st = RunJob(hosted, problem, call, /*continuation=*/false, timings, &im.batched_with); !st.ok()) {
+      return st;
+    }
     im.predictor_calls = H;
     return im;
   }
@@ -185,7 +205,10 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     if (search.iteration() == 0) {
       if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
     }
-    if (absl::Status st = RunJob(hosted, problem, call, timings, &im.batched_with); !st.ok()) return st;
+    // Admission is decided once per request: later iterations of an admitted search are never
+    // refused for queue length, so admitted work completes.
+    const bool continuation = search.iteration() > 0;
+    if (absl::Status st = RunJob(hosted, problem, call, continuation, timings, &im.batched_with); !st.ok()) return st;
     im.predictor_calls += settings.cem.horizon;
     search.Update(costs);
   }
@@ -196,19 +219,19 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
 
 namespace {
 
-// Validates a one-shot History and returns its observation fields.
-absl::Status CheckHistory(const v1::History& history, int num_hist) {
+// Validates a History's observation count and timesteps; `field` names it ("history", "open.history").
+absl::Status CheckHistory(const v1::History& history, int num_hist, const std::string& field) {
   const int n = history.observations_size();
   if (n < 1 || n > num_hist) {
     return absl::InvalidArgumentError(
-        absl::StrCat("history.observations: ", n, " observations, the model takes 1..", num_hist));
+        absl::StrCat(field, ".observations: ", n, " observations, the model takes 1..", num_hist));
   }
   for (int i = 0; i < n; ++i) {
     if (history.observations(i).timestep() < 0) {
-      return absl::InvalidArgumentError(absl::StrCat("history.observations[", i, "].timestep: must be >= 0"));
+      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must be >= 0"));
     }
     if (i > 0 && history.observations(i).timestep() <= history.observations(i - 1).timestep()) {
-      return absl::InvalidArgumentError(absl::StrCat("history.observations[", i, "].timestep: must increase"));
+      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must increase"));
     }
   }
   return absl::OkStatus();
@@ -225,7 +248,7 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
   const io::ModelConfig& c = model.config();
   auto settings = DecodeSettings(request.settings());
   if (!settings.ok()) return settings.status();
-  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist); !st.ok()) return st;
+  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist, "history"); !st.ok()) return st;
   int K = 0, H = 0;
   auto candidates = DecodeCandidates(model, request.candidates(), options_.limits, &K, &H);
   if (!candidates.ok()) return candidates.status();
@@ -245,7 +268,7 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
   images.push_back(&request.goal().image());
   proprio.push_back(&request.goal().proprio());
   fields.push_back("goal");
-  auto frames = EncodeImages(model, images, proprio, fields, &timings);
+  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
   if (!frames.ok()) return frames.status();
 
   HistoryBuffers h;
@@ -284,7 +307,7 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
   const io::ModelConfig& c = model.config();
   auto settings = DecodeSettings(request.settings());
   if (!settings.ok()) return settings.status();
-  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist); !st.ok()) return st;
+  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist, "history"); !st.ok()) return st;
   const int F0 = request.history().observations_size();
   auto actions = DecodeActions(model, request.history().executed_actions(), static_cast<int64_t>(F0 - 1) * c.frameskip,
                                "history.executed_actions");
@@ -300,7 +323,7 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
   images.push_back(&request.goal().image());
   proprio.push_back(&request.goal().proprio());
   fields.push_back("goal");
-  auto frames = EncodeImages(model, images, proprio, fields, &timings);
+  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
   if (!frames.ok()) return frames.status();
   HistoryBuffers h;
   for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], &h);
@@ -328,7 +351,6 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
 
 absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession& open, const CallContext& call,
                                                            v1::SessionOpened* opened) {
-  (void)call;
   auto hosted = GetModel(models_, open.model());
   if (!hosted.ok()) return hosted.status();
   const WorldModel& model = *(*hosted)->model;
@@ -350,7 +372,7 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   const v1::History& history = open.history();
   const int F0 = history.observations_size();
   if (F0 > 0) {
-    if (absl::Status st = CheckHistory(history, c.predictor.num_hist); !st.ok()) return st;
+    if (absl::Status st = CheckHistory(history, c.predictor.num_hist, "open.history"); !st.ok()) return st;
     for (int i = 1; i < F0; ++i) {
       if (history.observations(i).timestep() - history.observations(i - 1).timestep() != c.frameskip) {
         return absl::InvalidArgumentError(absl::StrCat("open.history.observations[", i,
@@ -371,7 +393,7 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
     fields.push_back(absl::StrCat("open.history.observations[", i, "]"));
   }
   TimingsAcc timings;
-  auto frames = EncodeImages(model, images, proprio, fields, &timings);
+  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
   if (!frames.ok()) return frames.status();
   {
     absl::MutexLock lock(&session->mu);
@@ -446,21 +468,27 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   }
   std::vector<const v1::Image*> images{&obs.image()};
   std::vector<const google::protobuf::RepeatedField<float>*> proprio{&obs.proprio()};
-  auto frames = EncodeImages(model, images, proprio, {"observation"}, &timings);
+  auto frames = EncodeImages(model, images, proprio, {"observation"}, call, &timings);
   if (!frames.ok()) return frames.status();
-  // Only now, with everything validated, does the session change.
-  for (int64_t i = 0; i < n; ++i) {
+  // Only now, with everything validated, does the session change. The new entries are all after the
+  // previous observation, so a failed imagination (overload, deadline) can take them out again and
+  // the client may resend the same observation.
+  // Only the actions a window can still use are kept (a long gap may carry many).
+  const int64_t oldest_useful = t - static_cast<int64_t>(num_hist) * fs;
+  for (int64_t i = std::max<int64_t>(0, oldest_useful - (t - n)); i < n; ++i) {
     const float* row = request.executed_actions().values().data() + i * A;
     session.actions[t - n + i] = std::vector<float>(row, row + A);
   }
   EncodedFrame frame = std::move((*frames)[0]);
   frame.timestep = t;
   session.frames[t] = std::move(frame);
+  const int64_t previous_timestep = session.last_timestep;
   session.last_timestep = t;
-  // Forget what no window can use any more.
-  const int64_t horizon_back = t - static_cast<int64_t>(num_hist) * fs;
-  session.frames.erase(session.frames.begin(), session.frames.lower_bound(horizon_back));
-  session.actions.erase(session.actions.begin(), session.actions.lower_bound(horizon_back));
+  auto undo = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(session.mu) {
+    for (int64_t i = std::max<int64_t>(0, oldest_useful - (t - n)); i < n; ++i) session.actions.erase(t - n + i);
+    session.frames.erase(t);
+    session.last_timestep = previous_timestep;
+  };
 
   // History: frames at t, t - fs, ... while the frame and every action in between are known.
   std::vector<const EncodedFrame*> window{&session.frames[t]};
@@ -498,7 +526,13 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   }
   auto im = Imagine(hosted, h.Context(), s, *session.selector, window.back()->cls_attention,
                     candidates.empty() ? nullptr : candidates.data(), K, H, warm, call, &timings);
-  if (!im.ok()) return im.status();
+  if (!im.ok()) {
+    undo();
+    return im.status();
+  }
+  // Forget what no window can use any more.
+  session.frames.erase(session.frames.begin(), session.frames.lower_bound(oldest_useful));
+  session.actions.erase(session.actions.begin(), session.actions.lower_bound(oldest_useful));
 
   v1::ActionChunkReply reply;
   reply.set_observation_timestep(t);

@@ -72,14 +72,17 @@ class PlannerCore {
   absl::StatusOr<Imagined> Imagine(const std::shared_ptr<const HostedModel>& hosted, RolloutContext context, const DecodedSettings& settings, TokenSelector& selector,
                                    std::span<const float> cls_attention, const float* candidates, int K, int H,
                                    std::span<const float> warm_start, const CallContext& call, TimingsAcc* timings);
-  // Decodes, validates and encodes images with their proprio (one encoder call for all).
+  // Decodes, validates and encodes images with their proprio (one encoder call for all). A caller that
+  // is gone by then (deadline, cancellation) gets its status and the encoder is not run.
   absl::StatusOr<std::vector<EncodedFrame>> EncodeImages(const WorldModel& model,
                                                          const std::vector<const v1::Image*>& images,
                                                          const std::vector<const google::protobuf::RepeatedField<float>*>& proprio,
-                                                         const std::vector<std::string>& fields, TimingsAcc* timings);
-  // One batcher job, waited for.
+                                                         const std::vector<std::string>& fields,
+                                                         const CallContext& call, TimingsAcc* timings);
+  // One batcher job, waited for. `continuation`: a later job of a request the batcher already
+  // admitted (see RolloutJob::continuation).
   absl::Status RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
-                      const CallContext& call, TimingsAcc* timings, int64_t* batched_with);
+                      const CallContext& call, bool continuation, TimingsAcc* timings, int64_t* batched_with);
 
   PlannerCoreOptions options_;
   ModelRepository& models_;

@@ -1,6 +1,8 @@
 #include "server/request_decoder.h"
 
+#include <algorithm>
 #include <cmath>
+#include <string_view>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -9,6 +11,53 @@
 #include "core/model/embedders.h"
 
 namespace sparseplan::server {
+
+bool ReadEncodedImageSize(const std::string& bytes, int* width, int* height) {
+  const auto* b = reinterpret_cast<const unsigned char*>(bytes.data());
+  const size_t n = bytes.size();
+  auto be16 = [&](size_t i) { return (static_cast<uint32_t>(b[i]) << 8) | b[i + 1]; };
+  auto be32 = [&](size_t i) { return (be16(i) << 16) | be16(i + 2); };
+  static constexpr unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (n >= 24 && std::equal(kPng, kPng + 8, b)) {
+    // The first chunk must be IHDR: length, "IHDR", width, height (big-endian).
+    if (std::string_view(bytes.data() + 12, 4) != "IHDR") return false;
+    const uint32_t w = be32(16), h = be32(20);
+    if (w == 0 || h == 0 || w > (1u << 30) || h > (1u << 30)) return false;
+    *width = static_cast<int>(w);
+    *height = static_cast<int>(h);
+    return true;
+  }
+  if (n >= 4 && b[0] == 0xff && b[1] == 0xd8) {
+    // Walk the JPEG segments up to the first start-of-frame marker, which holds the size.
+    size_t i = 2;
+    while (i + 4 <= n) {
+      if (b[i] != 0xff) return false;
+      const unsigned char marker = b[i + 1];
+      if (marker == 0xff) {  // fill byte
+        ++i;
+        continue;
+      }
+      if (marker == 0x01 || (marker >= 0xd0 && marker <= 0xd7)) {  // no length
+        i += 2;
+        continue;
+      }
+      if (marker == 0xd9 || marker == 0xda) return false;  // end of image / scan before any frame
+      const size_t length = be16(i + 2);
+      if (length < 2) return false;
+      const bool sof = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+      if (sof) {
+        if (length < 7 || i + 9 > n) return false;
+        const uint32_t h = be16(i + 5), w = be16(i + 7);
+        if (w == 0 || h == 0) return false;
+        *width = static_cast<int>(w);
+        *height = static_cast<int>(h);
+        return true;
+      }
+      i += 2 + length;
+    }
+  }
+  return false;
+}
 
 absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size, const DecodeLimits& limits,
                                          const std::string& field) {
@@ -21,7 +70,16 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
         return absl::InvalidArgumentError(
             absl::StrCat(field, ".encoded: ", bytes.size(), " bytes exceeds the limit of ", limits.max_image_bytes));
       }
-      // Read the header size before decoding so a small file cannot claim a huge canvas.
+      // Read the header size before decoding so a small file cannot claim a huge canvas (a
+      // decompression bomb allocates and fills it). Only PNG and JPEG reach a decoder at all.
+      int width = 0, height = 0;
+      if (!ReadEncodedImageSize(bytes, &width, &height)) {
+        return absl::InvalidArgumentError(field + ".encoded: not a decodable PNG or JPEG image");
+      }
+      if (width > limits.max_image_side || height > limits.max_image_side) {
+        return absl::InvalidArgumentError(absl::StrCat(field, ".encoded: ", width, "x", height,
+                                                       " exceeds the limit of ", limits.max_image_side, " px a side"));
+      }
       cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
       cv::Mat bgr;
       try {
@@ -48,6 +106,11 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
                                                        " outside 1..", limits.max_image_side));
       }
       const int64_t expected = static_cast<int64_t>(raw.width()) * raw.height() * 3;
+      if (expected > limits.max_image_bytes) {
+        return absl::InvalidArgumentError(absl::StrCat(field, ".raw: ", raw.width(), "x", raw.height(), "x3 = ",
+                                                       expected, " bytes exceeds the limit of ",
+                                                       limits.max_image_bytes));
+      }
       if (static_cast<int64_t>(raw.data().size()) != expected) {
         return absl::InvalidArgumentError(absl::StrCat(field, ".raw.data: ", raw.data().size(), " bytes, ",
                                                        raw.width(), "x", raw.height(), "x3 needs ", expected));

@@ -29,6 +29,10 @@ struct DecodedImage {
   int size = 0;
 };
 
+// Reads the width and height from a PNG (IHDR) or JPEG (first start-of-frame) header without decoding.
+// False for anything else or a malformed header.
+bool ReadEncodedImageSize(const std::string& bytes, int* width, int* height);
+
 // Decodes PNG/JPEG or raw pixels and resizes to `image_size` (area interpolation when shrinking).
 // `field` prefixes error messages ("goal.image: ...").
 absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size, const DecodeLimits& limits,

@@ -131,8 +131,10 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
     *response.mutable_chunk() = std::move(*reply);
     if (!stream->Write(response)) break;
   }
-  // The session stays in the store (a cache) until it idles out, so a quick reconnect may reuse nothing
-  // but the client always resends: nothing is lost if it is gone.
+  // A re-opened session starts only from what the client resends (SessionStore::Add), so nothing of
+  // this one can be reused: free it now rather than holding its frames until the idle timeout (many
+  // short streams would otherwise fill the store and refuse new sessions).
+  core_.Close(**session);
   return done(final_status);
 }
 

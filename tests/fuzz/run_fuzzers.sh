@@ -15,7 +15,7 @@ repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 cd "$repo"
 
 # Each fuzz target <name>_fuzz takes its seeds from tests/fuzz/corpus/<name>/.
-targets=(safetensors)
+targets=(safetensors request)
 
 cmake --preset fuzz >/dev/null
 # Build only the fuzz targets, so unrelated parts of core/ cannot break the fuzz build.

@@ -1,0 +1,65 @@
+# tests/server: integration tests that drive the real sparseplan-server binary on loopback (STYLE.md 11).
+# Each test starts its own server process on 127.0.0.1:0, so ctest may run them in parallel.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+
+# Shared harness: the server process runner and request builders. The binary's path is compiled in.
+add_library(sparseplan_server_testing STATIC server_process.cc request_builders.cc)
+target_include_directories(sparseplan_server_testing PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(sparseplan_server_testing PRIVATE
+  SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
+target_link_libraries(sparseplan_server_testing PUBLIC sparseplan_proto gRPC::grpc++ absl::status absl::statusor
+  absl::strings absl::synchronization opencv_core opencv_imgproc opencv_imgcodecs)
+add_dependencies(sparseplan_server_testing sparseplan-server)
+
+# Client stubs of grpc.reflection.v1alpha (what gRPC 1.51 serves). Only test binaries that do not link
+# grpc++_reflection may hold them: a second registration of reflection.proto aborts at start.
+set(REFLECTION_PROTO /usr/share/grpc-proto/grpc/reflection/v1alpha/reflection.proto)
+set(REFLECTION_GEN ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${REFLECTION_GEN})
+set(REFLECTION_SRCS ${REFLECTION_GEN}/grpc/reflection/v1alpha/reflection.pb.cc
+  ${REFLECTION_GEN}/grpc/reflection/v1alpha/reflection.grpc.pb.cc)
+add_custom_command(
+  OUTPUT ${REFLECTION_SRCS}
+    ${REFLECTION_GEN}/grpc/reflection/v1alpha/reflection.pb.h
+    ${REFLECTION_GEN}/grpc/reflection/v1alpha/reflection.grpc.pb.h
+  COMMAND protobuf::protoc --proto_path=/usr/share/grpc-proto --cpp_out=${REFLECTION_GEN} --grpc_out=${REFLECTION_GEN}
+    --plugin=protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin> ${REFLECTION_PROTO}
+  DEPENDS ${REFLECTION_PROTO}
+  COMMENT "protoc grpc/reflection/v1alpha/reflection.proto (test client)")
+add_library(sparseplan_reflection_client STATIC ${REFLECTION_SRCS})
+target_include_directories(sparseplan_reflection_client PUBLIC ${REFLECTION_GEN})
+target_link_libraries(sparseplan_reflection_client PUBLIC protobuf::libprotobuf gRPC::grpc++)
+target_compile_options(sparseplan_reflection_client PRIVATE -w)
+
+# sparseplan_server_test(NAME SOURCE [LIBS...]): a GoogleTest binary with a time bound and the label.
+function(sparseplan_server_test name source)
+  sparseplan_test(${name} SOURCES ${source} LIBS sparseplan_server_testing ${ARGN} LABELS server)
+  set_tests_properties(${name} PROPERTIES TIMEOUT 120)
+endfunction()
+
+# In process: the batcher's admission and expiry rules on a tiny model.
+sparseplan_test(server_batcher_test SOURCES batcher_test.cc LIBS sparseplan_server_lib LABELS server)
+
+sparseplan_server_test(server_rpc_test rpc_test.cc sparseplan_reflection_client sparseplan_core)
+sparseplan_server_test(server_stream_resume_test stream_resume_test.cc)
+sparseplan_server_test(server_overload_test overload_test.cc)
+sparseplan_server_test(server_security_test security_test.cc sparseplan_core)
+sparseplan_server_test(server_model_reload_test model_reload_test.cc sparseplan_core)
+sparseplan_server_test(server_drain_test drain_test.cc)
+sparseplan_server_test(server_bad_input_test bad_input_test.cc)
+
+# Interoperability: Debian's python3-grpcio against the C++ server, with stubs generated at test time by
+# the system protoc and grpc_python_plugin (python3-grpc-tools bundles a protoc too old for proto3 optional).
+find_program(GRPC_PYTHON_PLUGIN grpc_python_plugin)
+if(GRPC_PYTHON_PLUGIN AND EXISTS /usr/bin/python3)
+  add_test(NAME server_python_interop_test
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_interop_test.py
+      --server $<TARGET_FILE:sparseplan-server>
+      --protoc $<TARGET_FILE:protobuf::protoc>
+      --grpc-python-plugin ${GRPC_PYTHON_PLUGIN}
+      --proto-dir ${PROJECT_SOURCE_DIR}/proto
+      --grpc-proto-dir /usr/share/grpc-proto)
+  set_tests_properties(server_python_interop_test PROPERTIES TIMEOUT 120 LABELS server)
+else()
+  message(STATUS "tests/server: grpc_python_plugin or /usr/bin/python3 missing; skipping server_python_interop_test")
+endif()

@@ -1,0 +1,374 @@
+// Table-driven bad input against the real server: each row mutates a valid Rank, Plan or Stream request
+// and names the status code and a substring of the message (the field and the problem) it must get.
+// After the whole table the server is still healthy and valid requests still succeed.
+#include <functional>
+#include <limits>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "tests/server/request_builders.h"
+#include "tests/server/server_process.h"
+
+namespace sparseplan::testing {
+namespace {
+
+using Code = grpc::StatusCode;
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+enum class Rpc { kRank, kPlan, kStream };
+
+// The requests a row may mutate. Stream rows send `stream` in order (by default: a valid open, then
+// the observation at t = 0), then half-close.
+struct Inputs {
+  v1::RankRequest rank = MakeRankRequest(4, 1);
+  v1::PlanRequest plan = MakePlanRequest(16, 1, 2);
+  std::vector<v1::StreamRequest> stream = DefaultStream();
+
+  static std::vector<v1::StreamRequest> DefaultStream() {
+    v1::StreamRequest open;
+    *open.mutable_open() = MakeOpenSession("bad-input", 16, 1, 2);
+    return {open, MakeStreamObservation(0, 0, 0)};
+  }
+  v1::OpenSession& open() { return *stream[0].mutable_open(); }
+};
+
+struct Row {
+  const char* name;
+  Rpc rpc;
+  std::function<void(Inputs&)> mutate;
+  Code code;
+  const char* message;  // a substring of the status message
+};
+
+std::ostream& operator<<(std::ostream& os, const Row& row) { return os << row.name; }
+
+// CRC-32 (the PNG chunk checksum), so a hand-made header is well formed.
+uint32_t Crc32(const std::string& data) {
+  uint32_t crc = 0xffffffffu;
+  for (unsigned char c : data) {
+    crc ^= c;
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+
+std::string Be32(uint32_t v) {
+  return std::string{static_cast<char>(v >> 24), static_cast<char>(v >> 16), static_cast<char>(v >> 8),
+                     static_cast<char>(v)};
+}
+
+// A PNG that announces a huge canvas and carries almost no data (a decompression-bomb header).
+std::string HugePngHeader(uint32_t side) {
+  std::string ihdr = "IHDR" + Be32(side) + Be32(side) + std::string{8, 2, 0, 0, 0};
+  std::string png = "\x89PNG\r\n\x1a\n";
+  png += Be32(13) + ihdr + Be32(Crc32(ihdr));
+  const std::string idat = std::string("IDAT") + std::string("\x78\x9c\x03\x00\x00\x00\x00\x01", 8);
+  png += Be32(8) + idat + Be32(Crc32(idat));
+  return png;
+}
+
+v1::Observation& Obs(Inputs& in, int i) { return *in.rank.mutable_history()->mutable_observations(i); }
+v1::FloatArray& Candidates(Inputs& in) { return *in.rank.mutable_candidates(); }
+v1::CemSettings& Cem(Inputs& in) { return *in.plan.mutable_settings()->mutable_cem(); }
+v1::StreamObservation& StreamObs(Inputs& in, int i) { return *in.stream[i].mutable_observation(); }
+
+std::vector<Row> Rows() {
+  return {
+      // ---- images ----
+      {"RankGoalImageMissing", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->clear_image(); },
+       Code::INVALID_ARGUMENT, "goal.image: missing"},
+      {"RankObservationImageMissing", Rpc::kRank, [](Inputs& in) { Obs(in, 1).clear_image(); },
+       Code::INVALID_ARGUMENT, "history.observations[1].image: missing"},
+      {"RankUndecodableBytes", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_goal()->mutable_image()->set_encoded("definitely not a PNG"); },
+       Code::INVALID_ARGUMENT, "goal.image.encoded: not a decodable PNG or JPEG"},
+      {"RankTruncatedPng", Rpc::kRank,
+       [](Inputs& in) {
+         std::string png = PngImage(1).encoded();
+         in.rank.mutable_goal()->mutable_image()->set_encoded(png.substr(0, png.size() / 3));
+       },
+       Code::INVALID_ARGUMENT, "goal.image.encoded: not a decodable"},
+      {"RankEmptyEncoded", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->mutable_image()->set_encoded(""); },
+       Code::INVALID_ARGUMENT, "goal.image.encoded: empty"},
+      {"RankOtherImageFormat", Rpc::kRank,
+       [](Inputs& in) {
+         std::vector<uint8_t> bmp;
+         cv::imencode(".bmp", cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)), bmp);
+         in.rank.mutable_goal()->mutable_image()->set_encoded(std::string(bmp.begin(), bmp.end()));
+       },
+       Code::INVALID_ARGUMENT, "goal.image.encoded: not a decodable PNG or JPEG"},
+      {"RankRawSizeMismatch", Rpc::kRank,
+       [](Inputs& in) { Obs(in, 0).mutable_image()->mutable_raw()->mutable_data()->resize(100); },
+       Code::INVALID_ARGUMENT, "history.observations[0].image.raw.data: 100 bytes"},
+      {"RankRawChannels4", Rpc::kRank, [](Inputs& in) { Obs(in, 0).mutable_image()->mutable_raw()->set_channels(4); },
+       Code::INVALID_ARGUMENT, "history.observations[0].image.raw.channels: must be 3, got 4"},
+      {"RankRawOversizeSide", Rpc::kRank,
+       [](Inputs& in) { Obs(in, 2).mutable_image()->mutable_raw()->set_width(5000); }, Code::INVALID_ARGUMENT,
+       "history.observations[2].image.raw: size 5000x64 outside 1..4096"},
+      {"RankRawZeroHeight", Rpc::kRank, [](Inputs& in) { Obs(in, 2).mutable_image()->mutable_raw()->set_height(0); },
+       Code::INVALID_ARGUMENT, "history.observations[2].image.raw: size 64x0"},
+      {"RankEncodedOversizeSide", Rpc::kRank,
+       [](Inputs& in) { *in.rank.mutable_goal()->mutable_image() = PngImage(1, 4100, 2); }, Code::INVALID_ARGUMENT,
+       "goal.image.encoded: 4100x2 exceeds the limit of 4096 px a side"},
+      {"RankDecompressionBombHeader", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_goal()->mutable_image()->set_encoded(HugePngHeader(30000)); },
+       Code::INVALID_ARGUMENT, "goal.image.encoded: 30000x30000 exceeds the limit"},
+      // ---- proprio ----
+      {"RankProprioWrongLength", Rpc::kRank, [](Inputs& in) { Obs(in, 2).mutable_proprio()->RemoveLast(); },
+       Code::INVALID_ARGUMENT, "history.observations[2].proprio: 3 values, the model needs 4"},
+      {"RankProprioNaN", Rpc::kRank, [](Inputs& in) { Obs(in, 0).set_proprio(1, kNaN); }, Code::INVALID_ARGUMENT,
+       "history.observations[0].proprio[1]: not finite"},
+      {"RankGoalProprioInf", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->set_proprio(0, -kInf); },
+       Code::INVALID_ARGUMENT, "goal.proprio[0]: not finite"},
+      // ---- candidates ----
+      {"RankCandidatesMissing", Rpc::kRank, [](Inputs& in) { in.rank.clear_candidates(); }, Code::INVALID_ARGUMENT,
+       "candidates.shape: rank 0, expected 3"},
+      {"RankCandidatesWrongRank", Rpc::kRank,
+       [](Inputs& in) {
+         Candidates(in).clear_shape();
+         Candidates(in).add_shape(4);
+         Candidates(in).add_shape(10);
+       },
+       Code::INVALID_ARGUMENT, "candidates.shape: rank 2, expected 3"},
+      {"RankCandidatesValuesShort", Rpc::kRank, [](Inputs& in) { Candidates(in).mutable_values()->RemoveLast(); },
+       Code::INVALID_ARGUMENT, "candidates.values: 39 values, shape needs 40"},
+      {"RankCandidatesNotMultipleOfFrameskip", Rpc::kRank,
+       [](Inputs& in) {
+         Candidates(in) = MakeCandidates(2, 1, 1);
+         Candidates(in).set_shape(1, 4);
+         Candidates(in).mutable_values()->Truncate(16);
+       },
+       Code::INVALID_ARGUMENT, "candidates.shape[1]: 4 actions per chunk must be a multiple of frameskip 5"},
+      {"RankCandidatesWrongActionDim", Rpc::kRank,
+       [](Inputs& in) {
+         Candidates(in).set_shape(0, 2);
+         Candidates(in).set_shape(2, 4);
+       },
+       Code::INVALID_ARGUMENT, "candidates.shape[2]: 4, the model's action_dim is 2"},
+      {"RankCandidatesNegativeDim", Rpc::kRank, [](Inputs& in) { Candidates(in).set_shape(0, -4); },
+       Code::INVALID_ARGUMENT, "candidates.shape[0]: -4 outside"},
+      {"RankCandidatesNaN", Rpc::kRank, [](Inputs& in) { Candidates(in).set_values(3, kNaN); },
+       Code::INVALID_ARGUMENT, "candidates.values[3]: not finite"},
+      {"RankCandidatesOutOfActionBounds", Rpc::kRank, [](Inputs& in) { Candidates(in).set_values(5, 1.5f); },
+       Code::INVALID_ARGUMENT, "candidates: action 2 dim 1 = 1.5 outside [-1, 1]"},
+      {"RankTooManyCandidates", Rpc::kRank, [](Inputs& in) { Candidates(in) = MakeCandidates(1025, 1, 2); },
+       Code::INVALID_ARGUMENT, "candidates.shape[0]: 1025 candidates exceeds the limit of 1024"},
+      {"RankCandidatesTooLong", Rpc::kRank, [](Inputs& in) { Candidates(in) = MakeCandidates(1, 65, 2); },
+       Code::INVALID_ARGUMENT, "candidates.shape[1]: 325 actions per chunk must be a multiple of frameskip 5 and at most 320"},
+      // ---- history ----
+      {"RankHistoryTooLong", Rpc::kRank, [](Inputs& in) { *in.rank.mutable_history() = MakeHistory(4); },
+       Code::INVALID_ARGUMENT, "history.observations: 4 observations, the model takes 1..3"},
+      {"RankHistoryEmpty", Rpc::kRank, [](Inputs& in) { in.rank.clear_history(); }, Code::INVALID_ARGUMENT,
+       "history.observations: 0 observations"},
+      {"RankHistoryNonIncreasingTimesteps", Rpc::kRank, [](Inputs& in) { Obs(in, 2).set_timestep(5); },
+       Code::INVALID_ARGUMENT, "history.observations[2].timestep: must increase"},
+      {"RankHistoryNegativeTimestep", Rpc::kRank, [](Inputs& in) { Obs(in, 0).set_timestep(-1); },
+       Code::INVALID_ARGUMENT, "history.observations[0].timestep: must be >= 0"},
+      {"RankExecutedActionsWrongRows", Rpc::kRank,
+       [](Inputs& in) { *in.rank.mutable_history()->mutable_executed_actions() = MakeActions(9, 1); },
+       Code::INVALID_ARGUMENT, "history.executed_actions.shape[0]: 9 actions, expected 10"},
+      {"RankExecutedActionsMissing", Rpc::kRank, [](Inputs& in) { in.rank.mutable_history()->clear_executed_actions(); },
+       Code::INVALID_ARGUMENT, "history.executed_actions.shape: rank 0, expected 2"},
+      {"RankExecutedActionsWrongDim", Rpc::kRank,
+       [](Inputs& in) {
+         v1::FloatArray& a = *in.rank.mutable_history()->mutable_executed_actions();
+         a.set_shape(0, 5);
+         a.set_shape(1, 4);
+       },
+       Code::INVALID_ARGUMENT, "history.executed_actions.shape[1]: 4, the model's action_dim is 2"},
+      {"RankExecutedActionsOutOfBounds", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_history()->mutable_executed_actions()->set_values(0, -3.0f); },
+       Code::INVALID_ARGUMENT, "history.executed_actions: action 0 dim 0 = -3 outside"},
+      // ---- settings ----
+      {"RankDropRatioOne", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(1.0f); },
+       Code::INVALID_ARGUMENT, "settings.drop_ratio: 1 outside [0, 1)"},
+      {"RankDropRatioNegative", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(-0.1f); },
+       Code::INVALID_ARGUMENT, "settings.drop_ratio: -0.1 outside [0, 1)"},
+      {"RankDropRatioNaN", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(kNaN); },
+       Code::INVALID_ARGUMENT, "settings.drop_ratio: nan outside"},
+      {"RankDropRatioAndLatencyBudget", Rpc::kRank,
+       [](Inputs& in) {
+         in.rank.mutable_settings()->set_drop_ratio(0.5f);
+         in.rank.mutable_settings()->set_latency_budget_ms(50);
+       },
+       Code::INVALID_ARGUMENT, "settings: set drop_ratio or latency_budget_ms, not both"},
+      {"RankLatencyBudgetZero", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_latency_budget_ms(0); },
+       Code::INVALID_ARGUMENT, "settings.latency_budget_ms: 0 outside (0, 3600000]"},
+      {"RankUnknownSelector", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_selector("psychic"); },
+       Code::INVALID_ARGUMENT, "settings.selector: unknown 'psychic'"},
+      {"RankNegativeAlpha", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_alpha(-1.0f); },
+       Code::INVALID_ARGUMENT, "settings.alpha: -1 outside [0, 1e6]"},
+      // ---- models ----
+      {"RankUnknownModel", Rpc::kRank, [](Inputs& in) { in.rank.mutable_model()->set_name("nope"); }, Code::NOT_FOUND,
+       "model.name: no model 'nope' is loaded"},
+      {"RankUnknownVersion", Rpc::kRank, [](Inputs& in) { in.rank.mutable_model()->set_version("42"); },
+       Code::NOT_FOUND, "model.version: model 'default' has no loaded version '42'"},
+      // ---- CEM (Plan) ----
+      {"PlanCemSamples1", Rpc::kPlan,
+       [](Inputs& in) {
+         Cem(in).set_samples(1);
+         Cem(in).set_topk(1);
+       },
+       Code::INVALID_ARGUMENT, "settings.cem.samples: 1 outside 2..4096"},
+      {"PlanCemTopkAboveSamples", Rpc::kPlan, [](Inputs& in) { Cem(in).set_topk(17); }, Code::INVALID_ARGUMENT,
+       "settings.cem.topk: 17 outside 1..16"},
+      {"PlanCemHorizon65", Rpc::kPlan, [](Inputs& in) { Cem(in).set_horizon(65); }, Code::INVALID_ARGUMENT,
+       "settings.cem.horizon: 65 outside 1..64"},
+      {"PlanCemHorizonNegative", Rpc::kPlan, [](Inputs& in) { Cem(in).set_horizon(-2); }, Code::INVALID_ARGUMENT,
+       "settings.cem.horizon: -2 outside 1..64"},
+      {"PlanCemIterations101", Rpc::kPlan, [](Inputs& in) { Cem(in).set_iterations(101); }, Code::INVALID_ARGUMENT,
+       "settings.cem.iterations: 101 outside 1..100"},
+      {"PlanCemInitSigmaNegative", Rpc::kPlan, [](Inputs& in) { Cem(in).set_init_sigma(-1.0f); },
+       Code::INVALID_ARGUMENT, "settings.cem.init_sigma: -1 outside (0, 100]"},
+      {"PlanCemExecuteStepsAboveHorizon", Rpc::kPlan, [](Inputs& in) { Cem(in).set_execute_steps(3); },
+       Code::INVALID_ARGUMENT, "settings.cem.execute_steps: 3 outside 0..2"},
+      {"PlanGoalImageMissing", Rpc::kPlan, [](Inputs& in) { in.plan.clear_goal(); }, Code::INVALID_ARGUMENT,
+       "goal.image: missing"},
+      {"PlanProprioNaN", Rpc::kPlan,
+       [](Inputs& in) { in.plan.mutable_history()->mutable_observations(1)->set_proprio(3, kNaN); },
+       Code::INVALID_ARGUMENT, "history.observations[1].proprio[3]: not finite"},
+      {"PlanUnknownModel", Rpc::kPlan, [](Inputs& in) { in.plan.mutable_model()->set_name("ghost"); },
+       Code::NOT_FOUND, "model.name: no model 'ghost'"},
+      // ---- Stream ----
+      {"StreamFirstMessageNotOpen", Rpc::kStream, [](Inputs& in) { in.stream.erase(in.stream.begin()); },
+       Code::INVALID_ARGUMENT, "stream: the first message must be open"},
+      {"StreamClosedBeforeOpen", Rpc::kStream, [](Inputs& in) { in.stream.clear(); }, Code::INVALID_ARGUMENT,
+       "stream: closed before the open message"},
+      {"StreamSecondOpen", Rpc::kStream, [](Inputs& in) { in.stream.push_back(in.stream[0]); },
+       Code::INVALID_ARGUMENT, "stream: only observation messages may follow open"},
+      {"StreamChunkSizeTooBig", Rpc::kStream, [](Inputs& in) { in.open().set_chunk_size(11); },
+       Code::INVALID_ARGUMENT, "open.chunk_size: 11 outside 0..10"},
+      {"StreamChunkSizeNegative", Rpc::kStream, [](Inputs& in) { in.open().set_chunk_size(-1); },
+       Code::INVALID_ARGUMENT, "open.chunk_size: -1 outside 0..10"},
+      {"StreamOpenCemHorizon65", Rpc::kStream,
+       [](Inputs& in) { in.open().mutable_settings()->mutable_cem()->set_horizon(65); }, Code::INVALID_ARGUMENT,
+       "settings.cem.horizon: 65 outside 1..64"},
+      {"StreamOpenUnknownModel", Rpc::kStream, [](Inputs& in) { in.open().mutable_model()->set_name("nope"); },
+       Code::NOT_FOUND, "model.name: no model 'nope'"},
+      {"StreamOpenGoalImageMissing", Rpc::kStream, [](Inputs& in) { in.open().mutable_goal()->clear_image(); },
+       Code::INVALID_ARGUMENT, "open.goal.image: missing"},
+      {"StreamOpenSessionIdTooLong", Rpc::kStream, [](Inputs& in) { in.open().set_session_id(std::string(129, 'x')); },
+       Code::INVALID_ARGUMENT, "open.session_id: longer than 128 bytes"},
+      {"StreamOpenHistoryNotFrameskipApart", Rpc::kStream,
+       [](Inputs& in) {
+         *in.open().mutable_history() = MakeHistory(2);
+         in.open().mutable_history()->mutable_observations(1)->set_timestep(3);
+       },
+       Code::INVALID_ARGUMENT, "open.history.observations[1].timestep: frames must be frameskip (5) steps apart"},
+      {"StreamOpenHistoryTooLong", Rpc::kStream, [](Inputs& in) { *in.open().mutable_history() = MakeHistory(4); },
+       Code::INVALID_ARGUMENT, "open.history.observations: 4 observations, the model takes 1..3"},
+      {"StreamOpenHistoryExecutedActionsWrongRows", Rpc::kStream,
+       [](Inputs& in) {
+         *in.open().mutable_history() = MakeHistory(2);
+         *in.open().mutable_history()->mutable_executed_actions() = MakeActions(4, 1);
+       },
+       Code::INVALID_ARGUMENT, "open.history.executed_actions.shape[0]: 4 actions, expected 5"},
+      {"StreamObservationTimestepNotIncreasing", Rpc::kStream,
+       [](Inputs& in) { in.stream.push_back(MakeStreamObservation(0, 0, 1)); }, Code::INVALID_ARGUMENT,
+       "observation.timestep: 0 is not after the session's last observation (0)"},
+      {"StreamObservationNegativeTimestep", Rpc::kStream,
+       [](Inputs& in) { StreamObs(in, 1).mutable_observation()->set_timestep(-5); }, Code::INVALID_ARGUMENT,
+       "observation.timestep: must be >= 0"},
+      {"StreamObservationImageMissing", Rpc::kStream,
+       [](Inputs& in) { StreamObs(in, 1).mutable_observation()->clear_image(); }, Code::INVALID_ARGUMENT,
+       "observation.image: missing"},
+      {"StreamObservationTooManyExecutedActions", Rpc::kStream,
+       [](Inputs& in) { in.stream.push_back(MakeStreamObservation(5, 6, 5)); }, Code::INVALID_ARGUMENT,
+       "observation.executed_actions: 6 actions but only 5 timesteps passed"},
+      {"StreamObservationExecutedActionsNaN", Rpc::kStream,
+       [](Inputs& in) {
+         in.stream.push_back(MakeStreamObservation(5, 5, 5));
+         StreamObs(in, 2).mutable_executed_actions()->set_values(2, kNaN);
+       },
+       Code::INVALID_ARGUMENT, "observation.executed_actions.values[2]: not finite"},
+      {"StreamObservationCandidatesBadShape", Rpc::kStream,
+       [](Inputs& in) {
+         *StreamObs(in, 1).mutable_candidates() = MakeCandidates(2, 1, 3);
+         StreamObs(in, 1).mutable_candidates()->set_shape(1, 3);
+         StreamObs(in, 1).mutable_candidates()->mutable_values()->Truncate(12);
+       },
+       Code::INVALID_ARGUMENT, "candidates.shape[1]: 3 actions per chunk must be a multiple of frameskip"},
+  };
+}
+
+class BadInputTest : public ::testing::TestWithParam<Row> {
+ protected:
+  static void SetUpTestSuite() {
+    auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--quiet"});
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = server->release();
+  }
+  // After every row: the server is healthy and valid Rank, Plan and Stream requests succeed.
+  static void TearDownTestSuite() {
+    if (server_ == nullptr) return;
+    auto channel = Connect(server_->address());
+    EXPECT_EQ(HealthCheck(channel), "SERVING");
+    Inputs valid;
+    EXPECT_TRUE(Call(channel, Rpc::kRank, valid).ok());
+    EXPECT_TRUE(Call(channel, Rpc::kPlan, valid).ok());
+    EXPECT_TRUE(Call(channel, Rpc::kStream, valid).ok());
+    channel.reset();  // an idle connection would hold the drain in gRPC's GOAWAY handshake
+    EXPECT_EQ(server_->Stop(), 0);
+    delete server_;
+    server_ = nullptr;
+  }
+
+  static grpc::Status Call(const std::shared_ptr<grpc::Channel>& channel, Rpc rpc, const Inputs& in) {
+    auto stub = v1::Planner::NewStub(channel);
+    grpc::ClientContext context;
+    SetTimeout(context, 20000);
+    switch (rpc) {
+      case Rpc::kRank: {
+        v1::RankResponse response;
+        return stub->Rank(&context, in.rank, &response);
+      }
+      case Rpc::kPlan: {
+        v1::PlanResponse response;
+        return stub->Plan(&context, in.plan, &response);
+      }
+      case Rpc::kStream: {
+        auto stream = stub->Stream(&context);
+        for (const v1::StreamRequest& r : in.stream) {
+          if (!stream->Write(r)) break;
+        }
+        stream->WritesDone();
+        v1::StreamResponse response;
+        while (stream->Read(&response)) {
+        }
+        return stream->Finish();
+      }
+    }
+    return grpc::Status(grpc::StatusCode::INTERNAL, "unreachable");
+  }
+
+  static ServerProcess* server_;
+};
+ServerProcess* BadInputTest::server_ = nullptr;
+
+TEST_P(BadInputTest, IsRefusedWithTheFieldNamed) {
+  ASSERT_NE(server_, nullptr);
+  const Row& row = GetParam();
+  Inputs inputs;
+  row.mutate(inputs);
+  const grpc::Status st = Call(Connect(server_->address()), row.rpc, inputs);
+  EXPECT_EQ(st.error_code(), row.code) << st.error_message();
+  EXPECT_NE(st.error_message().find(row.message), std::string::npos)
+      << "message: '" << st.error_message() << "'\nexpected to contain: '" << row.message << "'";
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, BadInputTest, ::testing::ValuesIn(Rows()),
+                         [](const ::testing::TestParamInfo<Row>& info) { return std::string(info.param.name); });
+
+TEST(BadInputTableTest, HasAtLeastThirtyRowsWithDistinctNames) {
+  const std::vector<Row> rows = Rows();
+  EXPECT_GE(rows.size(), 30u);
+  std::set<std::string> names;
+  for (const Row& r : rows) names.insert(r.name);
+  EXPECT_EQ(names.size(), rows.size());
+}
+
+}  // namespace
+}  // namespace sparseplan::testing

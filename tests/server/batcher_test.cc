@@ -1,0 +1,142 @@
+// Batcher admission and expiry in process, on a tiny random model: a full queue refuses new requests
+// with a retry hint but never a continuation of an admitted one; jobs whose deadline passed or whose
+// caller cancelled complete without reaching the engine, and an expired deadline is reported as such
+// even when the transport also calls it cancelled.
+#include <memory>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/imagine/token_subset.h"
+#include "core/io/model_bundle.h"
+#include "core/io/model_presets.h"
+#include "server/batcher.h"
+#include "server/status_mapping.h"
+
+namespace sparseplan::server {
+namespace {
+
+io::ModelConfig TinyConfig() {
+  io::ModelConfig c = io::SmallConfig();
+  c.encoder.image_size = 16;
+  c.encoder.patch_size = 8;
+  c.encoder.width = 16;
+  c.encoder.depth = 1;
+  c.encoder.heads = 2;
+  c.encoder.mlp_width = 32;
+  c.encoder.pos_embed_grid = 2;
+  c.predictor.depth = 1;
+  c.predictor.heads = 2;
+  c.predictor.dim_head = 8;
+  c.predictor.mlp_width = 32;
+  return c;
+}
+
+// One valid rolling-out problem (K = 2, H = 1, one history frame of zeros) and its buffers.
+struct Problem {
+  explicit Problem(const WorldModel& model)
+      : visual(static_cast<size_t>(model.num_patches()) * model.config().encoder.width, 0.0f),
+        proprio(model.config().proprio.dim, 0.0f),
+        candidates(2 * model.step_action_dim(), 0.0f),
+        costs(2, -1.0f),
+        subset(FullSubset(model.num_patches())) {}
+  RolloutProblem Get() {
+    RolloutContext ctx;
+    ctx.history_frames = 1;
+    ctx.history_visual = visual.data();
+    ctx.history_proprio = proprio.data();
+    ctx.goal_visual = visual.data();
+    ctx.goal_proprio = proprio.data();
+    ctx.subset = subset.indices;
+    return RolloutProblem{ctx, 2, 1, candidates.data(), costs.data(), nullptr};
+  }
+  std::vector<float> visual, proprio, candidates, costs;
+  TokenSubset subset;
+};
+
+class BatcherTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto model = WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(TinyConfig(), 3)));
+    ASSERT_TRUE(model.ok()) << model.status();
+    auto hosted = std::make_shared<HostedModel>();
+    hosted->name = "tiny";
+    hosted->version = "1";
+    hosted->model = std::move(*model);
+    hosted->cost = std::make_shared<CostModel>(hosted->model->config().predictor.num_hist, 1e-4, 1e-7, 1e-9);
+    hosted_ = hosted;
+  }
+
+  // A job whose completion is recorded in *status.
+  RolloutJob Job(Problem& p, absl::Status* status, bool continuation = false) {
+    RolloutJob job;
+    job.model = hosted_;
+    job.problem = p.Get();
+    job.client_id = "robot";
+    job.continuation = continuation;
+    job.done = [status](const absl::Status& st, const JobReport&) { *status = st; };
+    return job;
+  }
+
+  ComputePool pool_{1};
+  std::shared_ptr<const HostedModel> hosted_;
+};
+
+TEST_F(BatcherTest, FullQueueRefusesNewWorkButNotContinuations) {
+  // A long batching window keeps everything queued until Shutdown runs it.
+  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 1}, pool_);
+  Problem a(*hosted_->model), b(*hosted_->model), c(*hosted_->model);
+  absl::Status sa = absl::UnknownError("pending"), sb = sa, sc = sa;
+  ASSERT_TRUE(batcher.Schedule(Job(a, &sa)).ok());
+  const absl::Status refused = batcher.Schedule(Job(b, &sb));
+  EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(refused.message().find("queue is full"), std::string::npos);
+  const int64_t retry = RetryAfterMs(refused);
+  EXPECT_GE(retry, 10);
+  EXPECT_LE(retry, 10000);
+  EXPECT_TRUE(batcher.Schedule(Job(c, &sc, /*continuation=*/true)).ok());
+  EXPECT_EQ(batcher.queued_jobs(), 2);
+  batcher.Shutdown();  // finishes the queued jobs
+  EXPECT_TRUE(sa.ok()) << sa;
+  EXPECT_TRUE(sc.ok()) << sc;
+  EXPECT_EQ(sb.code(), absl::StatusCode::kUnknown);  // a refused job is never completed
+  EXPECT_GE(a.costs[0], 0.0f);
+  EXPECT_GE(c.costs[1], 0.0f);
+  const Batcher::Counters counters = batcher.counters();
+  EXPECT_EQ(counters.jobs_run, 2);
+  EXPECT_EQ(counters.jobs_rejected, 1);
+  EXPECT_EQ(batcher.Schedule(Job(b, &sb)).code(), absl::StatusCode::kUnavailable);
+}
+
+TEST_F(BatcherTest, ExpiredAndCancelledJobsNeverReachTheEngine) {
+  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 8}, pool_);
+  Problem expired(*hosted_->model), cancelled(*hosted_->model), both(*hosted_->model), live(*hosted_->model);
+  absl::Status s_expired, s_cancelled, s_both, s_live;
+  RolloutJob j = Job(expired, &s_expired);
+  j.deadline = absl::Now() - absl::Seconds(1);
+  ASSERT_TRUE(batcher.Schedule(std::move(j)).ok());
+  j = Job(cancelled, &s_cancelled);
+  j.cancelled = [] { return true; };
+  ASSERT_TRUE(batcher.Schedule(std::move(j)).ok());
+  // gRPC marks a call whose deadline passed as cancelled as well: it is still a deadline.
+  j = Job(both, &s_both);
+  j.deadline = absl::Now() - absl::Seconds(1);
+  j.cancelled = [] { return true; };
+  ASSERT_TRUE(batcher.Schedule(std::move(j)).ok());
+  ASSERT_TRUE(batcher.Schedule(Job(live, &s_live)).ok());
+  batcher.Shutdown();
+  EXPECT_EQ(s_expired.code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_EQ(s_cancelled.code(), absl::StatusCode::kCancelled);
+  EXPECT_EQ(s_both.code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_TRUE(s_live.ok());
+  for (Problem* p : {&expired, &cancelled, &both}) EXPECT_EQ(p->costs[0], -1.0f);  // untouched
+  EXPECT_GE(live.costs[0], 0.0f);
+  const Batcher::Counters counters = batcher.counters();
+  EXPECT_EQ(counters.jobs_expired, 2);
+  EXPECT_EQ(counters.jobs_cancelled, 1);
+  EXPECT_EQ(counters.jobs_run, 1);
+  EXPECT_EQ(counters.engine_calls, 1);
+}
+
+}  // namespace
+}  // namespace sparseplan::server
