@@ -169,6 +169,62 @@ void BM_Rollout(benchmark::State& state, std::string name, std::string scale, do
   if (g_peak_gflops > 0) state.counters["of_peak"] = m.gflops / g_peak_gflops;
 }
 
+// Noise-robust targets: each iteration times the roofline GEMM, the full-token call and the call at
+// `drop`, back to back, so a disturbance hits all three; the medians of the per-iteration ratios are
+// reported (fraction of peak of the full call, time at drop / time at full).
+void BM_PredictorPaired(benchmark::State& state, double drop) {
+  const WorldModel& model = Model("dinowm");
+  const int P = model.num_patches(), D = model.token_width(), F = model.config().predictor.num_hist, B = g_batch;
+  auto make = [&](int S, std::vector<int32_t>* idx, std::vector<PredictorSample>* samples) {
+    *idx = EvenSubset(P, S);
+    samples->clear();
+    for (int b = 0; b < B; ++b) samples->push_back({static_cast<int64_t>(b) * F * S, F, S, idx->data(), nullptr});
+  };
+  const int S_full = P, S_drop = std::max(1, static_cast<int>(std::lround(P * (1.0 - drop))));
+  std::vector<int32_t> idx_full, idx_drop;
+  std::vector<PredictorSample> full, sparse;
+  make(S_full, &idx_full, &full);
+  make(S_drop, &idx_drop, &sparse);
+  Rng rng(7);
+  std::vector<float> input(static_cast<size_t>(B) * F * P * D), tokens(input.size());
+  for (float& v : input) v = static_cast<float>(rng.Normal());
+  io::LinearWeights w{3072, 404, std::vector<float>(3072 * 404, 0.01f), {}};
+  std::vector<float> gx(4704 * 404, 0.5f), gy(4704 * 3072);
+  PredictorScratch scratch;
+  auto time = [](auto&& fn) {
+    auto t0 = std::chrono::steady_clock::now();
+    fn();
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  std::vector<double> frac, ratio, t_full, t_drop, peaks;
+  for (auto _ : state) {
+    const double g = time([&] { Linear(Pool(), gx.data(), 4704, 404, w, gy.data(), 3072); });
+    const double peak = 2.0 * 4704 * 404 * 3072 / g / 1e9;
+    std::memcpy(tokens.data(), input.data(), static_cast<size_t>(B) * F * S_full * D * sizeof(float));
+    const double a = time([&] {
+      model.predictor().Forward(full, tokens.data(), static_cast<int64_t>(B) * F * S_full, scratch, Pool());
+    });
+    std::memcpy(tokens.data(), input.data(), static_cast<size_t>(B) * F * S_drop * D * sizeof(float));
+    const double b = time([&] {
+      model.predictor().Forward(sparse, tokens.data(), static_cast<int64_t>(B) * F * S_drop, scratch, Pool());
+    });
+    const double gflops = model.predictor().SampleFlops(F, S_full) * B / a / 1e9;
+    frac.push_back(gflops / peak);
+    ratio.push_back(b / a);
+    t_full.push_back(a);
+    t_drop.push_back(b);
+    peaks.push_back(peak);
+  }
+  state.counters["full_of_peak"] = Median(frac);
+  state.counters["drop_vs_full"] = Median(ratio);
+  state.counters["full_s"] = Median(t_full);
+  state.counters["drop_s"] = Median(t_drop);
+  state.counters["peak_GFLOP/s"] = Median(peaks);
+  std::printf("paired drop %.1f: %zu iterations, median full-call fraction of peak %.3f (peak %.1f GFLOP/s), "
+              "median time ratio %.3f (full %.3f s, drop %.3f s)\n",
+              drop, frac.size(), Median(frac), Median(peaks), Median(ratio), Median(t_full), Median(t_drop));
+}
+
 void PrintSummary() {
   std::printf("\nSummary (threads %d, predictor batch %d, GEMM peak %.1f GFLOP/s)\n", g_threads, g_batch,
               g_peak_gflops);
@@ -234,6 +290,9 @@ int main(int argc, char** argv) {
           ->Unit(benchmark::kMillisecond);
     }
   }
+  benchmark::RegisterBenchmark("PredictorPaired/dinowm/drop:0.5", BM_PredictorPaired, 0.5)
+      ->Iterations(9)
+      ->Unit(benchmark::kMillisecond);
   for (const char* scale : {"small", "dinowm"}) {
     if (std::string(scale) == "dinowm" && !rollout) continue;
     for (double d : {0.0, 0.5}) {

@@ -1,14 +1,62 @@
 #!/usr/bin/env bash
-# Sets up a fresh machine, builds sparseplan and runs the main job.
-# Until the planning server lands, the main job is the engine demo: a small random-weight world model
-# ranks candidate action chunks with sparse imagination and runs one MPC-CEM step, printing the
-# ranking and the per-stage timings.
+# The main job: a planning server and a simulated robot.
 #
-# Usage: bash scripts/demo.sh [extra flags for `sparseplan-engine demo`]
+# Sets up the machine (scripts/setup.sh), builds sparseplan-server and sparseplan-robot, starts the server
+# with the embedded default model on a free loopback port, runs the robot on PointMaze for a few episodes
+# (Planner.Stream in the SmolVLA async pattern, server-side CEM with small settings), prints the per-episode
+# lines and the summary, and stops the server cleanly (SIGTERM, then wait).
+#
+# The embedded default model has random weights until a trained one is committed, so the planner does not
+# steer toward the goal yet: expect low success rates. Latency, underruns and the drop ratio are real.
+#
+# Usage: bash scripts/demo.sh [extra sparseplan-robot flags, e.g. --episodes 5 --proposals expert --json]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 bash scripts/setup.sh
 cmake --preset release >/dev/null
-cmake --build --preset release -j "$(nproc)" --target sparseplan-engine
-./build/release/tools/sparseplan-engine demo "$@"
+cmake --build --preset release -j "$(nproc)" --target sparseplan-server sparseplan-robot
+
+bin=build/release
+work="$(mktemp -d)"
+server_pid=""
+cleanup() {
+  if [ -n "$server_pid" ] && kill -0 "$server_pid" 2>/dev/null; then
+    kill -TERM "$server_pid" 2>/dev/null || true
+    wait "$server_pid" 2>/dev/null || true
+  fi
+  rm -rf "$work"
+}
+trap cleanup EXIT
+
+# --quiet: no per-request log lines; metrics on any free port (the default 9464 may be taken).
+"$bin/server/sparseplan-server" --listen 127.0.0.1:0 --port-file "$work/port" --metrics-listen 127.0.0.1:0 \
+  --quiet 2>"$work/server.log" &
+server_pid=$!
+for _ in $(seq 600); do
+  [ -s "$work/port" ] && break
+  if ! kill -0 "$server_pid" 2>/dev/null; then
+    echo "demo: the server exited during startup:" >&2
+    cat "$work/server.log" >&2
+    exit 1
+  fi
+  sleep 0.1
+done
+if [ ! -s "$work/port" ]; then
+  echo "demo: the server did not start within 60 s:" >&2
+  cat "$work/server.log" >&2
+  exit 1
+fi
+port="$(cat "$work/port")"
+sed 's/^/  /' "$work/server.log"
+
+# 3 episodes of 100 actions at PointMaze's 20 Hz; CEM: horizon 5, 30 samples, top 5, 3 iterations.
+status=0
+"$bin/client/sparseplan-robot" --target "127.0.0.1:$port" --env pointmaze --episodes 3 --steps 100 \
+  --horizon 5 --samples 30 --topk 5 --iterations 3 "$@" || status=$?
+
+kill -TERM "$server_pid"
+wait "$server_pid" || true
+server_pid=""
+sed 's/^/  /' "$work/server.log" | tail -n 2
+exit "$status"

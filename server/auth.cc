@@ -28,7 +28,7 @@ absl::Status AuthPolicy::Check(const std::string& presented, Role role) const {
   if (role == Role::kPlanning && planning_keys.empty()) return absl::OkStatus();
   if (role == Role::kAdmin && admin_keys.empty() && planning_keys.empty()) return absl::OkStatus();
   if (presented.empty()) {
-    return absl::UnauthenticatedError("missing API key: send it in the x-api-key metadata entry");
+    return absl::UnauthenticatedError("missing API key: send it as x-api-key (gRPC metadata or HTTP header)");
   }
   if (Contains(admin_keys, presented)) return absl::OkStatus();  // admin keys allow both roles
   if (role == Role::kPlanning && Contains(planning_keys, presented)) return absl::OkStatus();

@@ -113,7 +113,10 @@ absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
   std::vector<ImageView> views;
   for (const DecodedImage& d : decoded) views.push_back({d.pixels.data(), d.size, d.size, 3, 0});
   EncoderOutput out;
-  if (absl::Status st = model.encoder().Encode(views, pool_, &out); !st.ok()) return st;
+  // Encoding runs on the request's own thread (a one-thread pool runs inline), so frames of different
+  // requests encode concurrently instead of queueing behind each other and the batcher on the shared pool.
+  ComputePool inline_pool(1);
+  if (absl::Status st = model.encoder().Encode(views, inline_pool, &out); !st.ok()) return st;
   const int P = c.num_patches(), E = c.encoder.width, heads = c.encoder.heads;
   for (size_t i = 0; i < frames.size(); ++i) {
     frames[i].visual.assign(out.patch_tokens.begin() + i * P * E, out.patch_tokens.begin() + (i + 1) * P * E);

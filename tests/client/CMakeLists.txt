@@ -1,0 +1,23 @@
+# tests/client: the client library and the robot programs. Unit tests run the async loop on a fake
+# clock and transport; the end-to-end tests drive the real sparseplan-server and sparseplan-robot /
+# sparseplan binaries on loopback (each starts its own server on 127.0.0.1:0, so they run in parallel).
+sparseplan_test(client_action_queue_test SOURCES action_queue_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_async_robot_test SOURCES async_robot_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_planner_client_test SOURCES planner_client_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_proposal_source_test SOURCES proposal_source_test.cc LIBS sparseplan_client_sim LABELS client)
+sparseplan_test(client_float_array_json_test SOURCES float_array_json_test.cc LIBS sparseplan_client LABELS client)
+
+# End-to-end: the binaries' paths are compiled in ($SPARSEPLAN_{SERVER,ROBOT,CLI}_BINARY override them).
+add_library(sparseplan_client_e2e STATIC child_process.cc)
+target_include_directories(sparseplan_client_e2e PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_client_e2e PUBLIC absl::status absl::statusor absl::strings)
+target_compile_definitions(sparseplan_client_e2e PRIVATE
+  SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>"
+  SPARSEPLAN_ROBOT_BINARY="$<TARGET_FILE:sparseplan-robot>"
+  SPARSEPLAN_CLI_BINARY="$<TARGET_FILE:sparseplan>")
+add_dependencies(sparseplan_client_e2e sparseplan-server sparseplan-robot sparseplan)
+sparseplan_test(client_robot_e2e_test SOURCES robot_e2e_test.cc
+  LIBS sparseplan_client_e2e nlohmann_json::nlohmann_json LABELS client e2e)
+sparseplan_test(client_cli_e2e_test SOURCES cli_e2e_test.cc
+  LIBS sparseplan_client_e2e sparseplan_client nlohmann_json::nlohmann_json LABELS client e2e)
+set_tests_properties(client_robot_e2e_test client_cli_e2e_test PROPERTIES TIMEOUT 180)
