@@ -43,23 +43,8 @@ void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, 
   c->set_candidate_index(index);
 }
 
-// Contiguous history buffers for a RolloutContext.
-struct HistoryBuffers {
-  std::vector<float> visual, proprio, actions, goal_visual, goal_proprio;
-  int frames = 0;
-  RolloutContext Context() const {
-    RolloutContext c;
-    c.history_frames = frames;
-    c.history_visual = visual.data();
-    c.history_proprio = proprio.data();
-    c.history_actions = actions.empty() ? nullptr : actions.data();
-    c.goal_visual = goal_visual.data();
-    c.goal_proprio = goal_proprio.data();
-    return c;
-  }
-};
 
-void AppendFrame(const EncodedFrame& f, HistoryBuffers* h) {
+void AppendFrame(const EncodedFrame& f, ContextBuffers* h) {
   h->visual.insert(h->visual.end(), f.visual.begin(), f.visual.end());
   h->proprio.insert(h->proprio.end(), f.proprio.begin(), f.proprio.end());
   ++h->frames;
@@ -242,6 +227,33 @@ absl::Status CheckHistory(const v1::History& history, int num_hist, const std::s
 
 }  // namespace
 
+absl::Status PlannerCore::EncodeOneShot(const WorldModel& model, const v1::History& history, const v1::Goal& goal,
+                                        const CallContext& call, TimingsAcc* timings, ContextBuffers* out) {
+  const int F0 = history.observations_size();
+  auto actions = DecodeActions(model, history.executed_actions(),
+                               static_cast<int64_t>(F0 - 1) * model.config().frameskip, "history.executed_actions");
+  if (!actions.ok()) return actions.status();
+  std::vector<const v1::Image*> images;
+  std::vector<const google::protobuf::RepeatedField<float>*> proprio;
+  std::vector<std::string> fields;
+  for (int i = 0; i < F0; ++i) {
+    images.push_back(&history.observations(i).image());
+    proprio.push_back(&history.observations(i).proprio());
+    fields.push_back(absl::StrCat("history.observations[", i, "]"));
+  }
+  images.push_back(&goal.image());
+  proprio.push_back(&goal.proprio());
+  fields.push_back("goal");
+  auto frames = EncodeImages(model, images, proprio, fields, call, timings);
+  if (!frames.ok()) return frames.status();
+  for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], out);
+  out->actions = std::move(*actions);
+  out->goal_visual = std::move((*frames)[F0].visual);
+  out->goal_proprio = std::move((*frames)[F0].proprio);
+  out->last_cls_attention = std::move((*frames)[F0 - 1].cls_attention);
+  return absl::OkStatus();
+}
+
 absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& request, const CallContext& call) {
   const auto start = Clock::now();
   TimingsAcc timings;
@@ -256,32 +268,11 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
   auto candidates = DecodeCandidates(model, request.candidates(), options_.limits, &K, &H);
   if (!candidates.ok()) return candidates.status();
   const int F0 = request.history().observations_size();
-  auto actions = DecodeActions(model, request.history().executed_actions(), static_cast<int64_t>(F0 - 1) * c.frameskip,
-                               "history.executed_actions");
-  if (!actions.ok()) return actions.status();
-
-  std::vector<const v1::Image*> images;
-  std::vector<const google::protobuf::RepeatedField<float>*> proprio;
-  std::vector<std::string> fields;
-  for (int i = 0; i < F0; ++i) {
-    images.push_back(&request.history().observations(i).image());
-    proprio.push_back(&request.history().observations(i).proprio());
-    fields.push_back(absl::StrCat("history.observations[", i, "]"));
-  }
-  images.push_back(&request.goal().image());
-  proprio.push_back(&request.goal().proprio());
-  fields.push_back("goal");
-  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
-  if (!frames.ok()) return frames.status();
-
-  HistoryBuffers h;
-  for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], &h);
-  h.actions = std::move(*actions);
-  h.goal_visual = (*frames)[F0].visual;
-  h.goal_proprio = (*frames)[F0].proprio;
+  ContextBuffers h;
+  if (absl::Status st = EncodeOneShot(model, request.history(), request.goal(), call, &timings, &h); !st.ok()) return st;
   TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
-  auto im = Imagine(*hosted, h.Context(), *settings, selector, (*frames)[F0 - 1].cls_attention, candidates->data(), K,
-                    H, {}, call, &timings);
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, candidates->data(), K, H, {}, call,
+                    &timings);
   if (!im.ok()) return im.status();
 
   v1::RankResponse response;
@@ -312,30 +303,10 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
   if (!settings.ok()) return settings.status();
   if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist, "history"); !st.ok()) return st;
   const int F0 = request.history().observations_size();
-  auto actions = DecodeActions(model, request.history().executed_actions(), static_cast<int64_t>(F0 - 1) * c.frameskip,
-                               "history.executed_actions");
-  if (!actions.ok()) return actions.status();
-  std::vector<const v1::Image*> images;
-  std::vector<const google::protobuf::RepeatedField<float>*> proprio;
-  std::vector<std::string> fields;
-  for (int i = 0; i < F0; ++i) {
-    images.push_back(&request.history().observations(i).image());
-    proprio.push_back(&request.history().observations(i).proprio());
-    fields.push_back(absl::StrCat("history.observations[", i, "]"));
-  }
-  images.push_back(&request.goal().image());
-  proprio.push_back(&request.goal().proprio());
-  fields.push_back("goal");
-  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
-  if (!frames.ok()) return frames.status();
-  HistoryBuffers h;
-  for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], &h);
-  h.actions = std::move(*actions);
-  h.goal_visual = (*frames)[F0].visual;
-  h.goal_proprio = (*frames)[F0].proprio;
+  ContextBuffers h;
+  if (absl::Status st = EncodeOneShot(model, request.history(), request.goal(), call, &timings, &h); !st.ok()) return st;
   TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
-  auto im = Imagine(*hosted, h.Context(), *settings, selector, (*frames)[F0 - 1].cls_attention, nullptr, 0, 0, {}, call,
-                    &timings);
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, nullptr, 0, 0, {}, call, &timings);
   if (!im.ok()) return im.status();
 
   v1::PlanResponse response;
@@ -505,7 +476,7 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     window.push_back(&it->second);
   }
   std::reverse(window.begin(), window.end());
-  HistoryBuffers h;
+  ContextBuffers h;
   for (const EncodedFrame* f : window) AppendFrame(*f, &h);
   for (size_t i = 0; i + 1 < window.size(); ++i) {
     for (int64_t s = window[i]->timestep; s < window[i]->timestep + fs; ++s) {

@@ -47,6 +47,29 @@ struct Imagined {
   int64_t batched_with = 0;
 };
 
+// Contiguous engine inputs of one request: the history window and the goal (normalized, encoded).
+struct ContextBuffers {
+  std::vector<float> visual;              // (F0, P, E)
+  std::vector<float> proprio;             // (F0, Pd)
+  std::vector<float> actions;             // (F0 - 1, fs*A) normalized executed actions
+  std::vector<float> goal_visual;         // (P, E)
+  std::vector<float> goal_proprio;        // (Pd)
+  std::vector<float> last_cls_attention;  // (P) of the newest frame, for the attention selector
+  int frames = 0;                         // F0
+
+  // A view over these buffers (the subset is filled in by the planner). REQUIRES: *this outlives it.
+  RolloutContext Context() const {
+    RolloutContext c;
+    c.history_frames = frames;
+    c.history_visual = visual.data();
+    c.history_proprio = proprio.data();
+    c.history_actions = actions.empty() ? nullptr : actions.data();
+    c.goal_visual = goal_visual.data();
+    c.goal_proprio = goal_proprio.data();
+    return c;
+  }
+};
+
 // Thread-safe; each call blocks its caller until the answer is ready.
 class PlannerCore {
  public:
@@ -79,6 +102,9 @@ class PlannerCore {
                                                          const std::vector<const google::protobuf::RepeatedField<float>*>& proprio,
                                                          const std::vector<std::string>& fields,
                                                          const CallContext& call, TimingsAcc* timings);
+  // Decodes and encodes a one-shot request's history and goal into *out (Rank and Plan).
+  absl::Status EncodeOneShot(const WorldModel& model, const v1::History& history, const v1::Goal& goal,
+                             const CallContext& call, TimingsAcc* timings, ContextBuffers* out);
   // One batcher job, waited for. `continuation`: a later job of a request the batcher already
   // admitted (see RolloutJob::continuation).
   absl::Status RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,

@@ -37,14 +37,16 @@ std::string PresentedKey(const grpc::ServerContext& context) {
   return ExtractApiKey(Metadata(context, "x-api-key"), Metadata(context, "authorization"));
 }
 
-grpc::Status PlannerService::Rank(grpc::ServerContext* context, const v1::RankRequest* request,
-                                  v1::RankResponse* response) {
+// The shared shape of Rank and Plan: auth, drain check, the core handler, the log record, the status.
+template <typename Request, typename Response, typename Handler>
+grpc::Status PlannerService::Unary(const char* method, grpc::ServerContext* context, const Request& request,
+                                   Response* response, Handler handler) {
   const auto t0 = Clock::now();
-  RpcRecord rec{"Rank", context->peer(), request->session_id(), request->model().name(), absl::StatusCode::kOk};
+  RpcRecord rec{method, context->peer(), request.session_id(), request.model().name(), absl::StatusCode::kOk};
   absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning);
   if (st.ok() && draining_) st = absl::UnavailableError("server is draining; retry on another replica");
   if (st.ok()) {
-    auto result = core_.Rank(*request, MakeCall(context));
+    auto result = handler(request, MakeCall(context));
     if (result.ok()) {
       *response = std::move(*result);
       rec.queue_ms = response->timings().queue_ms();
@@ -60,27 +62,16 @@ grpc::Status PlannerService::Rank(grpc::ServerContext* context, const v1::RankRe
   return Finish(context, st);
 }
 
+grpc::Status PlannerService::Rank(grpc::ServerContext* context, const v1::RankRequest* request,
+                                  v1::RankResponse* response) {
+  return Unary("Rank", context, *request, response,
+               [this](const v1::RankRequest& r, const CallContext& call) { return core_.Rank(r, call); });
+}
+
 grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
                                   v1::PlanResponse* response) {
-  const auto t0 = Clock::now();
-  RpcRecord rec{"Plan", context->peer(), request->session_id(), request->model().name(), absl::StatusCode::kOk};
-  absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning);
-  if (st.ok() && draining_) st = absl::UnavailableError("server is draining; retry on another replica");
-  if (st.ok()) {
-    auto result = core_.Plan(*request, MakeCall(context));
-    if (result.ok()) {
-      *response = std::move(*result);
-      rec.queue_ms = response->timings().queue_ms();
-      rec.imagine_ms = response->timings().imagine_ms();
-      rec.drop_ratio = response->imagination().drop_ratio();
-    } else {
-      st = result.status();
-    }
-  }
-  rec.code = st.code();
-  rec.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-  if (observer_) observer_(rec);
-  return Finish(context, st);
+  return Unary("Plan", context, *request, response,
+               [this](const v1::PlanRequest& r, const CallContext& call) { return core_.Plan(r, call); });
 }
 
 grpc::Status PlannerService::Stream(grpc::ServerContext* context,

@@ -34,6 +34,10 @@ class PlannerService final : public v1::Planner::Service {
                       grpc::ServerReaderWriter<v1::StreamResponse, v1::StreamRequest>* stream) override;
 
  private:
+  template <typename Request, typename Response, typename Handler>
+  grpc::Status Unary(const char* method, grpc::ServerContext* context, const Request& request, Response* response,
+                     Handler handler);
+
   PlannerCore& core_;
   const AuthPolicy& auth_;
   const std::atomic<bool>& draining_;
