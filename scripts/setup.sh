@@ -7,12 +7,12 @@ set -euo pipefail
 
 PACKAGES=(
   # toolchain
-  build-essential cmake ninja-build pkg-config git ca-certificates
+  build-essential cmake ninja-build pkg-config git ca-certificates openssl curl
   clang-14 libclang-rt-14-dev
   # engine
   libeigen3-dev nlohmann-json3-dev libabsl-dev
   # service
-  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev libcurl4-openssl-dev
   libcpp-httplib-dev prometheus-cpp-dev grpc-proto
   # images, simulation, rendering
   libopencv-dev libmujoco-dev libqhull-dev libosmesa6-dev libgl-dev
