@@ -225,6 +225,23 @@ absl::Status CheckHistory(const v1::History& history, int num_hist, const std::s
   return absl::OkStatus();
 }
 
+// The model, settings and history check shared by the one-shot calls (Rank, Plan), in that order.
+struct ResolvedOneShot {
+  std::shared_ptr<const HostedModel> hosted;
+  DecodedSettings settings;
+};
+
+absl::StatusOr<ResolvedOneShot> ResolveOneShot(ModelRepository& models, const v1::ModelRef& ref,
+                                               const v1::PlanningSettings& settings, const v1::History& history) {
+  auto hosted = GetModel(models, ref);
+  if (!hosted.ok()) return hosted.status();
+  auto decoded = DecodeSettings(settings);
+  if (!decoded.ok()) return decoded.status();
+  const int num_hist = (*hosted)->model->config().predictor.num_hist;
+  if (absl::Status st = CheckHistory(history, num_hist, "history"); !st.ok()) return st;
+  return ResolvedOneShot{std::move(*hosted), std::move(*decoded)};
+}
+
 }  // namespace
 
 absl::Status PlannerCore::EncodeOneShot(const WorldModel& model, const v1::History& history, const v1::Goal& goal,
@@ -257,13 +274,12 @@ absl::Status PlannerCore::EncodeOneShot(const WorldModel& model, const v1::Histo
 absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& request, const CallContext& call) {
   const auto start = Clock::now();
   TimingsAcc timings;
-  auto hosted = GetModel(models_, request.model());
-  if (!hosted.ok()) return hosted.status();
+  auto resolved = ResolveOneShot(models_, request.model(), request.settings(), request.history());
+  if (!resolved.ok()) return resolved.status();
+  const std::shared_ptr<const HostedModel>* hosted = &resolved->hosted;
+  const DecodedSettings* settings = &resolved->settings;
   const WorldModel& model = *(*hosted)->model;
   const io::ModelConfig& c = model.config();
-  auto settings = DecodeSettings(request.settings());
-  if (!settings.ok()) return settings.status();
-  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist, "history"); !st.ok()) return st;
   int K = 0, H = 0;
   auto candidates = DecodeCandidates(model, request.candidates(), options_.limits, &K, &H);
   if (!candidates.ok()) return candidates.status();
@@ -295,13 +311,12 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
 absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& request, const CallContext& call) {
   const auto start = Clock::now();
   TimingsAcc timings;
-  auto hosted = GetModel(models_, request.model());
-  if (!hosted.ok()) return hosted.status();
+  auto resolved = ResolveOneShot(models_, request.model(), request.settings(), request.history());
+  if (!resolved.ok()) return resolved.status();
+  const std::shared_ptr<const HostedModel>* hosted = &resolved->hosted;
+  const DecodedSettings* settings = &resolved->settings;
   const WorldModel& model = *(*hosted)->model;
   const io::ModelConfig& c = model.config();
-  auto settings = DecodeSettings(request.settings());
-  if (!settings.ok()) return settings.status();
-  if (absl::Status st = CheckHistory(request.history(), c.predictor.num_hist, "history"); !st.ok()) return st;
   const int F0 = request.history().observations_size();
   ContextBuffers h;
   if (absl::Status st = EncodeOneShot(model, request.history(), request.goal(), call, &timings, &h); !st.ok()) return st;
