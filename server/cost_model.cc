@@ -28,12 +28,13 @@ void Features(const RolloutShape& s, int num_hist, double* rows, double* pairs) 
 
 double TimeRollout(const WorldModel& model, ComputePool& pool, int keep, int candidates) {
   const io::ModelConfig& c = model.config();
-  const int P = model.num_patches(), E = c.encoder.width, H = 3, fsA = model.step_action_dim();
+  // T visual tokens per frame: P patches, or the one CLS token of a CLS-token model.
+  const int T = model.predictor_tokens(), E = c.encoder.width, H = 3, fsA = model.step_action_dim();
   Rng rng(11);
-  std::vector<float> visual(static_cast<size_t>(P) * E), proprio(c.proprio.dim, 0.0f);
+  std::vector<float> visual(static_cast<size_t>(T) * E), proprio(c.proprio.dim, 0.0f);
   for (float& v : visual) v = static_cast<float>(rng.Normal());
   std::vector<float> cand(static_cast<size_t>(candidates) * H * fsA, 0.1f), costs(candidates);
-  TokenSubset subset = RandomSubset(P, keep, rng);
+  TokenSubset subset = RandomSubset(T, keep, rng);
   RolloutContext ctx{1, visual.data(), proprio.data(), nullptr, visual.data(), proprio.data(), subset.indices, -1};
   RolloutProblem problem{ctx, candidates, H, cand.data(), costs.data(), nullptr};
   RolloutScratch scratch;
@@ -51,14 +52,32 @@ double TimeRollout(const WorldModel& model, ComputePool& pool, int keep, int can
 }  // namespace
 
 CostModel CostModel::Calibrate(const WorldModel& model, ComputePool& pool) {
-  const int P = model.num_patches(), num_hist = model.config().predictor.num_hist;
+  const int P = model.num_patches(), T = model.predictor_tokens(), num_hist = model.config().predictor.num_hist;
   // Enough candidates for stable timing at small scale, few enough to be quick at DINO-WM scale.
   const int candidates = std::clamp(static_cast<int>(2000000 / (static_cast<double>(P) * P * 6)), 1, 16);
   const double ratios[] = {0.0, 0.5, 0.8};
+  if (T < 3) {
+    // A CLS-token model (T = 1) or a tiny grid: too few tokens to vary by dropping, so the batch is
+    // varied instead, over as many rows as the patch-token calibration would time. Rows and attention
+    // pairs are then proportional, so the fit is time = c0 + c_rows * rows (pair cost folded in).
+    const int full = std::max(1, candidates * P / T);
+    Eigen::MatrixXd A(3, 2);
+    Eigen::VectorXd b(3);
+    for (int i = 0; i < 3; ++i) {
+      const int k = std::max(1, static_cast<int>(full * (1.0 - ratios[i])));
+      RolloutShape shape{k, 3, T, 1};
+      double rows, pairs;
+      Features(shape, num_hist, &rows, &pairs);
+      A.row(i) << 1.0, rows;
+      b(i) = TimeRollout(model, pool, T, k);
+    }
+    Eigen::Vector2d x = A.colPivHouseholderQr().solve(b);
+    return CostModel(num_hist, std::max(0.0, x(0)), std::max(1e-12, x(1)), 0.0);
+  }
   Eigen::MatrixXd A(3, 3);
   Eigen::VectorXd b(3);
   for (int i = 0; i < 3; ++i) {
-    const int keep = KeptCount(P, static_cast<float>(ratios[i]));
+    const int keep = KeptCount(T, static_cast<float>(ratios[i]));
     RolloutShape shape{candidates, 3, keep, 1};
     double rows, pairs;
     Features(shape, num_hist, &rows, &pairs);

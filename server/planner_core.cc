@@ -24,11 +24,13 @@ void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings
   out->set_total_ms(Since(start) * 1e3);
 }
 
-void FillReport(const Imagined& im, const DecodedSettings& s, int P, v1::ImaginationReport* out) {
+// tokens_total is T, the model's tokens per frame (P patches, or 1 for a CLS-token model); the selector
+// is the one that chose the subset ("full" on a CLS-token model, whatever the request asked for).
+void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out) {
   out->set_drop_ratio(im.subset.drop_ratio());
   out->set_tokens_kept(im.subset.size());
-  out->set_tokens_total(P);
-  out->set_selector(SelectorKindName(s.selector));
+  out->set_tokens_total(T);
+  out->set_selector(SelectorKindName(im.single_token ? SelectorKind::kFull : s.selector));
   out->set_chosen_by_budget(im.chosen_by_budget);
   out->set_predictor_calls(im.predictor_calls);
   out->set_batched_with(im.batched_with);
@@ -102,9 +104,11 @@ absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
   // requests encode concurrently instead of queueing behind each other and the batcher on the shared pool.
   ComputePool inline_pool(1);
   if (absl::Status st = model.encoder().Encode(views, inline_pool, &out); !st.ok()) return st;
-  const int P = c.num_patches(), E = c.encoder.width, heads = c.encoder.heads;
+  // The visual tokens the model runs on: P patch tokens, or the CLS token of a CLS-token model.
+  const int P = c.num_patches(), T = c.predictor_tokens(), E = c.encoder.width, heads = c.encoder.heads;
   for (size_t i = 0; i < frames.size(); ++i) {
-    frames[i].visual.assign(out.patch_tokens.begin() + i * P * E, out.patch_tokens.begin() + (i + 1) * P * E);
+    const float* visual = model.PredictorVisual(out, static_cast<int>(i));
+    frames[i].visual.assign(visual, visual + static_cast<size_t>(T) * E);
     frames[i].cls_attention.assign(P, 0.0f);
     for (int h = 0; h < heads; ++h)
       for (int p = 0; p < P; ++p) frames[i].cls_attention[p] += out.cls_attention[(i * heads + h) * P + p] / heads;
@@ -146,12 +150,16 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
                                               int H, std::span<const float> warm_start, const CallContext& call,
                                               TimingsAcc* timings) {
   const WorldModel& model = *hosted->model;
-  const int P = model.num_patches();
+  const int T = model.predictor_tokens();  // tokens per frame: subsets and the budget's kept counts are of T
   Imagined im;
   float drop = static_cast<float>(options_.default_drop_ratio);
   if (settings.has_drop_ratio) drop = settings.drop_ratio;
   if (settings.selector == SelectorKind::kFull) drop = 0.0f;
-  if (settings.has_budget && settings.selector != SelectorKind::kFull) {
+  // A CLS-token model has one token per frame: a requested drop ratio or latency budget is clamped to
+  // the full (one-token) subset and the report says so (drop ratio 0, 1 of 1 token, selector "full",
+  // not chosen by budget). docs/BUNDLE.md, "CLS-token models".
+  im.single_token = model.cls_tokens();
+  if (settings.has_budget && settings.selector != SelectorKind::kFull && !im.single_token) {
     // The smallest drop ratio whose predicted time (queue ahead + our jobs) fits the budget; when none
     // does, the sparsest: imagination degrades before work is rejected.
     const int jobs = candidates ? 1 : settings.cem.iterations;
@@ -160,7 +168,7 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     drop = 0.9f;
     for (int step = 0; step <= 9; ++step) {
       const float d = step / 10.0f;
-      const double predicted = queue + jobs * hosted->cost->PredictSeconds({k, h, KeptCount(P, d), context.history_frames});
+      const double predicted = queue + jobs * hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
       if (predicted * 1e3 <= settings.latency_budget_ms) {
         drop = d;
         break;
@@ -168,9 +176,13 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     }
     im.chosen_by_budget = true;
   }
-  auto subset = selector.Select(drop, cls_attention);
-  if (!subset.ok()) return subset.status();
-  im.subset = std::move(*subset);
+  if (im.single_token) {
+    im.subset = FullSubset(1);
+  } else {
+    auto subset = selector.Select(drop, cls_attention);
+    if (!subset.ok()) return subset.status();
+    im.subset = std::move(*subset);
+  }
   context.subset = im.subset.indices;
   context.alpha = settings.alpha;
 
@@ -302,7 +314,7 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
   const float* best = request.candidates().values().data() + static_cast<int64_t>(order[0]) * rows * c.action.dim;
   SetChunk(request.history().observations(F0 - 1).timestep(), best, rows, c.action.dim, im->costs[order[0]], order[0],
            response.mutable_best());
-  FillReport(*im, *settings, model.num_patches(), response.mutable_imagination());
+  FillReport(*im, *settings, model.predictor_tokens(), response.mutable_imagination());
   response.set_model_version((*hosted)->version);
   FillTimings(timings, start, response.mutable_timings());
   return response;
@@ -332,7 +344,7 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
   SetChunk(request.history().observations(F0 - 1).timestep(), raw.data(), rows, c.action.dim, im->best_costs.back(), -1,
            response.mutable_chunk());
   for (float v : im->best_costs) response.add_iteration_best_costs(v);
-  FillReport(*im, *settings, model.num_patches(), response.mutable_imagination());
+  FillReport(*im, *settings, model.predictor_tokens(), response.mutable_imagination());
   response.set_model_version((*hosted)->version);
   FillTimings(timings, start, response.mutable_timings());
   return response;
@@ -538,7 +550,7 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     DenormalizeVectors(c.action, im->plan.data(), static_cast<int64_t>(raw.size()), raw.data());
     SetChunk(t, raw.data(), rows, A, im->best_costs.back(), -1, reply.mutable_chunk());
   }
-  FillReport(*im, s, model.num_patches(), reply.mutable_imagination());
+  FillReport(*im, s, model.predictor_tokens(), reply.mutable_imagination());
   FillTimings(timings, start, reply.mutable_timings());
   return reply;
 }

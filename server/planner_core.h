@@ -42,6 +42,7 @@ struct Imagined {
   std::vector<float> plan;         // CEM: (H, fs*A) normalized mean
   std::vector<float> best_costs;   // CEM: per iteration
   TokenSubset subset;
+  bool single_token = false;       // a CLS-token model: the subset is its one token, no selector ran
   bool chosen_by_budget = false;
   int64_t predictor_calls = 0;
   int64_t batched_with = 0;
@@ -49,10 +50,10 @@ struct Imagined {
 
 // Contiguous engine inputs of one request: the history window and the goal (normalized, encoded).
 struct ContextBuffers {
-  std::vector<float> visual;              // (F0, P, E)
+  std::vector<float> visual;              // (F0, T, E), T = model.predictor_tokens() (P, or 1 for cls)
   std::vector<float> proprio;             // (F0, Pd)
   std::vector<float> actions;             // (F0 - 1, fs*A) normalized executed actions
-  std::vector<float> goal_visual;         // (P, E)
+  std::vector<float> goal_visual;         // (T, E)
   std::vector<float> goal_proprio;        // (Pd)
   std::vector<float> last_cls_attention;  // (P) of the newest frame, for the attention selector
   int frames = 0;                         // F0

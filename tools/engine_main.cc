@@ -3,8 +3,10 @@
 //   sparseplan-engine demo [--preset small] [--bundle DIR] [--candidates 16] [--drop-ratio 0.5] ...
 //       imagines K random candidate chunks from a synthetic observation, ranks them against a goal,
 //       runs one MPC-CEM step, and prints the ranking and where the time went.
-//   sparseplan-engine make-bundle --preset small --out DIR [--seed 1]
-//       writes a random-weight bundle (model.json + weights.safetensors).
+//   sparseplan-engine make-bundle --preset small --out DIR [--seed 1] [--visual-tokens patch|cls]
+//                                 [--pos-embedding spatiotemporal|frame]
+//       writes a random-weight bundle (model.json + weights.safetensors); --visual-tokens cls makes a
+//       CLS-token baseline model (the predictor runs on the encoder's CLS token only).
 //   sparseplan-engine inspect DIR
 //       loads and validates a bundle and prints its architecture.
 #include <chrono>
@@ -29,6 +31,7 @@ namespace {
 struct DemoFlags {
   std::string preset = "small";
   std::string bundle;
+  std::string visual_tokens = "patch";  // for --preset models: patch or cls
   int candidates = 16;
   int horizon = 5;
   float drop_ratio = 0.5f;
@@ -45,10 +48,13 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 }
 
 absl::StatusOr<std::unique_ptr<WorldModel>> LoadOrMake(const std::string& bundle_dir, const std::string& preset,
-                                                       uint64_t seed) {
+                                                       const std::string& visual_tokens, uint64_t seed) {
   if (!bundle_dir.empty()) return WorldModel::Load(bundle_dir);
   auto config = io::PresetConfig(preset);
   if (!config.ok()) return config.status();
+  auto tokens = io::ParseVisualTokens(visual_tokens);
+  if (!tokens.ok()) return tokens.status();
+  config->predictor.visual_tokens = *tokens;
   return WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(*config, seed)));
 }
 
@@ -79,7 +85,7 @@ void PrintTimes(const char* title, const StageTimes& t, double total) {
 }
 
 int RunDemo(const DemoFlags& f) {
-  auto model_or = LoadOrMake(f.bundle, f.preset, f.seed);
+  auto model_or = LoadOrMake(f.bundle, f.preset, f.visual_tokens, f.seed);
   if (!model_or.ok()) {
     std::cerr << "sparseplan-engine: " << model_or.status().message() << "\n";
     return 1;
@@ -87,7 +93,8 @@ int RunDemo(const DemoFlags& f) {
   const WorldModel& model = **model_or;
   const io::ModelConfig& c = model.config();
   ComputePool pool(f.threads > 0 ? f.threads : ComputePool::DefaultThreads());
-  const int size = c.encoder.image_size, P = c.num_patches(), fsA = c.step_action_dim();
+  // P encoder patches; T visual tokens per frame in the world model (P, or 1 for a CLS-token model).
+  const int size = c.encoder.image_size, P = c.num_patches(), T = c.predictor_tokens(), fsA = c.step_action_dim();
 
   // Encode the current observation and the goal.
   std::vector<uint8_t> obs = SyntheticFrame(size, 0.25f, 0.3f), goal = SyntheticFrame(size, 0.7f, 0.65f);
@@ -105,16 +112,17 @@ int RunDemo(const DemoFlags& f) {
 
   Rng rng(f.seed);
   TokenSelector selector(SelectorKind::kRandom, c.encoder.grid(), f.seed);
-  auto subset = selector.Select(f.drop_ratio);
+  absl::StatusOr<TokenSubset> subset = FullSubset(1);  // a CLS-token model: one token, nothing to drop
+  if (!c.cls_tokens()) subset = selector.Select(f.drop_ratio);
   if (!subset.ok()) {
     std::cerr << "sparseplan-engine: " << subset.status().message() << "\n";
     return 2;
   }
   RolloutContext ctx;
   ctx.history_frames = 1;
-  ctx.history_visual = enc.patch_tokens.data();
+  ctx.history_visual = model.PredictorVisual(enc, 0);
   ctx.history_proprio = proprio.data();
-  ctx.goal_visual = enc.patch_tokens.data() + static_cast<size_t>(P) * E;
+  ctx.goal_visual = model.PredictorVisual(enc, 1);
   ctx.goal_proprio = goal_proprio.data();
   ctx.subset = subset->indices;
 
@@ -132,6 +140,8 @@ int RunDemo(const DemoFlags& f) {
 
   nlohmann::json out = {{"model", c.name},
                         {"patches", P},
+                        {"visual_tokens", io::VisualTokensName(c.predictor.visual_tokens)},
+                        {"tokens_per_frame", T},
                         {"kept_tokens", subset->size()},
                         {"drop_ratio", subset->drop_ratio()},
                         {"threads", pool.num_threads()},
@@ -140,11 +150,12 @@ int RunDemo(const DemoFlags& f) {
                  {"order", ranked->order}, {"costs", ranked->costs}, {"stages", TimesJson(ranked->stats.times)}};
 
   if (!f.json) {
-    std::printf("model %s: P=%d patches, E=%d, D=%d, predictor depth %d, %d heads x %d; %d threads\n", c.name.c_str(),
-                P, E, c.token_width(), c.predictor.depth, c.predictor.heads, c.predictor.dim_head, pool.num_threads());
+    std::printf("model %s: P=%d patches, %s tokens (T=%d), E=%d, D=%d, predictor depth %d, %d heads x %d; %d threads\n",
+                c.name.c_str(), P, io::VisualTokensName(c.predictor.visual_tokens), T, E, c.token_width(),
+                c.predictor.depth, c.predictor.heads, c.predictor.dim_head, pool.num_threads());
     std::printf("encoded 2 frames (%dx%d) in %.4f s\n", size, size, encode_s);
     std::printf("ranked %d candidates x %d steps on %d of %d tokens (drop %.2f) in %.4f s\n", f.candidates, f.horizon,
-                subset->size(), P, subset->drop_ratio(), rank_s);
+                subset->size(), T, subset->drop_ratio(), rank_s);
     std::printf("  rank  candidate  cost\n");
     for (size_t i = 0; i < ranked->order.size() && i < 10; ++i) {
       std::printf("  %4zu  %9d  %.6f\n", i + 1, ranked->order[i], ranked->costs[ranked->order[i]]);
@@ -199,10 +210,26 @@ int RunDemo(const DemoFlags& f) {
   return 0;
 }
 
-int RunMakeBundle(const std::string& preset, const std::string& out_dir, uint64_t seed) {
+int RunMakeBundle(const std::string& preset, const std::string& out_dir, uint64_t seed,
+                  const std::string& visual_tokens, const std::string& pos_embedding) {
   auto config = io::PresetConfig(preset);
   if (!config.ok()) {
     std::cerr << "sparseplan-engine: " << config.status().message() << "\n";
+    return 2;
+  }
+  auto tokens = io::ParseVisualTokens(visual_tokens);
+  if (!tokens.ok()) {
+    std::cerr << "sparseplan-engine: --visual-tokens: unknown '" << visual_tokens << "' (expected patch or cls)\n";
+    return 2;
+  }
+  config->predictor.visual_tokens = *tokens;
+  if (pos_embedding == "frame") {
+    config->predictor.pos_embedding = io::PosEmbedding::kFrame;
+  } else if (pos_embedding == "spatiotemporal") {
+    config->predictor.pos_embedding = io::PosEmbedding::kSpatioTemporal;
+  } else if (!pos_embedding.empty()) {
+    std::cerr << "sparseplan-engine: --pos-embedding: unknown '" << pos_embedding
+              << "' (expected spatiotemporal or frame)\n";
     return 2;
   }
   auto bundle = io::MakeRandomModelBundle(*config, seed);
@@ -210,8 +237,8 @@ int RunMakeBundle(const std::string& preset, const std::string& out_dir, uint64_
     std::cerr << "sparseplan-engine: " << st.message() << "\n";
     return 1;
   }
-  std::printf("wrote %s (%s, random weights, seed %llu)\n", out_dir.c_str(), preset.c_str(),
-              static_cast<unsigned long long>(seed));
+  std::printf("wrote %s (%s, %s tokens, random weights, seed %llu)\n", out_dir.c_str(), preset.c_str(),
+              io::VisualTokensName(config->predictor.visual_tokens), static_cast<unsigned long long>(seed));
   return 0;
 }
 
@@ -237,6 +264,7 @@ int main(int argc, char** argv) {
   CLI::App* demo_cmd = app.add_subcommand("demo", "rank random candidate chunks and run one MPC-CEM step");
   demo_cmd->add_option("--preset", demo.preset, "architecture when no --bundle is given (small, dinowm)");
   demo_cmd->add_option("--bundle", demo.bundle, "load this model bundle folder instead of random weights");
+  demo_cmd->add_option("--visual-tokens", demo.visual_tokens, "without --bundle: patch or cls tokens");
   demo_cmd->add_option("--candidates", demo.candidates, "K candidate chunks to rank")->check(CLI::Range(1, 4096));
   demo_cmd->add_option("--horizon", demo.horizon, "H planned steps per chunk")->check(CLI::Range(1, 64));
   demo_cmd->add_option("--drop-ratio", demo.drop_ratio, "fraction of patch tokens dropped")->check(CLI::Range(0.0, 0.99));
@@ -255,6 +283,11 @@ int main(int argc, char** argv) {
   make_cmd->add_option("--preset", preset, "architecture (small, dinowm)");
   make_cmd->add_option("--out", out_dir, "output folder")->required();
   make_cmd->add_option("--seed", seed, "weight seed");
+  std::string visual_tokens = "patch", pos_embedding;
+  make_cmd->add_option("--visual-tokens", visual_tokens,
+                       "world-model tokens: patch (P patch tokens per frame) or cls (the CLS-token baseline)");
+  make_cmd->add_option("--pos-embedding", pos_embedding,
+                       "predictor positional embedding: spatiotemporal or frame (default: the preset's)");
 
   std::string inspect_dir;
   CLI::App* inspect_cmd = app.add_subcommand("inspect", "validate a bundle and print its model.json");
@@ -262,7 +295,7 @@ int main(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
   if (*demo_cmd) return sparseplan::RunDemo(demo);
-  if (*make_cmd) return sparseplan::RunMakeBundle(preset, out_dir, seed);
+  if (*make_cmd) return sparseplan::RunMakeBundle(preset, out_dir, seed, visual_tokens, pos_embedding);
   if (*inspect_cmd) return sparseplan::RunInspect(inspect_dir);
   return 2;
 }

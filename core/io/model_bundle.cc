@@ -79,11 +79,10 @@ std::vector<TensorSlot> BindSlots(const ModelConfig& c, ModelWeights* w) {
   norm("encoder.norm", &ew.norm, E);
 
   const PredictorConfig& pc = c.predictor;
-  const int D = c.token_width(), P = c.num_patches();
+  const int D = c.token_width();
   PredictorWeights& pw = w->predictor;
-  const int64_t pos_rows =
-      pc.pos_embedding == PosEmbedding::kSpatioTemporal ? static_cast<int64_t>(pc.num_hist) * P : pc.num_hist;
-  add("predictor.pos_embedding", {1, pos_rows, D}, &pw.pos_embedding);
+  // num_hist * T rows (spatiotemporal; T = P patch tokens or 1 CLS token) or num_hist rows (frame).
+  add("predictor.pos_embedding", {1, c.pos_embedding_rows(), D}, &pw.pos_embedding);
   pw.layers.resize(pc.depth);
   for (int i = 0; i < pc.depth; ++i) {
     const std::string l = absl::StrCat("predictor.transformer.layers.", i);
@@ -103,6 +102,29 @@ std::vector<TensorSlot> BindSlots(const ModelConfig& c, ModelWeights* w) {
   linear("proprio_encoder.patch_embed", &w->proprio_encoder, c.proprio.emb_dim, c.proprio.dim, true,
          {c.proprio.emb_dim, c.proprio.dim, 1});
   return slots;
+}
+
+// Why predictor.pos_embedding has the wrong row count, in terms of the config fields that set it.
+std::string PosEmbeddingHint(const ModelConfig& c, const std::vector<int64_t>& stored) {
+  const PredictorConfig& pc = c.predictor;
+  const bool spatial = pc.pos_embedding == PosEmbedding::kSpatioTemporal;
+  std::string hint = absl::StrCat(" (predictor.visual_tokens '", VisualTokensName(pc.visual_tokens),
+                                  "' with predictor.pos_embedding '", spatial ? "spatiotemporal" : "frame", "': ");
+  if (spatial) {
+    absl::StrAppend(&hint, "num_hist ", pc.num_hist, " x ", c.predictor_tokens(),
+                    c.cls_tokens() ? " CLS token" : " patches", " = ", c.pos_embedding_rows(), " rows");
+  } else {
+    absl::StrAppend(&hint, "num_hist = ", pc.num_hist, " rows");
+  }
+  if (stored.size() == 3 && stored[2] == c.token_width() && spatial) {
+    const int64_t rows = stored[1], P = c.num_patches();
+    if (c.cls_tokens() && rows == static_cast<int64_t>(pc.num_hist) * P) {
+      absl::StrAppend(&hint, "; the stored rows fit patch tokens: is this a patch-token model (\"patch\")?");
+    } else if (!c.cls_tokens() && rows == pc.num_hist && P != 1) {
+      absl::StrAppend(&hint, "; the stored rows fit one token per frame: is this a CLS-token model (\"cls\")?");
+    }
+  }
+  return hint + ")";
 }
 
 bool IsIgnorable(const std::string& name) {
@@ -143,7 +165,9 @@ absl::StatusOr<std::unique_ptr<ModelBundle>> LoadModelBundleFiles(const ModelCon
     used.insert(slot.name);
     if (view->shape != slot.shape) {
       errors.push_back(absl::StrCat(slot.name, ": shape ", ShapeString(view->shape), " but the config needs ",
-                                    ShapeString(slot.shape)));
+                                    ShapeString(slot.shape),
+                                    slot.name == "predictor.pos_embedding" ? PosEmbeddingHint(config, view->shape)
+                                                                           : std::string()));
       continue;
     }
     if (view->dtype != DType::kF32 && view->dtype != DType::kF16 && view->dtype != DType::kBF16) {

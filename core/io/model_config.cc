@@ -138,6 +138,15 @@ void ReadVectorInput(FieldReader& r, const json& obj, const std::string& name, b
 
 }  // namespace
 
+absl::StatusOr<VisualTokens> ParseVisualTokens(const std::string& name) {
+  if (name == "patch") return VisualTokens::kPatch;
+  if (name == "cls") return VisualTokens::kCls;
+  return absl::InvalidArgumentError(
+      absl::StrCat("predictor.visual_tokens: unknown '", name, "' (expected patch or cls)"));
+}
+
+const char* VisualTokensName(VisualTokens v) { return v == VisualTokens::kCls ? "cls" : "patch"; }
+
 absl::StatusOr<ModelConfig> ParseModelConfig(const std::string& json_text) {
   json root = json::parse(json_text, nullptr, /*allow_exceptions=*/false);
   if (root.is_discarded()) return absl::InvalidArgumentError("model.json: not valid JSON");
@@ -218,6 +227,13 @@ absl::StatusOr<ModelConfig> ParseModelConfig(const std::string& json_text) {
     } else {
       r.Error("predictor.pos_embedding", absl::StrCat("unknown '", pe, "' (expected spatiotemporal or frame)"));
     }
+    std::string vt = "patch";
+    r.String(*p, "visual_tokens", "predictor.visual_tokens", &vt, false);
+    if (auto parsed = ParseVisualTokens(vt); parsed.ok()) {
+      pc.visual_tokens = *parsed;
+    } else {
+      r.Error("predictor.visual_tokens", absl::StrCat("unknown '", vt, "' (expected patch or cls)"));
+    }
   }
 
   if (const json* a = r.Object(root, "action", "action")) {
@@ -269,7 +285,8 @@ std::string ModelConfigToJson(const ModelConfig& c) {
         {"mlp_width", p.mlp_width},
         {"layer_norm_eps", p.layer_norm_eps},
         {"pos_embedding", p.pos_embedding == PosEmbedding::kFrame ? "frame" : "spatiotemporal"},
-        {"num_hist", p.num_hist}}},
+        {"num_hist", p.num_hist},
+        {"visual_tokens", VisualTokensName(p.visual_tokens)}}},
       {"action",
        {{"dim", c.action.dim},
         {"frameskip", c.frameskip},

@@ -11,7 +11,11 @@
 namespace sparseplan::io {
 
 enum class EncoderVariant { kDinoV1, kDinoV2 };          // kDinoV2 adds LayerScale (ls1, ls2)
-enum class PosEmbedding { kSpatioTemporal, kFrame };    // (num_hist*P, D) rows or (num_hist, D) rows
+enum class PosEmbedding { kSpatioTemporal, kFrame };    // (num_hist*T, D) rows or (num_hist, D) rows
+// Which encoder output the world model runs on (docs/BUNDLE.md, predictor.visual_tokens):
+// kPatch: the P patch tokens of each frame (DINO-WM, Sparse Imagination); kCls: the single CLS token
+// (the CLS-token baseline). T, the predictor's tokens per frame, is P or 1.
+enum class VisualTokens { kPatch, kCls };
 
 struct EncoderConfig {
   EncoderVariant variant = EncoderVariant::kDinoV1;
@@ -40,6 +44,7 @@ struct PredictorConfig {
   float layer_norm_eps = 1e-5f;
   PosEmbedding pos_embedding = PosEmbedding::kSpatioTemporal;
   int num_hist = 3;
+  VisualTokens visual_tokens = VisualTokens::kPatch;
 
   int inner() const { return heads * dim_head; }
 };
@@ -64,7 +69,17 @@ struct ModelConfig {
   VectorInputConfig proprio;
   float alpha = 1.0f;          // proprio weight in the objective
 
-  int num_patches() const { return encoder.num_patches(); }                 // P
+  // P: the encoder's patches per frame. Not the predictor's token count: see predictor_tokens().
+  int num_patches() const { return encoder.num_patches(); }
+  // T: tokens per frame the predictor, the goal and the cost work on (P patch tokens, or 1 CLS token).
+  // Token subsets index [0, T); the spatio-temporal pos_embedding has num_hist * T rows.
+  int predictor_tokens() const { return predictor.visual_tokens == VisualTokens::kCls ? 1 : num_patches(); }
+  bool cls_tokens() const { return predictor.visual_tokens == VisualTokens::kCls; }
+  // Rows of predictor.pos_embedding: num_hist * T (spatiotemporal) or num_hist (frame).
+  int pos_embedding_rows() const {
+    return predictor.pos_embedding == PosEmbedding::kSpatioTemporal ? predictor.num_hist * predictor_tokens()
+                                                                    : predictor.num_hist;
+  }
   int token_width() const { return encoder.width + proprio.emb_dim + action.emb_dim; }  // D
   int step_action_dim() const { return frameskip * action.dim; }           // fs * A
 };
@@ -72,6 +87,10 @@ struct ModelConfig {
 // Parses and validates model.json text. Every problem names its field ("predictor.heads: must be > 0");
 // all problems are reported in one InvalidArgument error.
 absl::StatusOr<ModelConfig> ParseModelConfig(const std::string& json_text);
+
+// "patch" / "cls" <-> VisualTokens. InvalidArgument names the field and the accepted values.
+absl::StatusOr<VisualTokens> ParseVisualTokens(const std::string& name);
+const char* VisualTokensName(VisualTokens v);
 
 // Serializes a config to model.json text (the inverse of ParseModelConfig).
 std::string ModelConfigToJson(const ModelConfig& config);

@@ -11,17 +11,18 @@ namespace sparseplan {
 
 absl::StatusOr<std::unique_ptr<Predictor>> Predictor::Create(const io::ModelConfig& config,
                                                              const io::PredictorWeights& weights) {
-  const int D = config.token_width(), P = config.num_patches();
-  const size_t pe_rows = config.predictor.pos_embedding == io::PosEmbedding::kSpatioTemporal
-                             ? static_cast<size_t>(config.predictor.num_hist) * P
-                             : static_cast<size_t>(config.predictor.num_hist);
+  const int D = config.token_width(), T = config.predictor_tokens();
+  const size_t pe_rows = static_cast<size_t>(config.pos_embedding_rows());
   if (weights.pos_embedding.size() != pe_rows * D) {
-    return absl::InvalidArgumentError("predictor.pos_embedding: size does not match the config");
+    return absl::InvalidArgumentError(absl::StrCat("predictor.pos_embedding: ", weights.pos_embedding.size(),
+                                                   " values, the config needs ", pe_rows, " rows x ", D,
+                                                   " (predictor.visual_tokens '",
+                                                   io::VisualTokensName(config.predictor.visual_tokens), "')"));
   }
   if (weights.layers.size() != static_cast<size_t>(config.predictor.depth)) {
     return absl::InvalidArgumentError("predictor: layer count does not match predictor.depth");
   }
-  return std::unique_ptr<Predictor>(new Predictor(config.predictor, weights, D, P));
+  return std::unique_ptr<Predictor>(new Predictor(config.predictor, weights, D, T));
 }
 
 absl::Status Predictor::Validate(std::span<const PredictorSample> samples, int64_t rows) const {
@@ -32,16 +33,16 @@ absl::Status Predictor::Validate(std::span<const PredictorSample> samples, int64
     if (s.frames < 1 || s.frames > config_.num_hist) {
       return absl::InvalidArgumentError(absl::StrCat(where, "frames ", s.frames, " outside 1..", config_.num_hist));
     }
-    if (s.tokens_per_frame < 1 || s.tokens_per_frame > P_) {
+    if (s.tokens_per_frame < 1 || s.tokens_per_frame > T_) {
       return absl::InvalidArgumentError(absl::StrCat(where, "tokens_per_frame ", s.tokens_per_frame,
-                                                     " outside 1..", P_));
+                                                     " outside 1..", T_));
     }
     if (s.patch_indices == nullptr) return absl::InvalidArgumentError(where + "no patch indices");
     for (int i = 0; i < s.tokens_per_frame; ++i) {
       const int32_t idx = s.patch_indices[i];
-      if (idx < 0 || idx >= P_ || (i > 0 && idx <= s.patch_indices[i - 1])) {
+      if (idx < 0 || idx >= T_ || (i > 0 && idx <= s.patch_indices[i - 1])) {
         return absl::InvalidArgumentError(
-            absl::StrCat(where, "patch indices must be strictly increasing in [0, ", P_, ")"));
+            absl::StrCat(where, "patch indices must be strictly increasing in [0, ", T_, ")"));
       }
     }
     if (s.row_offset != expected_offset) {
@@ -97,7 +98,7 @@ void Predictor::ForwardChunk(std::span<const PredictorSample> samples, float* x,
   scratch.mlp.resize(static_cast<size_t>(rows) * mlp_width);
 
   {
-    // Positional embedding: spatio-temporal rows are gathered for the kept patches (f * P + index);
+    // Positional embedding: spatio-temporal rows are gathered for the kept tokens (f * T + index);
     // the frame variant adds slot f's row to every token of frame f.
     ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
     const float* pe = weights_.pos_embedding.data();
@@ -105,7 +106,7 @@ void Predictor::ForwardChunk(std::span<const PredictorSample> samples, float* x,
     for (const PredictorSample& s : samples) {
       for (int f = 0; f < s.frames; ++f) {
         for (int i = 0; i < s.tokens_per_frame; ++i) {
-          const int64_t pe_row = spatial ? static_cast<int64_t>(f) * P_ + s.patch_indices[i] : f;
+          const int64_t pe_row = spatial ? static_cast<int64_t>(f) * T_ + s.patch_indices[i] : f;
           float* row = x + (s.row_offset + static_cast<int64_t>(f) * s.tokens_per_frame + i) * D;
           const float* e = pe + pe_row * D;
           for (int k = 0; k < D; ++k) row[k] += e[k];

@@ -1,4 +1,6 @@
-// Predictor: the DINO-WM ViT predictor over F frames x S kept patch tokens (frame-major).
+// Predictor: the DINO-WM ViT predictor over F frames x S kept tokens (frame-major). A frame has
+// T = ModelConfig::predictor_tokens() tokens: the P encoder patches, or the one CLS token of a
+// CLS-token model; S <= T are kept.
 #ifndef SPARSEPLAN_CORE_MODEL_PREDICTOR_H_
 #define SPARSEPLAN_CORE_MODEL_PREDICTOR_H_
 
@@ -14,13 +16,13 @@
 
 namespace sparseplan {
 
-// One sample of a packed predictor batch: frames x S rows starting at row_offset, holding the tokens of
-// patches patch_indices[0..S) (sorted, < P) of each frame.
+// One sample of a packed predictor batch: frames x S rows starting at row_offset, holding the tokens
+// patch_indices[0..S) (sorted, < T) of each frame.
 struct PredictorSample {
   int64_t row_offset = 0;
   int frames = 1;                     // 1..num_hist
   int tokens_per_frame = 0;           // S
-  const int32_t* patch_indices = nullptr;  // (S)
+  const int32_t* patch_indices = nullptr;  // (S) token indices in [0, T) ({0} for a CLS-token model)
   const int32_t* groups = nullptr;    // (S) two-group attention mask ids, or nullptr
 };
 
@@ -46,7 +48,10 @@ class Predictor {
                ComputePool& pool, StageTimes* times = nullptr) const;
 
   int token_width() const { return D_; }
-  int num_patches() const { return P_; }
+  // T: tokens per frame (P for patch-token models, 1 for CLS-token models).
+  int tokens_per_frame() const { return T_; }
+  // Deprecated alias of tokens_per_frame() (it is not the encoder's P for a CLS-token model).
+  int num_patches() const { return T_; }
   int num_hist() const { return config_.num_hist; }
   const io::PredictorConfig& config() const { return config_; }
 
@@ -57,14 +62,14 @@ class Predictor {
   static constexpr int64_t kMaxChunkRows = 8192;
 
  private:
-  Predictor(const io::PredictorConfig& config, const io::PredictorWeights& weights, int D, int P)
-      : config_(config), weights_(weights), D_(D), P_(P) {}
+  Predictor(const io::PredictorConfig& config, const io::PredictorWeights& weights, int D, int T)
+      : config_(config), weights_(weights), D_(D), T_(T) {}
   void ForwardChunk(std::span<const PredictorSample> samples, float* tokens, int64_t rows,
                     PredictorScratch& scratch, ComputePool& pool, StageTimes* times) const;
 
   io::PredictorConfig config_;
   const io::PredictorWeights& weights_;
-  int D_, P_;
+  int D_, T_;
 };
 
 }  // namespace sparseplan

@@ -23,7 +23,7 @@ struct Item {
 absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProblem& p) {
   const io::ModelConfig& c = model.config();
   const RolloutContext& ctx = p.context;
-  const int num_hist = c.predictor.num_hist, P = c.num_patches();
+  const int num_hist = c.predictor.num_hist, T = c.predictor_tokens();
   if (ctx.history_frames < 1 || ctx.history_frames > num_hist) {
     return absl::InvalidArgumentError(
         absl::StrCat("history: ", ctx.history_frames, " frames, the model needs 1..", num_hist));
@@ -32,12 +32,14 @@ absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProble
       (ctx.history_frames > 1 && !ctx.history_actions)) {
     return absl::InvalidArgumentError("rollout context: missing history or goal buffers");
   }
-  if (ctx.subset.empty() || static_cast<int>(ctx.subset.size()) > P) {
-    return absl::InvalidArgumentError(absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", P));
+  const char* what = c.cls_tokens() ? " (a CLS-token model has one token per frame)" : "";
+  if (ctx.subset.empty() || static_cast<int>(ctx.subset.size()) > T) {
+    return absl::InvalidArgumentError(absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", T, what));
   }
   for (size_t i = 0; i < ctx.subset.size(); ++i) {
-    if (ctx.subset[i] < 0 || ctx.subset[i] >= P || (i > 0 && ctx.subset[i] <= ctx.subset[i - 1])) {
-      return absl::InvalidArgumentError(absl::StrCat("subset: indices must be strictly increasing in [0, ", P, ")"));
+    if (ctx.subset[i] < 0 || ctx.subset[i] >= T || (i > 0 && ctx.subset[i] <= ctx.subset[i - 1])) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("subset: indices must be strictly increasing in [0, ", T, ")", what));
     }
   }
   if (p.num_candidates < 1) return absl::InvalidArgumentError("candidates: need at least one");
@@ -56,7 +58,8 @@ absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProble
 void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> problems, RolloutScratch& scratch,
                  ComputePool& pool, RolloutStats* stats) {
   const io::ModelConfig& c = model.config();
-  const int P = c.num_patches(), E = c.encoder.width, D = c.token_width(), num_hist = c.predictor.num_hist;
+  // T visual tokens per frame (P patches, or 1 CLS token): the layout of history_visual and goal_visual.
+  const int T = c.predictor_tokens(), E = c.encoder.width, D = c.token_width(), num_hist = c.predictor.num_hist;
   const int pe = c.proprio.emb_dim, fsA = c.step_action_dim();
   const int proprio_off = E, action_off = E + pe;
   StageTimes* times = stats ? &stats->times : nullptr;
@@ -88,7 +91,7 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
     scratch.input.resize(static_cast<size_t>(ring_rows) * D);
 
     {
-      // Observed frames become tokens [visual of kept patches | proprio emb | action emb]; the last
+      // Observed frames become tokens [visual of kept tokens | proprio emb | action emb]; the last
       // observed frame carries the candidate's first action.
       ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
       for (Item& it : items) {
@@ -103,7 +106,7 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
           model.EmbedActions(act, 1, action_emb, c.action.emb_dim);
           for (int i = 0; i < S; ++i) {
             float* tok = ring + (static_cast<int64_t>(f) * S + i) * D;
-            std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * P + ctx.subset[i]) * E, E * sizeof(float));
+            std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * T + ctx.subset[i]) * E, E * sizeof(float));
             std::memcpy(tok + proprio_off, proprio_emb, pe * sizeof(float));
             std::memcpy(tok + action_off, action_emb, c.action.emb_dim * sizeof(float));
           }
@@ -159,7 +162,8 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
           ++it.frames_in_ring;
           continue;
         }
-        // Final prediction: cost over the kept patches, proprio from the first kept patch.
+        // Final prediction: cost over the kept tokens (the one CLS token of a CLS-token model), proprio
+        // from the first kept token.
         const RolloutContext& ctx = p.context;
         double visual = 0;
         for (int i = 0; i < S; ++i) {

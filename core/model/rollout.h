@@ -16,14 +16,16 @@
 namespace sparseplan {
 
 // What one planning problem knows: the observed history and the goal (all borrowed, not owned).
+// T = model.predictor_tokens() visual tokens per frame: the encoder's P patch tokens, or for a
+// CLS-token model (predictor.visual_tokens "cls") its one CLS token (WorldModel::PredictorVisual).
 struct RolloutContext {
   int history_frames = 1;                  // F0 in [1, num_hist]
-  const float* history_visual = nullptr;   // (F0, P, E) encoder patch tokens
+  const float* history_visual = nullptr;   // (F0, T, E) encoder tokens
   const float* history_proprio = nullptr;  // (F0, Pd) normalized
   const float* history_actions = nullptr;  // (F0 - 1, fs*A) normalized actions executed between frames
-  const float* goal_visual = nullptr;      // (P, E)
+  const float* goal_visual = nullptr;      // (T, E)
   const float* goal_proprio = nullptr;     // (Pd) normalized
-  std::span<const int32_t> subset;         // (S) kept patch indices, strictly increasing
+  std::span<const int32_t> subset;         // (S) kept token indices in [0, T), strictly increasing ({0} for cls)
   float alpha = -1.0f;                     // proprio weight; < 0 means the model's objective.alpha
 };
 

@@ -31,6 +31,12 @@ absl::StatusOr<std::unique_ptr<WorldModel>> WorldModel::Load(const std::string& 
   return Create(std::shared_ptr<const io::ModelBundle>(std::move(*bundle)));
 }
 
+const float* WorldModel::PredictorVisual(const EncoderOutput& out, int frame) const {
+  const int64_t E = visual_width();
+  if (cls_tokens()) return out.cls.data() + frame * E;
+  return out.patch_tokens.data() + frame * static_cast<int64_t>(num_patches()) * E;
+}
+
 void WorldModel::EmbedActions(const float* actions, int64_t count, float* out, int64_t ld_out) const {
   EmbedVectors(bundle_->weights.action_encoder, actions, count, out, ld_out);
 }

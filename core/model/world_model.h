@@ -26,11 +26,18 @@ class WorldModel {
   const VitEncoder& encoder() const { return *encoder_; }
   const Predictor& predictor() const { return *predictor_; }
 
-  int num_patches() const { return config().num_patches(); }          // P
+  int num_patches() const { return config().num_patches(); }          // P, the encoder's patches
+  // T: visual tokens per frame the predictor, goal and cost use (P, or 1 for a CLS-token model).
+  int predictor_tokens() const { return config().predictor_tokens(); }
+  bool cls_tokens() const { return config().cls_tokens(); }
   int visual_width() const { return config().encoder.width; }         // E
   int token_width() const { return config().token_width(); }          // D
   int step_action_dim() const { return config().step_action_dim(); }  // fs * A
   int proprio_dim() const { return config().proprio.dim; }
+
+  // The visual tokens of encoded frame `frame` that the world model runs on: (T, E), i.e. the P patch
+  // tokens, or the CLS token (after the final norm) of a CLS-token model. REQUIRES: frame < out.num_frames.
+  const float* PredictorVisual(const EncoderOutput& out, int frame) const;
 
   // Embeds normalized step actions (count, fs*A) / proprio (count, Pd) into rows with stride ld_out.
   void EmbedActions(const float* actions, int64_t count, float* out, int64_t ld_out) const;

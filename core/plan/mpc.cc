@@ -28,9 +28,14 @@ void MpcPlanner::ResetEpisode() {
 absl::StatusOr<MpcStep> MpcPlanner::Step(RolloutContext context, std::span<const float> cls_attention,
                                          RolloutScratch& scratch, ComputePool& pool) {
   MpcStep step;
-  auto subset = selector_.Select(options_.drop_ratio, cls_attention);
-  if (!subset.ok()) return subset.status();
-  step.subset = std::move(*subset);
+  if (model_.cls_tokens()) {
+    // A CLS-token model has one token per frame: nothing to drop, the selector is not consulted.
+    step.subset = FullSubset(1);
+  } else {
+    auto subset = selector_.Select(options_.drop_ratio, cls_attention);
+    if (!subset.ok()) return subset.status();
+    step.subset = std::move(*subset);
+  }
   context.subset = step.subset.indices;
 
   const int H = options_.cem.horizon, Da = model_.step_action_dim();

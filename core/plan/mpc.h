@@ -15,7 +15,8 @@ namespace sparseplan {
 
 struct MpcOptions {
   CemOptions cem;                              // per-step CEM settings; cem.seed is the base seed
-  float drop_ratio = 0.5f;                     // fraction of patch tokens dropped, in [0, 1)
+  float drop_ratio = 0.5f;                     // fraction of patch tokens dropped, in [0, 1); a
+                                               // CLS-token model ignores it (and the selector): S = T = 1
   SelectorKind selector = SelectorKind::kRandom;
   uint64_t selector_seed = 0;
   bool warm_start = false;  // start each CEM from the previous plan shifted by the executed steps
@@ -25,7 +26,7 @@ struct MpcOptions {
 struct MpcStep {
   std::vector<float> actions;  // (execute_steps * fs, A) raw actions, in execution order
   std::vector<float> plan;     // (H, fs*A) normalized CEM mean
-  TokenSubset subset;          // the tokens imagined
+  TokenSubset subset;          // the tokens imagined ({0} of 1 for a CLS-token model)
   float best_cost = 0;         // lowest cost of the final CEM iteration
   RolloutStats stats;
 };

@@ -124,6 +124,9 @@ TEST(ParseModelConfigTest, OptionalFieldsTakeTheirDefaults) {
   EXPECT_EQ(c.encoder.pos_embed_grid, 12);  // defaults to the model's grid
   EXPECT_FLOAT_EQ(c.encoder.interpolate_offset, 0.1f);
   EXPECT_EQ(c.predictor.pos_embedding, PosEmbedding::kSpatioTemporal);
+  EXPECT_EQ(c.predictor.visual_tokens, VisualTokens::kPatch);  // absent: patch tokens
+  EXPECT_FALSE(c.cls_tokens());
+  EXPECT_EQ(c.predictor_tokens(), 144);
   EXPECT_EQ(c.action.emb_dim, 10);
   EXPECT_THAT(c.action.mean, ElementsAre(0.0f, 0.0f));
   EXPECT_THAT(c.action.std, ElementsAre(1.0f, 1.0f));
@@ -187,6 +190,12 @@ INSTANTIATE_TEST_SUITE_P(
                  "encoder.variant: unknown 'dinov3'"},
         BadField{"UnknownPosEmbedding", [](json& j) { j["predictor"]["pos_embedding"] = "learned"; },
                  "predictor.pos_embedding: unknown 'learned'"},
+        BadField{"UnknownVisualTokens", [](json& j) { j["predictor"]["visual_tokens"] = "patches"; },
+                 "predictor.visual_tokens: unknown 'patches' (expected patch or cls)"},
+        BadField{"VisualTokensCaseSensitive", [](json& j) { j["predictor"]["visual_tokens"] = "CLS"; },
+                 "predictor.visual_tokens: unknown 'CLS'"},
+        BadField{"VisualTokensNotString", [](json& j) { j["predictor"]["visual_tokens"] = 1; },
+                 "predictor.visual_tokens: must be a string"},
         BadField{"ActionStdZero",
                  [](json& j) {
                    j["action"]["std"] = {1, 0};
@@ -245,6 +254,28 @@ INSTANTIATE_TEST_SUITE_P(
                  "action.frameskip: missing integer"}),
     [](const testing::TestParamInfo<BadField>& info) { return std::string(info.param.name); });
 
+TEST(ParseModelConfigTest, ParsesVisualTokens) {
+  for (const auto& [name, kind] : {std::pair{"patch", VisualTokens::kPatch}, std::pair{"cls", VisualTokens::kCls}}) {
+    json j = Example();
+    j["predictor"]["visual_tokens"] = name;
+    auto c = ParseModelConfig(j.dump());
+    ASSERT_TRUE(c.ok()) << c.status();
+    EXPECT_EQ(c->predictor.visual_tokens, kind) << name;
+    EXPECT_STREQ(VisualTokensName(kind), name);
+    EXPECT_EQ(json::parse(ModelConfigToJson(*c))["predictor"]["visual_tokens"], name);
+    // Derived sizes: the encoder keeps its P patches; the predictor works on T tokens per frame.
+    EXPECT_EQ(c->num_patches(), 64) << name;
+    EXPECT_EQ(c->predictor_tokens(), kind == VisualTokens::kCls ? 1 : 64) << name;
+    EXPECT_EQ(c->pos_embedding_rows(), kind == VisualTokens::kCls ? 3 : 192) << name;
+    c->predictor.pos_embedding = PosEmbedding::kFrame;
+    EXPECT_EQ(c->pos_embedding_rows(), 3) << name;
+  }
+  EXPECT_EQ(ParseVisualTokens("cls").value(), VisualTokens::kCls);
+  const absl::Status bad = ParseVisualTokens("both").status();
+  EXPECT_EQ(bad.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(Message(bad), HasSubstr("predictor.visual_tokens: unknown 'both'"));
+}
+
 TEST(ParseModelConfigTest, RejectsTextThatIsNotAJsonObject) {
   for (const char* text : {"{not json", "", "{\"format\": }"}) {
     auto c = ParseModelConfig(text);
@@ -299,6 +330,7 @@ void ExpectSameConfig(const ModelConfig& a, const ModelConfig& b) {
   EXPECT_EQ(a.predictor.layer_norm_eps, b.predictor.layer_norm_eps);
   EXPECT_EQ(a.predictor.pos_embedding, b.predictor.pos_embedding);
   EXPECT_EQ(a.predictor.num_hist, b.predictor.num_hist);
+  EXPECT_EQ(a.predictor.visual_tokens, b.predictor.visual_tokens);
   for (auto [x, y] : {std::pair{&a.action, &b.action}, std::pair{&a.proprio, &b.proprio}}) {
     EXPECT_EQ(x->dim, y->dim);
     EXPECT_EQ(x->emb_dim, y->emb_dim);
@@ -323,7 +355,10 @@ TEST(ModelConfigToJsonTest, RoundTripsEveryField) {
   c.frameskip = 4;
   c.proprio = {2, 5, {0.25f, -7.5f}, {1.5f, 0.125f}, {}, {}};
   c.alpha = 0.3f;
-  for (const ModelConfig& config : {c, SmallConfig(), DinoWmConfig()}) {
+  c.predictor.visual_tokens = VisualTokens::kCls;
+  ModelConfig cls_spatial = SmallConfig();
+  cls_spatial.predictor.visual_tokens = VisualTokens::kCls;
+  for (const ModelConfig& config : {c, cls_spatial, SmallConfig(), DinoWmConfig()}) {
     const std::string text = ModelConfigToJson(config);
     auto parsed = ParseModelConfig(text);
     ASSERT_TRUE(parsed.ok()) << parsed.status() << "\n" << text;

@@ -6,3 +6,4 @@ sparseplan_test(model_predictor_test SOURCES predictor_test.cc LIBS sparseplan_c
 sparseplan_test(model_embedders_test SOURCES embedders_test.cc LIBS sparseplan_core)
 sparseplan_test(model_world_model_test SOURCES world_model_test.cc LIBS sparseplan_core)
 sparseplan_test(model_rollout_test SOURCES rollout_test.cc LIBS sparseplan_core)
+sparseplan_test(model_cls_model_test SOURCES cls_model_test.cc LIBS sparseplan_core)

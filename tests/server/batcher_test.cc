@@ -11,6 +11,7 @@
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
 #include "server/batcher.h"
+#include "server/cost_model.h"
 #include "server/status_mapping.h"
 
 namespace sparseplan::server {
@@ -136,6 +137,31 @@ TEST_F(BatcherTest, ExpiredAndCancelledJobsNeverReachTheEngine) {
   EXPECT_EQ(counters.jobs_cancelled, 1);
   EXPECT_EQ(counters.jobs_run, 1);
   EXPECT_EQ(counters.engine_calls, 1);
+}
+
+TEST(CostModelTest, CalibratesOnAClsTokenModel) {
+  // One token per frame: nothing to drop, so calibration varies the batch; the fit must still predict
+  // more time for more candidates and a positive per-row cost.
+  io::ModelConfig c = TinyConfig();
+  c.predictor.visual_tokens = io::VisualTokens::kCls;
+  auto model = WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(c, 4)));
+  ASSERT_TRUE(model.ok()) << model.status();
+  ComputePool pool(2);
+  const CostModel cost = CostModel::Calibrate(**model, pool);
+  const double small = cost.RawPredictSeconds({8, 3, 1, 1}), large = cost.RawPredictSeconds({800, 3, 1, 1});
+  EXPECT_GT(small, 0.0);
+  EXPECT_GT(large, small);
+  // A CLS-token job fits the batcher like any other (K = 2, H = 1, one frame of zeros, subset {0}).
+  std::vector<float> visual(c.encoder.width, 0.0f), proprio(c.proprio.dim, 0.0f),
+      candidates(2 * (*model)->step_action_dim(), 0.0f), costs(2, -1.0f);
+  const std::vector<int32_t> subset = {0};
+  RolloutContext ctx{1, visual.data(), proprio.data(), nullptr, visual.data(), proprio.data(), subset, -1};
+  RolloutProblem problem{ctx, 2, 1, candidates.data(), costs.data(), nullptr};
+  EXPECT_TRUE(ValidateRolloutProblem(**model, problem).ok());
+  RolloutScratch scratch;
+  RunRollouts(**model, std::span<const RolloutProblem>(&problem, 1), scratch, pool);
+  EXPECT_GE(costs[0], 0.0f);
+  EXPECT_EQ(costs[0], costs[1]);
 }
 
 }  // namespace
