@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Regenerates the embedded default models (models/<env>, models/<env>-full, models/<env>-cls) from nothing:
+# datagen -> encoder pre-training (MAE) -> feature cache -> predictor training (grouped, full, cls) ->
+# export -> validation report -> model cards. Every stage is seeded; each stage's wall time goes into
+# models/<env>/TRAINING.json and the model card. Stages resume when the script is rerun (checkpoints).
+#
+# Usage: bash scripts/make_default_models.sh [ENV ...]      (default: pointmaze wall)
+# Env:   WORK=folder for datasets, runs and caches (default build/models-work; about 1 GB per env)
+#        STEPS_ENCODER, STEPS_PREDICTOR, EPISODES override the sizes below (the committed models used the defaults).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+envs=("$@")
+[ ${#envs[@]} -gt 0 ] || envs=(pointmaze wall)
+work="${WORK:-build/models-work}"
+bin=build/release
+episodes="${EPISODES:-600}"
+steps_encoder="${STEPS_ENCODER:-2000}"
+steps_predictor="${STEPS_PREDICTOR:-2000}"
+# Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
+# predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
+encoder_arch=(--image-size 64 --patch 8 --width 32 --depth 4 --heads 4 --mlp 128)
+predictor_arch=(--depth 3 --heads 4 --dim-head 16 --mlp 128 --num-hist 3)
+
+if [ ! -x "$bin/train/sparseplan-train" ] || [ ! -x "$bin/sim/sparseplan-datagen" ]; then
+  cmake --preset release >/dev/null
+  cmake --build --preset release --target sparseplan-train sparseplan-datagen sparseplan-engine
+fi
+mkdir -p "$work"
+
+now() { date +%s.%N; }
+timed() {  # timed NAME command...: runs it, records seconds in $work/$env/times
+  local name=$1; shift
+  local t0; t0=$(now)
+  "$@"
+  awk -v a="$t0" -v b="$(now)" -v n="$name" 'BEGIN { printf "%s %.1f\n", n, b - a }' >> "$w/times"
+}
+
+for env in "${envs[@]}"; do
+  case "$env" in
+    pointmaze) seed=1; alpha=1.0 ;;
+    wall) seed=2; alpha=1.0 ;;
+    *) echo "make_default_models: unknown env '$env' (pointmaze or wall)" >&2; exit 2 ;;
+  esac
+  w="$work/$env"
+  mkdir -p "$w"
+  : > "$w/times"
+  echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed)"
+  timed datagen "$bin/sim/sparseplan-datagen" --env "$env" --out "$w/data" --episodes "$episodes" --steps 100 \
+    --size 64 --seed "$seed" --quiet
+  echo "== $env: encoder (MAE, $steps_encoder steps)"
+  timed encoder "$bin/train/sparseplan-train" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
+    --steps "$steps_encoder" --seed "$seed"
+  echo "== $env: feature cache"
+  [ -s "$w/cache.safetensors" ] || timed cache "$bin/train/sparseplan-train" cache --data "$w/data" \
+    --encoder "$w/encoder" --out "$w/cache.safetensors"
+  for mode in grouped full cls; do
+    name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
+    echo "== $env: predictor $mode ($steps_predictor steps)"
+    timed "predictor-$mode" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
+      --encoder "$w/encoder" --out "$w/pred-$mode" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
+      --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed"
+  done
+  echo "== $env: validation"
+  "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" --bundle "grouped=$w/pred-grouped/bundle" \
+    --bundle "full=$w/pred-full/bundle" --bundle "cls=$w/pred-cls/bundle" --out "$w/validation.json" \
+    | tee "$w/validation.md"
+  echo "== $env: MPC-CEM step time at full tokens"
+  "$bin/tools/sparseplan-engine" demo --bundle "$w/pred-grouped/bundle" --drop-ratio 0 --json > "$w/cem_full.json"
+  "$bin/tools/sparseplan-engine" demo --bundle "$w/pred-grouped/bundle" --drop-ratio 0.5 --json > "$w/cem_half.json"
+  for mode in grouped full cls; do
+    name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
+    rm -rf "models/$name"
+    mkdir -p "models/$name"
+    cp "$w/pred-$mode/bundle/model.json" "$w/pred-$mode/bundle/weights.safetensors" "models/$name/"
+  done
+  /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models models \
+    --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor"
+done
+du -ch models/*/weights.safetensors | tail -1

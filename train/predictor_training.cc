@@ -1,0 +1,198 @@
+#include "train/predictor_training.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "sim/env_registry.h"
+#include "train/adamw.h"
+#include "train/bundle_export.h"
+#include "train/feature_cache.h"
+#include "train/grouped_mask.h"
+#include "train/predictor_model.h"
+#include "train/progress.h"
+#include "train/training_common.h"
+#include "train/vit_model.h"
+
+namespace sparseplan::train {
+
+absl::StatusOr<AttentionMode> ParseAttentionMode(const std::string& name) {
+  if (name == "grouped") return AttentionMode::kGrouped;
+  if (name == "full") return AttentionMode::kFull;
+  if (name == "cls") return AttentionMode::kCls;
+  return absl::InvalidArgumentError(absl::StrCat("--mode: unknown '", name, "' (expected grouped, full or cls)"));
+}
+
+const char* AttentionModeName(AttentionMode mode) {
+  switch (mode) {
+    case AttentionMode::kGrouped: return "grouped";
+    case AttentionMode::kFull: return "full";
+    case AttentionMode::kCls: return "cls";
+  }
+  return "?";
+}
+
+int64_t FirstValidationEpisode(int64_t episodes, double val_fraction) {
+  const int64_t held = std::clamp<int64_t>(std::llround(static_cast<double>(episodes) * val_fraction), 1,
+                                           std::max<int64_t>(1, episodes - 1));
+  return episodes - held;
+}
+
+namespace {
+
+std::string CheckOptions(const PredictorTrainOptions& o) {
+  std::vector<std::string> problems;
+  if (o.cache_path.empty()) problems.push_back("--cache: required");
+  if (o.encoder_dir.empty()) problems.push_back("--encoder: required");
+  if (o.out_dir.empty()) problems.push_back("--out: required");
+  for (auto [name, v] : {std::pair{"--steps", double(o.steps)}, {"--batch", double(o.batch)}, {"--lr", o.lr},
+                         {"--depth", double(o.predictor.depth)}, {"--heads", double(o.predictor.heads)},
+                         {"--dim-head", double(o.predictor.dim_head)}, {"--mlp", double(o.predictor.mlp_width)},
+                         {"--num-hist", double(o.predictor.num_hist)}, {"--eval-every", double(o.eval_every)},
+                         {"--checkpoint-every", double(o.checkpoint_every)}}) {
+    if (std::string p = CheckPositive(name, v); !p.empty()) problems.push_back(p);
+  }
+  if (!(o.val_fraction > 0 && o.val_fraction < 1)) problems.push_back("--val-fraction: must be in (0, 1)");
+  if (!(o.dropout >= 0 && o.dropout < 1)) problems.push_back("--dropout: must be in [0, 1)");
+  if (o.frameskip < 0) problems.push_back("--frameskip: must be >= 0");
+  return absl::StrJoin(problems, "; ");
+}
+
+// One teacher-forced loss: tokens of frames 0..F-2 predict frames 1..F-1 (visual + proprio slices).
+torch::Tensor WindowLoss(const ParamStore& s, const io::ModelConfig& c, int P, const WindowBatch& w,
+                         const torch::Tensor& allowed, double dropout, bool training) {
+  const int nh = c.predictor.num_hist;
+  const int64_t B = w.visual.size(0), S = w.visual.size(2), keep = c.encoder.width + c.proprio.emb_dim;
+  torch::Tensor tokens = MakeTokens(s, w.visual, w.proprio, w.actions);  // (B, nh + 1, S, D)
+  torch::Tensor in = tokens.slice(1, 0, nh).reshape({B, nh * S, -1});
+  torch::Tensor target = tokens.slice(1, 1).reshape({B, nh * S, -1}).slice(-1, 0, keep).detach();
+  torch::Tensor index = torch::arange(S, torch::kLong);
+  torch::Tensor out = PredictorForward(s, c, P, in, nh, index, allowed, dropout, training);
+  return torch::mse_loss(out.slice(-1, 0, keep).to(torch::kFloat32), target.to(torch::kFloat32));
+}
+
+}  // namespace
+
+absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
+  if (std::string p = CheckOptions(o); !p.empty()) return absl::InvalidArgumentError(p);
+  auto cache = LoadFeatureCache(o.cache_path);
+  if (!cache.ok()) return cache.status();
+  io::ModelConfig config;
+  ParamStore store;
+  if (auto s = LoadEncoderRun(o.encoder_dir, &config, &store); !s.ok()) return s;
+  if (io::ModelConfigToJson(config) != io::ModelConfigToJson(cache->encoder_config)) {
+    return absl::FailedPreconditionError(absl::StrCat(o.cache_path, ": made with another encoder than ", o.encoder_dir));
+  }
+  store.SetTrainable("encoder.", false);
+  const bool cls = o.mode == AttentionMode::kCls;
+  config.name = o.name;
+  config.predictor = o.predictor;
+  config.predictor.visual_tokens = cls ? io::VisualTokens::kCls : io::VisualTokens::kPatch;
+  config.frameskip = o.frameskip > 0 ? o.frameskip : cache->dataset.frameskip;
+  config.alpha = o.alpha;
+  {
+    sim::EnvOptions env_options;
+    env_options.render = false;
+    env_options.image_size = cache->dataset.image_size;
+    env_options.variant = cache->dataset.variant;
+    auto env = sim::MakeEnv(cache->dataset.env, env_options);
+    if (!env.ok()) return env.status();
+    const sim::ActionBounds bounds = (*env)->action_bounds();
+    config.action.low.assign(bounds.low.begin(), bounds.low.end());
+    config.action.high.assign(bounds.high.begin(), bounds.high.end());
+  }
+  const int P = config.predictor_tokens(), nh = config.predictor.num_hist, fs = config.frameskip;
+  if (o.mode == AttentionMode::kGrouped && P < 2) return absl::InvalidArgumentError("--mode grouped: needs >= 2 patches");
+
+  const int64_t episodes = static_cast<int64_t>(cache->lengths.size());
+  const int64_t first_val = FirstValidationEpisode(episodes, o.val_fraction);
+  const WindowIndex train_windows = MakeWindowIndex(cache->lengths, nh, fs, 0, first_val);
+  const WindowIndex val_windows = MakeWindowIndex(cache->lengths, nh, fs, first_val, episodes);
+  if (train_windows.starts.empty() || val_windows.starts.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(o.cache_path, ": episodes too short for windows of ", nh + 1,
+                                                   " frames every ", fs, " steps (or too few episodes to hold out)"));
+  }
+  std::filesystem::create_directories(o.out_dir);
+  const std::string config_text = absl::StrCat(
+      io::ModelConfigToJson(config),
+      absl::StrFormat(" mode %s steps %d batch %d lr %g warmup %d wd %g dropout %g val %g seed %d bf16 %d cache %s",
+                      AttentionModeName(o.mode), o.steps, o.batch, o.lr, o.warmup, o.weight_decay, o.dropout,
+                      o.val_fraction, o.seed, o.bf16, o.cache_path));
+  SeedStep(o.seed, -1);
+  InitWorldModelHeads(config, P, &store);
+  AdamW optimizer(store, {"predictor.", "action_encoder.", "proprio_encoder."}, {.weight_decay = o.weight_decay});
+  const std::string checkpoint = o.out_dir + "/checkpoint.safetensors";
+  int64_t step = 0;
+  if (auto s = MaybeResume(checkpoint, config_text, &store, &optimizer, &step); !s.ok()) return s;
+
+  Progress progress(absl::StrCat("predictor/", AttentionModeName(o.mode)), o.steps, step, o.out_dir + "/train.log");
+  progress.Note(absl::StrFormat("predictor (%s) on %s: %d train / %d held-out windows, %d trainable params, from step %d",
+                                AttentionModeName(o.mode), o.cache_path, train_windows.starts.size(),
+                                val_windows.starts.size(),
+                                store.NumElements("predictor.") + store.NumElements("action_encoder.") +
+                                    store.NumElements("proprio_encoder."),
+                                step));
+  const torch::Tensor full_mask = AttentionMask(nh, P);
+  auto held_out_loss = [&]() {
+    torch::NoGradGuard no_grad;
+    std::mt19937_64 rng(o.seed ^ 0x5eed);
+    double sum = 0;
+    const int batches = 8;
+    for (int b = 0; b < batches; ++b) {
+      std::vector<int64_t> rows(o.batch);
+      for (auto& r : rows) r = val_windows.starts[rng() % val_windows.starts.size()];
+      sum += WindowLoss(store, config, P, GatherWindows(*cache, config, rows, nh, fs, cls), full_mask, 0, false)
+                 .item<double>();
+    }
+    return sum / batches;
+  };
+  std::vector<int64_t> rows(o.batch);
+  const int64_t end = o.stop_after > 0 ? std::min(o.steps, step + o.stop_after) : o.steps;
+  LossTrack track(step, end);
+  TrainSummary summary;
+  while (step < end) {
+    std::mt19937_64 rng(SeedStep(o.seed, step));
+    for (auto& r : rows) r = train_windows.starts[rng() % train_windows.starts.size()];
+    const WindowBatch batch = GatherWindows(*cache, config, rows, nh, fs, cls);
+    const torch::Tensor mask =
+        o.mode == AttentionMode::kGrouped ? AttentionMask(nh, P, SampleTwoGroups(P, rng())) : full_mask;
+    torch::Tensor loss;
+    {
+      Bf16Autocast autocast(o.bf16);
+      loss = WindowLoss(store, config, P, batch, mask, o.dropout, true);
+    }
+    optimizer.ZeroGrad();
+    loss.backward();
+    optimizer.Step(WarmupCosine(step, o.steps, o.warmup, o.lr));
+    ++step;
+    const double value = loss.item<double>();
+    if (!std::isfinite(value)) {
+      return absl::InternalError(absl::StrCat("predictor: loss is not finite at step ", step, " (lower --lr)"));
+    }
+    progress.Update(step, value, static_cast<int64_t>(o.batch) * nh * P);
+    track.Add(step, value);
+    if (step % o.eval_every == 0 || step == o.steps) {
+      const double held = held_out_loss();
+      if (summary.held_out_first < 0) summary.held_out_first = held;
+      summary.held_out_last = held;
+      progress.Note(absl::StrFormat("predictor/%s step %d: train loss %.6f, held-out loss %.6f (full attention)",
+                                    AttentionModeName(o.mode), step, value, held));
+    }
+    if (step % o.checkpoint_every == 0 || step == end) {
+      if (auto s = SaveCheckpoint(checkpoint, store, optimizer, step, {{"config", config_text}}); !s.ok()) return s;
+    }
+  }
+  track.Fill(&summary);
+  summary.seconds = progress.Elapsed();
+  if (step < o.steps) return summary;  // stopped early: checkpointed, nothing exported
+  if (auto s = ExportBundle(store, config, o.out_dir + "/bundle"); !s.ok()) return s;
+  progress.Note(absl::StrFormat("predictor/%s: done, %d steps in %s, bundle in %s/bundle", AttentionModeName(o.mode),
+                                o.steps, FormatDuration(progress.Elapsed()), o.out_dir));
+  return summary;
+}
+
+}  // namespace sparseplan::train

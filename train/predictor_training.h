@@ -1,0 +1,58 @@
+// TrainPredictor: the world model's predictor (and action / proprio encoders) on a feature cache,
+// teacher-forced next-frame MSE on the visual + proprio slices, AdamW, as DINO-WM / Sparse Imagination.
+//
+// Attention modes: kGrouped (randomized grouped attention: per batch a random 1..P/2 patch positions, the
+// same in every frame, form a second group; attention stays inside groups and frame-causal; every token
+// keeps its loss), kFull (the full-attention baseline: frame-causal only), kCls (the CLS-token baseline:
+// the world model over the encoder's single CLS token per frame).
+//
+// Writes into out_dir: checkpoint.safetensors (resumable, as TrainEncoder), train.log, and the exported
+// engine bundle in out_dir/bundle (model.json + weights.safetensors, encoder included).
+#ifndef SPARSEPLAN_TRAIN_PREDICTOR_TRAINING_H_
+#define SPARSEPLAN_TRAIN_PREDICTOR_TRAINING_H_
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/io/model_config.h"
+#include "train/training_common.h"
+
+namespace sparseplan::train {
+
+enum class AttentionMode { kGrouped, kFull, kCls };
+absl::StatusOr<AttentionMode> ParseAttentionMode(const std::string& name);  // "grouped" | "full" | "cls"
+const char* AttentionModeName(AttentionMode mode);
+
+struct PredictorTrainOptions {
+  std::string cache_path;      // from BuildFeatureCache; REQUIRED
+  std::string encoder_dir;     // the encoder run the cache was made with; REQUIRED
+  std::string out_dir;         // REQUIRED
+  std::string name = "model";  // the bundle's model name
+  AttentionMode mode = AttentionMode::kGrouped;
+  io::PredictorConfig predictor;  // depth, heads, dim_head, mlp_width, pos_embedding, num_hist
+  int frameskip = 0;              // 0: the dataset's
+  float alpha = 1.0f;             // the bundle's objective weight of the proprio term
+  int64_t steps = 3000;
+  int batch = 32;
+  double lr = 5e-4;
+  int64_t warmup = 100;
+  double weight_decay = 0.01;
+  double dropout = 0.1;
+  double val_fraction = 0.1;  // the last episodes, held out (the validation report uses the same split)
+  uint64_t seed = 0;
+  int64_t checkpoint_every = 500;
+  int64_t eval_every = 500;   // held-out loss every this many steps
+  bool bf16 = true;
+  int64_t stop_after = 0;     // > 0: stop (checkpointed) after this many steps of this invocation
+};
+
+absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& options);
+
+// The first held-out episode for a dataset of `episodes` episodes (the split every stage shares).
+int64_t FirstValidationEpisode(int64_t episodes, double val_fraction);
+
+}  // namespace sparseplan::train
+
+#endif  // SPARSEPLAN_TRAIN_PREDICTOR_TRAINING_H_
