@@ -18,10 +18,12 @@ PACKAGES=(
   libopencv-dev libmujoco-dev libqhull-dev libosmesa6-dev libgl-dev
   # command lines, logs
   libcli11-dev libspdlog-dev
+  # the trainer (train/, optional target; the release preset builds it)
+  libtorch-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # test-time references and third-party clients (never linked into the product)
-  python3 python3-numpy python3-torch python3-grpcio
+  python3 python3-numpy python3-torch python3-grpcio python3-yaml
   # the BLAS behind python3-torch for the PyTorch baseline of the benchmarks (netlib BLAS otherwise)
   libopenblas0-pthread
 )

@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   using sparseplan::server::ServerOptions;
   ServerOptions o;
 #ifdef SPARSEPLAN_MODELS_DIR
-  o.models.default_model_dir = std::string(SPARSEPLAN_MODELS_DIR) + "/default";
+  o.models.default_model_dir = std::string(SPARSEPLAN_MODELS_DIR) + "/pointmaze";
 #endif
   std::string config_path, port_file, http_port_file, metrics_port_file, api_key_file, admin_key_file;
   std::vector<std::string> api_keys, admin_keys;
@@ -96,6 +96,10 @@ int main(int argc, char** argv) {
   app.add_option("--max-queued-jobs", o.batcher.max_queued_jobs, "admission bound")->check(CLI::Range(1, 1 << 20));
   app.add_option("--session-idle-timeout-s", idle_timeout_s, "free sessions idle this long")->check(CLI::Range(1.0, 86400.0));
   app.add_option("--max-sessions", o.sessions.max_sessions, "most concurrent sessions")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--goal-cache-entries", o.planner.goal_cache.max_entries,
+                 "cached goal encodings of Rank/Plan session ids (LRU; idle ones expire like sessions; 0: off)")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
   app.add_option("--api-key", api_keys, "planning API key (repeatable; none: planning is open)");
   app.add_option("--api-key-file", api_key_file, "file of planning API keys, one per line");
   app.add_option("--admin-key", admin_keys, "admin API key for Models.Load/Unload (repeatable)");

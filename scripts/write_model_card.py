@@ -1,0 +1,163 @@
+#!/usr/bin/env python3
+"""Writes the model cards (models/<name>/README.md) and models/<env>/TRAINING.json for one env from the
+work folder of scripts/make_default_models.sh: stage times, training logs, the validation report and the
+measured MPC-CEM step time. Run by that script; reruns are harmless."""
+import argparse
+import json
+import os
+import re
+
+LIMITS = {
+    "pointmaze": [
+        "Trained on random-action trajectories of the U-maze only (600 episodes x 100 steps); the medium maze "
+        "and goals far outside the visited states are out of distribution.",
+        "64 px frames and 8 px patches: the ball covers about one patch, so most visual tokens are walls and "
+        "floor; the proprio term (alpha 1) carries much of the cost's signal.",
+    ],
+    "wall": [
+        "Trained on random-action trajectories (600 episodes x 100 steps) with a door position drawn per "
+        "episode; crossings through the door are rare in random data, so long-horizon plans through it are "
+        "the weakest part of the model.",
+        "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
+    ],
+}
+
+
+def read_times(path):
+    times = {}
+    with open(path) as f:
+        for line in f:
+            name, seconds = line.split()
+            times[name] = float(seconds)
+    return times
+
+
+def fmt_time(s):
+    if s < 5:
+        return "reused (resumed run)"
+    m, sec = divmod(int(round(s)), 60)
+    return f"{m} min {sec:02d} s" if m else f"{sec} s"
+
+
+def last_held_out(log_path):
+    value = None
+    with open(log_path) as f:
+        for line in f:
+            m = re.search(r"held-out loss ([0-9.eE+-]+)", line)
+            if m:
+                value = float(m.group(1))
+    return value
+
+
+def last_loss(log_path):
+    value = None
+    with open(log_path) as f:
+        for line in f:
+            m = re.search(r"\(smoothed ([0-9.eE+-]+)\)", line)
+            if m:
+                value = float(m.group(1))
+    return value
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--env", required=True)
+    ap.add_argument("--work", required=True)
+    ap.add_argument("--models", required=True)
+    ap.add_argument("--episodes", type=int, required=True)
+    ap.add_argument("--seed", type=int, required=True)
+    ap.add_argument("--steps-encoder", type=int, required=True)
+    ap.add_argument("--steps-predictor", type=int, required=True)
+    a = ap.parse_args()
+
+    w = a.work
+    times = read_times(os.path.join(w, "times"))
+    validation = json.load(open(os.path.join(w, "validation.json")))
+    cem_full = json.load(open(os.path.join(w, "cem_full.json")))["mpc_step"]
+    cem_half = json.load(open(os.path.join(w, "cem_half.json")))["mpc_step"]
+    model = json.load(open(os.path.join(w, "pred-grouped", "bundle", "model.json")))
+    dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
+    enc, pred = model["encoder"], model["predictor"]
+    sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
+             for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls"))}
+    training = {
+        "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": 64,
+        "encoder_steps": a.steps_encoder, "predictor_steps": a.steps_predictor,
+        "stage_seconds": times, "validation": validation,
+        "mpc_cem_step_seconds": {"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]},
+        "weights_bytes": sizes,
+        "command": f"bash scripts/make_default_models.sh {a.env}",
+    }
+    with open(os.path.join(a.models, a.env, "TRAINING.json"), "w") as f:
+        json.dump(training, f, indent=2)
+        f.write("\n")
+
+    rows = []
+    for g in validation["grouped"]:
+        full = next((r for r in validation["full"] if abs(r["drop_ratio"] - g["drop_ratio"]) < 1e-9), None)
+        rows.append(f"| {g['drop_ratio']:.1f} | {g['kept']} | {g['error']:.4f} | "
+                    f"{full['error']:.4f} | {g['copy']:.4f} |")
+    cls_err = validation["cls"][0]["error"]
+    total = sum(times.values())
+    card = f"""# {a.env}: sparse-imagination world model (embedded default)
+
+Made by `bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
+by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline), same encoder
+and data.
+
+## Data
+`sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}`:
+{dataset['num_episodes']} episodes of the reference policy ({dataset['policy']}), 64 x 64 RGB frames, frameskip
+{dataset['frameskip']}. The last 10% of episodes are held out (validation below); the rest train.
+
+## Architecture
+- Encoder: ViT ({enc['variant']} layout), {enc['image_size']} px, patch {enc['patch_size']} ->
+  {(enc['image_size'] // enc['patch_size']) ** 2} tokens, width {enc['width']}, depth {enc['depth']},
+  {enc['heads']} heads, MLP {enc['mlp_width']}; pre-trained as a masked autoencoder (75% of patches hidden,
+  {a.steps_encoder} steps, batch 64), then frozen.
+- Predictor: width {enc['width'] + 20} (visual {enc['width']} + proprio 10 + action 10), depth {pred['depth']},
+  {pred['heads']} heads x {pred['dim_head']}, MLP {pred['mlp_width']}, {pred['pos_embedding']} positional
+  embedding, num_hist {pred['num_hist']}, frameskip {model['action']['frameskip']}; trained {a.steps_predictor}
+  steps (batch 32, AdamW, lr 1e-3 warmup + cosine, dropout 0.1, bf16 autocast) with randomized grouped
+  attention. Objective alpha {model['objective']['alpha']}.
+- Weights: {sizes['grouped'] / 1e6:.2f} MB (float32).
+
+## Training time (this machine: 2 cores, no GPU)
+| stage | time |
+|---|---|
+""" + "\n".join(f"| {k} | {fmt_time(v)} |" for k, v in times.items()) + f"""
+| total | {fmt_time(total)} |
+
+## Validation (held-out episodes)
+Normalized L2 error of the kept tokens' next-frame prediction (sum ||pred - target||^2 / sum ||target||^2 over
+the visual slice, teacher-forced, a random subset per batch shared by all frames;
+`sparseplan-train validate`). "copy" predicts no change, the floor a useful model must beat. The CLS-token
+baseline's error on its single token is {cls_err:.4f}.
+
+| drop ratio | tokens kept | grouped (this model) | full attention | copy |
+|---|---|---|---|---|
+""" + "\n".join(rows) + f"""
+
+## Planning cost
+One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model took
+{cem_full['seconds']:.2f} s with all tokens and {cem_half['seconds']:.2f} s at 50% drop
+(`sparseplan-engine demo --bundle models/{a.env} --drop-ratio 0|0.5`, measured right after training, 2 threads).
+
+## Known limits
+""" + "\n".join(f"- {x}" for x in LIMITS.get(a.env, [])) + """
+- Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
+  DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
+  ones when available).
+"""
+    with open(os.path.join(a.models, a.env, "README.md"), "w") as f:
+        f.write(card)
+    for mode, what in (("full", "the full-attention baseline (trained without grouped attention)"),
+                       ("cls", "the CLS-token baseline (the world model over the encoder's single CLS token)")):
+        with open(os.path.join(a.models, f"{a.env}-{mode}", "README.md"), "w") as f:
+            f.write(f"# {a.env}-{mode}\n\n{what[0].upper() + what[1:]} for `{a.env}`: same data, encoder, "
+                    f"predictor size and schedule as `models/{a.env}` (see its README.md for data, training "
+                    f"time and the validation table).\n")
+
+
+if __name__ == "__main__":
+    main()
