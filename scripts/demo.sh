@@ -6,8 +6,8 @@
 # (Planner.Stream in the SmolVLA async pattern, server-side CEM with small settings), prints the per-episode
 # lines and the summary, and stops the server cleanly (SIGTERM, then wait).
 #
-# The embedded default model has random weights until a trained one is committed, so the planner does not
-# steer toward the goal yet: expect low success rates. Latency, underruns and the drop ratio are real.
+# The embedded default model is models/pointmaze (trained by scripts/make_default_models.sh; card in
+# models/pointmaze/README.md). Success is judged by the simulator after acting and never reaches the planner.
 #
 # Usage: bash scripts/demo.sh [extra sparseplan-robot flags, e.g. --episodes 5 --proposals expert --json]
 set -euo pipefail
