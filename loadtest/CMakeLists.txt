@@ -4,3 +4,8 @@ add_executable(sparseplan-loadgen loadgen_main.cc)
 target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_proto gRPC::grpc++ CLI11::CLI11 nlohmann_json::nlohmann_json
   absl::synchronization absl::time)
 target_include_directories(sparseplan-loadgen PRIVATE ${PROJECT_SOURCE_DIR})
+
+# In-process: engine time per job vs jobs per RunRollouts call (the ceiling of batching's gain).
+add_executable(sparseplan-batch-scaling batch_scaling_main.cc)
+target_link_libraries(sparseplan-batch-scaling PRIVATE sparseplan_core CLI11::CLI11)
+target_include_directories(sparseplan-batch-scaling PRIVATE ${PROJECT_SOURCE_DIR})

@@ -5,6 +5,9 @@
 // answered (a robot replanning as fast as it can). Open loop (--rate R): requests arrive as a Poisson
 // process of R per second regardless of answers, so slow answers cannot hide queueing (no coordinated
 // omission); latency is measured from each request's scheduled arrival time.
+//
+// Like real robots, each robot keeps one goal for the whole run and names its session (session_id
+// "loadgen-<robot>"), so the server can reuse the goal's encoding; --no-session-id sends none.
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
@@ -46,13 +49,15 @@ struct Flags {
   double deadline_ms = 60000;
   std::string api_key, tls_ca, model;
   bool json = false;
+  bool no_session_id = false;
   uint64_t seed = 1;
 };
 
 struct Sample {
   double latency_ms;
   int code;
-  double server_queue_ms, server_total_ms;
+  double server_queue_ms, server_total_ms, server_decode_ms, server_encode_ms, server_imagine_ms;
+  int64_t batched_with;
 };
 
 struct Results {
@@ -94,9 +99,27 @@ struct ModelShape {
   std::vector<float> low, high;
 };
 
+void Record(const v1::ServerTimings& t, const v1::ImaginationReport& im, Sample* s) {
+  s->server_queue_ms = t.queue_ms();
+  s->server_total_ms = t.total_ms();
+  s->server_decode_ms = t.decode_ms();
+  s->server_encode_ms = t.encode_ms();
+  s->server_imagine_ms = t.imagine_ms();
+  s->batched_with = im.batched_with();
+}
+
+// A robot's fixed goal (it keeps one target for the whole run).
+v1::Goal RobotGoal(const ModelShape& m, int robot) {
+  v1::Goal goal;
+  *goal.mutable_image() = SyntheticImage(m.image_size, robot + 1000, 0);
+  for (int i = 0; i < m.proprio_dim; ++i) goal.add_proprio(0.5f);
+  return goal;
+}
+
 // One request of the chosen mode; returns the gRPC code.
-int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int robot, int step, std::mt19937_64& rng,
-               Sample* s) {
+int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int robot, int step, const v1::Goal& goal,
+               std::mt19937_64& rng, Sample* s) {
+  const std::string session_id = f.no_session_id ? "" : "loadgen-" + std::to_string(robot);
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::microseconds(static_cast<int64_t>(f.deadline_ms * 1e3)));
   if (!f.api_key.empty()) ctx.AddMetadata("x-api-key", f.api_key);
@@ -105,9 +128,6 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
   *obs->mutable_image() = SyntheticImage(m.image_size, robot, step);
   for (int i = 0; i < m.proprio_dim; ++i) obs->add_proprio(0.0f);
   obs->set_timestep(step);
-  v1::Goal goal;
-  *goal.mutable_image() = SyntheticImage(m.image_size, robot + 1000, 0);
-  for (int i = 0; i < m.proprio_dim; ++i) goal.add_proprio(0.5f);
   v1::PlanningSettings settings;
   settings.set_drop_ratio(f.drop_ratio);
   settings.set_seed(f.seed + robot * 1000003ull + step);
@@ -122,16 +142,17 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
     *req.mutable_history() = history;
     *req.mutable_goal() = goal;
     *req.mutable_settings() = settings;
+    req.set_session_id(session_id);
     v1::PlanResponse resp;
     st = stub.Plan(&ctx, req, &resp);
-    s->server_queue_ms = resp.timings().queue_ms();
-    s->server_total_ms = resp.timings().total_ms();
+    Record(resp.timings(), resp.imagination(), s);
   } else {
     v1::RankRequest req;
     req.mutable_model()->set_name(f.model);
     *req.mutable_history() = history;
     *req.mutable_goal() = goal;
     *req.mutable_settings() = settings;
+    req.set_session_id(session_id);
     v1::FloatArray* c = req.mutable_candidates();
     const int rows = f.horizon * m.frameskip;
     c->add_shape(f.candidates);
@@ -142,8 +163,7 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
       for (int a = 0; a < m.action_dim; ++a) c->add_values(m.low[a] + (m.high[a] - m.low[a]) * u(rng));
     v1::RankResponse resp;
     st = stub.Rank(&ctx, req, &resp);
-    s->server_queue_ms = resp.timings().queue_ms();
-    s->server_total_ms = resp.timings().total_ms();
+    Record(resp.timings(), resp.imagination(), s);
   }
   return st.error_code();
 }
@@ -171,6 +191,8 @@ int main(int argc, char** argv) {
   app.add_option("--tls-ca", f.tls_ca, "PEM CA: connect with TLS");
   app.add_option("--seed", f.seed, "seed for candidates and planning");
   app.add_flag("--json", f.json, "print one JSON object");
+  app.add_flag("--no-session-id", f.no_session_id,
+               "send no session_id (the server then re-encodes every robot's goal on every request)");
   CLI11_PARSE(app, argc, argv);
 
   std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
@@ -227,6 +249,7 @@ int main(int argc, char** argv) {
     threads.emplace_back([&, r] {
       auto stub = v1::Planner::NewStub(channel);
       std::mt19937_64 rng(f.seed * 7919 + r);
+      const v1::Goal goal = RobotGoal(shape, r);
       for (int step = 0;; ++step) {
         Clock::time_point scheduled;
         if (f.rate > 0) {
@@ -239,7 +262,7 @@ int main(int argc, char** argv) {
           if (scheduled >= stop_at) return;
         }
         Sample s{};
-        s.code = OneRequest(*stub, f, shape, r, step * shape.frameskip, rng, &s);
+        s.code = OneRequest(*stub, f, shape, r, step * shape.frameskip, goal, rng, &s);
         const auto done = Clock::now();
         s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
         if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
@@ -249,13 +272,18 @@ int main(int argc, char** argv) {
   for (auto& t : threads) t.join();
   const double wall = std::chrono::duration<double>(std::min(Clock::now(), stop_at) - measure_from).count();
 
-  std::vector<double> ok_latency, queue_ms;
+  std::vector<double> ok_latency, queue_ms, total_ms, decode_ms, encode_ms, imagine_ms, batched;
   std::map<std::string, int> by_code;
   for (const Sample& s : results.samples) {
     by_code[std::to_string(s.code)]++;
     if (s.code == 0) {
       ok_latency.push_back(s.latency_ms);
       queue_ms.push_back(s.server_queue_ms);
+      total_ms.push_back(s.server_total_ms);
+      decode_ms.push_back(s.server_decode_ms);
+      encode_ms.push_back(s.server_encode_ms);
+      imagine_ms.push_back(s.server_imagine_ms);
+      batched.push_back(static_cast<double>(s.batched_with));
     }
   }
   nlohmann::json out = {{"target", f.target},
@@ -274,16 +302,26 @@ int main(int argc, char** argv) {
                           {"p99", Percentile(ok_latency, 99)},
                           {"p999", Percentile(ok_latency, 99.9)}}},
                         {"server_queue_ms_p50", Percentile(queue_ms, 50)},
+                        {"server_ms_p50",
+                         {{"decode", Percentile(decode_ms, 50)},
+                          {"encode", Percentile(encode_ms, 50)},
+                          {"queue", Percentile(queue_ms, 50)},
+                          {"imagine", Percentile(imagine_ms, 50)},
+                          {"total", Percentile(total_ms, 50)}}},
+                        {"batched_with_p50", Percentile(batched, 50)},
+                        {"session_ids", !f.no_session_id},
                         {"codes", by_code}};
   if (f.json) {
     std::cout << out.dump(2) << "\n";
   } else {
     std::printf("%s x%d robots (%s): %zu ok of %zu in %.1f s = %.2f req/s; latency ms p50 %.1f p90 %.1f p99 %.1f "
-                "p99.9 %.1f; server queue p50 %.1f ms\n",
+                "p99.9 %.1f; server p50 ms: decode %.2f encode %.2f queue %.2f imagine %.2f total %.2f; "
+                "batched with p50 %.0f\n",
                 f.mode.c_str(), f.robots, f.rate > 0 ? "open loop" : "closed loop", ok_latency.size(),
                 results.samples.size(), wall, ok_latency.size() / std::max(wall, 1e-9), Percentile(ok_latency, 50),
                 Percentile(ok_latency, 90), Percentile(ok_latency, 99), Percentile(ok_latency, 99.9),
-                Percentile(queue_ms, 50));
+                Percentile(decode_ms, 50), Percentile(encode_ms, 50), Percentile(queue_ms, 50),
+                Percentile(imagine_ms, 50), Percentile(total_ms, 50), Percentile(batched, 50));
     for (const auto& [code, n] : by_code) std::printf("  code %s: %d\n", code.c_str(), n);
   }
   return 0;

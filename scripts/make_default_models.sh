@@ -65,9 +65,9 @@ for env in "${envs[@]}"; do
   "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" --bundle "grouped=$w/pred-grouped/bundle" \
     --bundle "full=$w/pred-full/bundle" --bundle "cls=$w/pred-cls/bundle" --out "$w/validation.json" \
     | tee "$w/validation.md"
-  echo "== $env: MPC-CEM step time (median of 3; meaningful on a quiet machine only)"
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0 "$w/cem_full.json"
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0.5 "$w/cem_half.json"
+  echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"
+  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0 "$w/cem_full.json" 5
+  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0.5 "$w/cem_half.json" 5
   for mode in grouped full cls; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     rm -rf "models/$name"

@@ -140,7 +140,7 @@ baseline's error on its single token is {cls_err:.4f}.
 
 ## Planning cost
 One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model took
-{cem_full['seconds']:.2f} s with all tokens and {cem_half['seconds']:.2f} s at 50% drop (medians of 3:
+{cem_full['seconds']:.2f} s with all tokens and {cem_half['seconds']:.2f} s at 50% drop (medians of 5:
 `scripts/measure_cem_step.py build/release/tools/sparseplan-engine models/{a.env} 0|0.5 OUT.json`, 2 threads,
 no other work on the machine).
 

@@ -14,6 +14,7 @@ add_library(sparseplan_server_lib
   batcher.cc
   request_decoder.cc
   session_store.cc
+  goal_cache.cc
   planner_core.cc
 )
 target_include_directories(sparseplan_server_lib PUBLIC ${PROJECT_SOURCE_DIR})

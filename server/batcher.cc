@@ -8,7 +8,8 @@
 
 namespace sparseplan::server {
 
-Batcher::Batcher(const BatcherOptions& options, ComputePool& pool) : options_(options), pool_(pool) {
+Batcher::Batcher(const BatcherOptions& options, ComputePool& pool)
+    : options_(options), pool_(pool), sub_scratch_(static_cast<size_t>(pool.num_threads())) {
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -32,6 +33,7 @@ absl::Status Batcher::Schedule(RolloutJob job) {
                            ctx.history_frames};
   const double raw = job.model->cost->RawPredictSeconds(shape);
   const double predicted = raw * job.model->cost->correction();
+  const bool fulfils = job.fulfils_expectation;
   {
     absl::MutexLock lock(&mu_);
     if (stopping_) return absl::UnavailableError("server is shutting down");
@@ -46,11 +48,26 @@ absl::Status Batcher::Schedule(RolloutJob job) {
     auto [it, inserted] = by_client_.try_emplace(job.client_id);
     if (it->second.empty()) rotation_.push_back(job.client_id);
     it->second.push_back(Queued{std::move(job), absl::Now(), rows, predicted, raw});
+    if (fulfils) --expected_;
     ++queued_;
+    queued_rows_ += rows;
     queued_seconds_ += predicted;
   }
   cv_.Signal();
   return absl::OkStatus();
+}
+
+void Batcher::Expect() {
+  absl::MutexLock lock(&mu_);
+  ++expected_;
+}
+
+void Batcher::Unexpect() {
+  {
+    absl::MutexLock lock(&mu_);
+    --expected_;
+  }
+  cv_.Signal();  // a batch waiting for this job need not wait longer
 }
 
 int Batcher::queued_jobs() const {
@@ -86,6 +103,7 @@ std::vector<Batcher::Queued> Batcher::TakeBatch() {
       if (q.front().job.model.get() == model && fits) {
         rows += q.front().rows;
         queued_seconds_ -= q.front().predicted_seconds;
+        queued_rows_ -= q.front().rows;
         batch.push_back(std::move(q.front()));
         q.pop_front();
         --queued_;
@@ -104,6 +122,55 @@ std::vector<Batcher::Queued> Batcher::TakeBatch() {
   return batch;
 }
 
+void Batcher::RunBatch(const WorldModel& model, std::span<const RolloutProblem> problems,
+                       std::span<const double> cost, int64_t rows, RolloutStats* stats) {
+  const int threads = pool_.num_threads();
+  const size_t n = problems.size();
+  if (options_.split_batches && threads > 1 && n >= static_cast<size_t>(threads) && rows <= kRolloutChunkRows) {
+    // Contiguous groups of whole jobs with about equal predicted time.
+    double total = 0;
+    for (double c : cost) total += c;
+    std::vector<size_t> bounds{0};
+    double acc = 0;
+    for (size_t i = 0; i < n && static_cast<int>(bounds.size()) < threads; ++i) {
+      acc += cost[i];
+      const size_t remaining_jobs = n - (i + 1);
+      const size_t remaining_groups = static_cast<size_t>(threads) - bounds.size();
+      if (acc >= total * static_cast<double>(bounds.size()) / threads || remaining_jobs == remaining_groups) {
+        bounds.push_back(i + 1);
+      }
+    }
+    bounds.push_back(n);
+    double longest = 0;
+    for (size_t g = 0; g + 1 < bounds.size(); ++g) {
+      double c = 0;
+      for (size_t i = bounds[g]; i < bounds[g + 1]; ++i) c += cost[i];
+      longest = std::max(longest, c);
+    }
+    // Side by side only when no group runs much longer than an even share; otherwise the pool would
+    // idle while the longest group finishes.
+    const int groups = static_cast<int>(bounds.size()) - 1;
+    if (groups == threads && longest <= 1.25 * total / threads) {
+      std::vector<RolloutStats> group_stats(groups);
+      // Nested ParallelFor calls inside RunRollouts run inline: each group is single-threaded.
+      pool_.ParallelFor(groups, [&](int64_t g) {
+        RunRollouts(model, problems.subspan(bounds[g], bounds[g + 1] - bounds[g]), sub_scratch_[g], pool_,
+                    stats ? &group_stats[g] : nullptr);
+      });
+      if (stats) {
+        for (const RolloutStats& s : group_stats) {
+          stats->predictor_calls += s.predictor_calls;
+          stats->samples += s.samples;
+          stats->tokens += s.tokens;
+          stats->times += s.times;
+        }
+      }
+      return;
+    }
+  }
+  RunRollouts(model, problems, scratch_, pool_, stats);
+}
+
 void Batcher::Loop() {
   for (;;) {
     std::vector<Queued> batch;
@@ -116,11 +183,7 @@ void Batcher::Loop() {
         absl::Time oldest = absl::InfiniteFuture();
         for (const auto& [client, q] : by_client_) oldest = std::min(oldest, q.front().enqueued);
         const absl::Time until = oldest + absl::Microseconds(options_.max_queue_delay_us);
-        while (!stopping_ && absl::Now() < until) {
-          int64_t rows = 0;
-          for (const auto& [client, q] : by_client_)
-            for (const Queued& j : q) rows += j.rows;
-          if (rows >= options_.max_batch_rows) break;
+        while (!stopping_ && expected_ > 0 && absl::Now() < until && queued_rows_ < options_.max_batch_rows) {
           cv_.WaitWithDeadline(&mu_, until);
         }
       }
@@ -154,16 +217,18 @@ void Batcher::Loop() {
     if (live.empty()) continue;
 
     std::vector<RolloutProblem> problems;
+    std::vector<double> cost;
     int64_t rows = 0;
     for (const Queued& q : live) {
       problems.push_back(q.job.problem);
+      cost.push_back(q.predicted_raw);
       rows += q.rows;
     }
     const WorldModel& model = *live.front().job.model->model;
     RolloutStats stats;
     const auto t0 = std::chrono::steady_clock::now();
     const absl::Time start = absl::Now();
-    RunRollouts(model, problems, scratch_, pool_, &stats);
+    RunBatch(model, problems, cost, rows, &stats);
     const double engine = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     double raw_total = 0;
     for (const Queued& q : live) raw_total += q.predicted_raw;
@@ -173,9 +238,13 @@ void Batcher::Loop() {
       ++counters_.engine_calls;
       counters_.jobs_run += static_cast<int64_t>(live.size());
       counters_.rows += rows;
+      for (const Queued& q : live) {
+        if (q.job.expect_next) ++expected_;
+      }
     }
     for (Queued& q : live) {
       JobReport report;
+      report.expectation_armed = q.job.expect_next;
       report.queue_seconds = absl::ToDoubleSeconds(start - q.enqueued);
       report.engine_seconds = engine;
       report.batch_jobs = static_cast<int>(live.size());

@@ -14,8 +14,10 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <span>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
@@ -28,8 +30,17 @@ namespace sparseplan::server {
 struct BatcherOptions {
   bool enabled = true;                // false: every job runs alone (the comparison baseline)
   int64_t max_batch_rows = 32768;     // ring rows (K * num_hist * S summed over jobs) per engine call
-  int64_t max_queue_delay_us = 1000;  // how long the oldest job waits for others to join its batch
+  // How long the oldest job waits for others to join its batch. The batcher waits only while a job is
+  // expected (Expect): with none, nothing can join but brand-new requests, and the batch starts at once.
+  int64_t max_queue_delay_us = 1000;
   int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
+  // A batch of at least as many jobs as the pool has threads, and of at most kRolloutChunkRows ring rows
+  // (small operators, where splitting each one across threads costs more synchronization than it
+  // saves; the bound also keeps the per-thread scratch within one call's), runs as that many packed
+  // sub-batches side by side, one per thread: each single-threaded, so no thread waits on another
+  // between operators. Larger or unbalanced batches split every operator across the pool. Results are
+  // identical either way (RunRollouts is batching-invariant).
+  bool split_batches = true;
 };
 
 // What happened to a job, reported to its completion callback.
@@ -39,6 +50,7 @@ struct JobReport {
   int batch_jobs = 1;          // jobs in that call
   int64_t batch_rows = 0;      // ring rows in that call
   RolloutStats stats;          // of the whole call
+  bool expectation_armed = false;  // expect_next took effect: the submitter now holds one expectation
 };
 
 struct RolloutJob {
@@ -50,6 +62,12 @@ struct RolloutJob {
   // A later job of a request whose first job was admitted (e.g. CEM iteration >= 1): never refused for
   // queue length, so admitted requests complete; the bound then only holds back new requests.
   bool continuation = false;
+  // This job fulfils one Expect() of its submitter (counted down when it is queued).
+  bool fulfils_expectation = false;
+  // The submitter schedules another job as soon as this one completes (the next CEM iteration): when
+  // it completes OK, one expectation is counted up before `done` runs (JobReport::expectation_armed),
+  // so a batch starting meanwhile waits for it.
+  bool expect_next = false;
   // Called exactly once, on the batcher thread, with OK, DEADLINE_EXCEEDED, CANCELLED or UNAVAILABLE.
   std::function<void(const absl::Status&, const JobReport&)> done;
 };
@@ -63,6 +81,12 @@ class Batcher {
   // Queues a job. RESOURCE_EXHAUSTED (with a retry hint) when the queue is full and the job is not a
   // continuation, UNAVAILABLE after Shutdown. Never blocks on compute.
   absl::Status Schedule(RolloutJob job);
+
+  // A job will be scheduled soon (a request is decoding and encoding its inputs): batches wait for
+  // company (up to max_queue_delay_us) only while some expected job has not arrived. Each Expect is
+  // matched by one Schedule of a job with fulfils_expectation, or by one Unexpect.
+  void Expect();
+  void Unexpect();
 
   // Stops accepting jobs, finishes the queued ones, joins the engine thread.
   void Shutdown();
@@ -89,6 +113,9 @@ class Batcher {
   void Loop();
   // Takes the next batch under mu_ (fair across clients); empty when shutting down with nothing left.
   std::vector<Queued> TakeBatch() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Runs one batch's problems on the pool (engine thread only); `cost` is each job's predicted time.
+  void RunBatch(const WorldModel& model, std::span<const RolloutProblem> problems, std::span<const double> cost,
+                int64_t rows, RolloutStats* stats);
 
   const BatcherOptions options_;
   ComputePool& pool_;
@@ -99,10 +126,31 @@ class Batcher {
   std::map<std::string, std::deque<Queued>> by_client_ ABSL_GUARDED_BY(mu_);
   std::deque<std::string> rotation_ ABSL_GUARDED_BY(mu_);
   int queued_ ABSL_GUARDED_BY(mu_) = 0;
+  int64_t queued_rows_ ABSL_GUARDED_BY(mu_) = 0;
+  int expected_ ABSL_GUARDED_BY(mu_) = 0;
   double queued_seconds_ ABSL_GUARDED_BY(mu_) = 0;
   Counters counters_ ABSL_GUARDED_BY(mu_);
-  RolloutScratch scratch_;  // engine thread only
+  RolloutScratch scratch_;                  // engine thread only
+  std::vector<RolloutScratch> sub_scratch_;  // one per pool thread, for split batches
   std::thread thread_;
+};
+
+// One Batcher::Expect held by a request from its arrival until its next job is queued, and again
+// between CEM iterations (RolloutJob::expect_next); released when the request ends. Request thread only.
+class ExpectedJob {
+ public:
+  explicit ExpectedJob(Batcher& batcher) : batcher_(batcher) { batcher_.Expect(); }
+  ~ExpectedJob() {
+    if (armed_) batcher_.Unexpect();
+  }
+  ExpectedJob(const ExpectedJob&) = delete;
+  ExpectedJob& operator=(const ExpectedJob&) = delete;
+  bool armed() const { return armed_; }
+  void set_armed(bool armed) { armed_ = armed; }
+
+ private:
+  Batcher& batcher_;
+  bool armed_ = true;
 };
 
 }  // namespace sparseplan::server

@@ -79,7 +79,11 @@ absl::StatusOr<std::string> RunPlanning(PlannerCore& core,
   if (absl::Status st = ParseJsonBody(body, &request); !st.ok()) return st;
   rec->session = request.session_id();
   rec->model = request.model().name();
-  auto response = (core.*handler)(request, call);
+  GoalSource goal_source = GoalSource::kEncoded;
+  CallContext with_source = call;
+  with_source.goal_source = &goal_source;
+  auto response = (core.*handler)(request, with_source);
+  rec->goal_cache = GoalCacheName(goal_source);
   if (!response.ok()) return response.status();
   rec->queue_ms = response->timings().queue_ms();
   rec->imagine_ms = response->timings().imagine_ms();

@@ -124,7 +124,22 @@ ServerMetrics::ServerMetrics()
                        .Name("sparseplan_queue_depth")
                        .Help("Jobs waiting in the batcher")
                        .Register(*registry_)
-                       .Add({})) {}
+                       .Add({})),
+      goal_cache_hits_(BuildCounter()
+                           .Name("sparseplan_goal_cache_hits_total")
+                           .Help("Rank/Plan calls with a session id whose goal encoding was reused")
+                           .Register(*registry_)
+                           .Add({})),
+      goal_cache_misses_(BuildCounter()
+                             .Name("sparseplan_goal_cache_misses_total")
+                             .Help("Rank/Plan calls with a session id whose goal was (re-)encoded")
+                             .Register(*registry_)
+                             .Add({})),
+      goal_cache_entries_(BuildGauge()
+                              .Name("sparseplan_goal_cache_entries")
+                              .Help("Cached goal encodings (session, model, version)")
+                              .Register(*registry_)
+                              .Add({})) {}
 
 void ServerMetrics::RecordRpc(const RpcRecord& r) {
   const std::string method = r.method;
@@ -159,6 +174,18 @@ void ServerMetrics::Sample(const Batcher::Counters& c, int queued_jobs, int acti
   jobs_expired_.Increment(delta(c.jobs_expired, last_.jobs_expired));
   jobs_cancelled_.Increment(delta(c.jobs_cancelled, last_.jobs_cancelled));
   jobs_rejected_.Increment(delta(c.jobs_rejected, last_.jobs_rejected));
+}
+
+void ServerMetrics::SampleGoalCache(const GoalCache::Counters& c) {
+  absl::MutexLock lock(&sample_mu_);
+  goal_cache_entries_.Set(c.entries);
+  auto delta = [](int64_t now, int64_t& last) {
+    const int64_t d = std::max<int64_t>(0, now - last);
+    last = std::max(last, now);
+    return static_cast<double>(d);
+  };
+  goal_cache_hits_.Increment(delta(c.hits, last_goal_cache_.hits));
+  goal_cache_misses_.Increment(delta(c.misses, last_goal_cache_.misses));
 }
 
 std::string ServerMetrics::Text() const {

@@ -17,6 +17,7 @@
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
 #include "server/batcher.h"
+#include "server/goal_cache.h"
 #include "server/services.h"
 
 namespace sparseplan::server {
@@ -36,6 +37,9 @@ class ServerMetrics {
   // batch sizes are observed at the mean size of the interval, so _sum and _count are exact and the
   // buckets are as fine as the sampling period.
   void Sample(const Batcher::Counters& counters, int queued_jobs, int active_sessions);
+  // Folds in the goal cache's lifetime counters (sparseplan_goal_cache_{hits,misses}_total) and its
+  // size (sparseplan_goal_cache_entries).
+  void SampleGoalCache(const GoalCache::Counters& counters);
 
   // Every series in the Prometheus text format (version 0.0.4).
   std::string Text() const;
@@ -56,9 +60,13 @@ class ServerMetrics {
   prometheus::Counter& jobs_rejected_;
   prometheus::Gauge& active_sessions_;
   prometheus::Gauge& queue_depth_;
+  prometheus::Counter& goal_cache_hits_;
+  prometheus::Counter& goal_cache_misses_;
+  prometheus::Gauge& goal_cache_entries_;
 
   absl::Mutex sample_mu_;
   Batcher::Counters last_ ABSL_GUARDED_BY(sample_mu_);
+  GoalCache::Counters last_goal_cache_ ABSL_GUARDED_BY(sample_mu_);
 };
 
 }  // namespace sparseplan::server

@@ -141,12 +141,24 @@ absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Load(const s
   if (!model.ok()) return model.status();
   auto hosted = MakeHosted(name, chosen, path, std::move(*model));
   if (!hosted.ok()) return hosted.status();
-  absl::MutexLock lock(&mu_);
-  models_[name][chosen] = *hosted;
+  bool replaced = false;
+  {
+    absl::MutexLock lock(&mu_);
+    auto& slot = models_[name][chosen];
+    replaced = slot != nullptr;
+    slot = *hosted;
+  }
+  if (replaced && retire_listener_) retire_listener_(name, chosen);
   return std::shared_ptr<const HostedModel>(*hosted);
 }
 
 absl::Status ModelRepository::Unload(const std::string& name, const std::string& version) {
+  absl::Status st = EraseServed(name, version);
+  if (st.ok() && retire_listener_) retire_listener_(name, version);
+  return st;
+}
+
+absl::Status ModelRepository::EraseServed(const std::string& name, const std::string& version) {
   absl::MutexLock lock(&mu_);
   auto it = models_.find(name);
   if (it == models_.end()) return absl::NotFoundError(absl::StrCat("model.name: no model '", name, "' is loaded"));

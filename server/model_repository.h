@@ -7,6 +7,7 @@
 #ifndef SPARSEPLAN_SERVER_MODEL_REPOSITORY_H_
 #define SPARSEPLAN_SERVER_MODEL_REPOSITORY_H_
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -51,6 +52,12 @@ class ModelRepository {
   std::vector<std::shared_ptr<const HostedModel>> List() const;
   // True when at least one model is served (readiness).
   bool HasModels() const;
+  // Called (outside the repository's locks) after a version stops being served: unloaded (version ""
+  // when every version of the name was), or replaced by a reload of the same version. Set once,
+  // before serving.
+  void SetRetireListener(std::function<void(const std::string& name, const std::string& version)> listener) {
+    retire_listener_ = std::move(listener);
+  }
 
  private:
   ModelRepository(const ModelRepositoryOptions& options, ComputePool& pool) : options_(options), pool_(pool) {}
@@ -58,9 +65,11 @@ class ModelRepository {
                                                           const std::string& source,
                                                           std::unique_ptr<WorldModel> model);
   absl::Status LoadEmbedded();
+  absl::Status EraseServed(const std::string& name, const std::string& version);
 
   ModelRepositoryOptions options_;
   ComputePool& pool_;
+  std::function<void(const std::string&, const std::string&)> retire_listener_;
   absl::Mutex load_mu_;  // one load at a time; never held while serving Get
   mutable absl::Mutex mu_;
   // name -> version -> model

@@ -118,8 +118,8 @@ absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
 }
 
 absl::Status PlannerCore::RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
-                                 const CallContext& call, bool continuation, TimingsAcc* timings,
-                                 int64_t* batched_with) {
+                                 const CallContext& call, bool continuation, bool expect_next,
+                                 ExpectedJob* expected, TimingsAcc* timings, int64_t* batched_with) {
   absl::Notification done;
   absl::Status result;
   JobReport report;
@@ -135,9 +135,14 @@ absl::Status PlannerCore::RunJob(const std::shared_ptr<const HostedModel>& hoste
     done.Notify();
   };
   job.continuation = continuation;
+  const bool fulfils = expected->armed();
+  job.fulfils_expectation = fulfils;
+  job.expect_next = expect_next;
   if (absl::Status st = CheckCallLive(call, "imagination"); !st.ok()) return st;
   if (absl::Status st = batcher_.Schedule(std::move(job)); !st.ok()) return st;
+  if (fulfils) expected->set_armed(false);
   done.WaitForNotification();  // the batcher completes every job it accepted, even when draining
+  if (report.expectation_armed) expected->set_armed(true);
   timings->queue += report.queue_seconds;
   timings->imagine += report.engine_seconds;
   *batched_with = std::max<int64_t>(*batched_with, report.batch_jobs - 1);
@@ -148,7 +153,7 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
                                               const DecodedSettings& settings, TokenSelector& selector,
                                               std::span<const float> cls_attention, const float* candidates, int K,
                                               int H, std::span<const float> warm_start, const CallContext& call,
-                                              TimingsAcc* timings) {
+                                              TimingsAcc* timings, ExpectedJob* expected) {
   const WorldModel& model = *hosted->model;
   const int T = model.predictor_tokens();  // tokens per frame: subsets and the budget's kept counts are of T
   Imagined im;
@@ -190,7 +195,9 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     im.costs.assign(K, 0.0f);
     RolloutProblem problem{context, K, H, candidates, im.costs.data(), nullptr};
     if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
-    if (absl::Status st = RunJob(hosted, problem, call, /*continuation=*/false, timings, &im.batched_with); !st.ok()) {
+    if (absl::Status st = RunJob(hosted, problem, call, /*continuation=*/false, /*expect_next=*/false, expected,
+                                 timings, &im.batched_with);
+        !st.ok()) {
       return st;
     }
     im.predictor_calls = H;
@@ -208,7 +215,11 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     // Admission is decided once per request: later iterations of an admitted search are never
     // refused for queue length, so admitted work completes.
     const bool continuation = search.iteration() > 0;
-    if (absl::Status st = RunJob(hosted, problem, call, continuation, timings, &im.batched_with); !st.ok()) return st;
+    const bool more = search.iteration() + 1 < settings.cem.iterations;
+    if (absl::Status st = RunJob(hosted, problem, call, continuation, more, expected, timings, &im.batched_with);
+        !st.ok()) {
+      return st;
+    }
     im.predictor_calls += settings.cem.horizon;
     search.Update(costs);
   }
@@ -256,12 +267,27 @@ absl::StatusOr<ResolvedOneShot> ResolveOneShot(ModelRepository& models, const v1
 
 }  // namespace
 
-absl::Status PlannerCore::EncodeOneShot(const WorldModel& model, const v1::History& history, const v1::Goal& goal,
-                                        const CallContext& call, TimingsAcc* timings, ContextBuffers* out) {
+absl::Status PlannerCore::EncodeOneShot(const std::shared_ptr<const HostedModel>& hosted,
+                                        const v1::History& history, const v1::Goal& goal,
+                                        const std::string& session_id, const CallContext& call,
+                                        TimingsAcc* timings, ContextBuffers* out) {
+  const WorldModel& model = *hosted->model;
   const int F0 = history.observations_size();
   auto actions = DecodeActions(model, history.executed_actions(),
                                static_cast<int64_t>(F0 - 1) * model.config().frameskip, "history.executed_actions");
   if (!actions.ok()) return actions.status();
+  // A session's goal: reuse its encoding when the goal's content is what was encoded for this model.
+  const bool use_cache = !session_id.empty() && goal_cache_.enabled();
+  GoalDigest digest{};
+  if (use_cache) {
+    digest = DigestGoal(goal);
+    out->shared_goal = goal_cache_.Find(session_id, hosted, digest, absl::Now());
+  }
+  if (call.goal_source != nullptr) {
+    *call.goal_source = !use_cache ? GoalSource::kEncoded
+                        : out->shared_goal ? GoalSource::kCacheHit
+                                           : GoalSource::kCacheMiss;
+  }
   std::vector<const v1::Image*> images;
   std::vector<const google::protobuf::RepeatedField<float>*> proprio;
   std::vector<std::string> fields;
@@ -270,24 +296,49 @@ absl::Status PlannerCore::EncodeOneShot(const WorldModel& model, const v1::Histo
     proprio.push_back(&history.observations(i).proprio());
     fields.push_back(absl::StrCat("history.observations[", i, "]"));
   }
-  images.push_back(&goal.image());
-  proprio.push_back(&goal.proprio());
-  fields.push_back("goal");
+  // The goal is encoded in an encoder call of its own, never together with the history: an image's
+  // tokens may differ in the last bits with the other images of its call, and the history's must be
+  // the same whether the goal came from the cache or not (a hit answers exactly like a fresh encode).
   auto frames = EncodeImages(model, images, proprio, fields, call, timings);
   if (!frames.ok()) return frames.status();
+  absl::StatusOr<std::vector<EncodedFrame>> goal_frames;
+  if (out->shared_goal == nullptr) {
+    goal_frames = EncodeImages(model, {&goal.image()}, {&goal.proprio()}, {"goal"}, call, timings);
+    if (!goal_frames.ok()) return goal_frames.status();
+  }
   for (int i = 0; i < F0; ++i) AppendFrame((*frames)[i], out);
   out->actions = std::move(*actions);
-  out->goal_visual = std::move((*frames)[F0].visual);
-  out->goal_proprio = std::move((*frames)[F0].proprio);
+  if (out->shared_goal == nullptr) {
+    out->goal_visual = std::move((*goal_frames)[0].visual);
+    out->goal_proprio = std::move((*goal_frames)[0].proprio);
+    if (use_cache) {
+      auto encoded = std::make_shared<EncodedGoal>();
+      encoded->visual = out->goal_visual;
+      encoded->proprio = out->goal_proprio;
+      goal_cache_.Put(session_id, hosted, digest, std::move(encoded), absl::Now());
+    }
+  }
   out->last_cls_attention = std::move((*frames)[F0 - 1].cls_attention);
   return absl::OkStatus();
 }
 
+namespace {
+
+// A one-shot request's optional session id, checked like Stream's open.session_id.
+absl::Status CheckSessionId(const std::string& session_id) {
+  if (session_id.size() > 128) return absl::InvalidArgumentError("session_id: longer than 128 bytes");
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& request, const CallContext& call) {
   const auto start = Clock::now();
+  ExpectedJob expected(batcher_);  // from now on a batch may wait for this request's job
   TimingsAcc timings;
   auto resolved = ResolveOneShot(models_, request.model(), request.settings(), request.history());
   if (!resolved.ok()) return resolved.status();
+  if (absl::Status st = CheckSessionId(request.session_id()); !st.ok()) return st;
   const std::shared_ptr<const HostedModel>* hosted = &resolved->hosted;
   const DecodedSettings* settings = &resolved->settings;
   const WorldModel& model = *(*hosted)->model;
@@ -297,10 +348,13 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
   if (!candidates.ok()) return candidates.status();
   const int F0 = request.history().observations_size();
   ContextBuffers h;
-  if (absl::Status st = EncodeOneShot(model, request.history(), request.goal(), call, &timings, &h); !st.ok()) return st;
+  if (absl::Status st = EncodeOneShot(*hosted, request.history(), request.goal(), request.session_id(), call, &timings, &h);
+      !st.ok()) {
+    return st;
+  }
   TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
   auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, candidates->data(), K, H, {}, call,
-                    &timings);
+                    &timings, &expected);
   if (!im.ok()) return im.status();
 
   v1::RankResponse response;
@@ -322,18 +376,23 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
 
 absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& request, const CallContext& call) {
   const auto start = Clock::now();
+  ExpectedJob expected(batcher_);
   TimingsAcc timings;
   auto resolved = ResolveOneShot(models_, request.model(), request.settings(), request.history());
   if (!resolved.ok()) return resolved.status();
+  if (absl::Status st = CheckSessionId(request.session_id()); !st.ok()) return st;
   const std::shared_ptr<const HostedModel>* hosted = &resolved->hosted;
   const DecodedSettings* settings = &resolved->settings;
   const WorldModel& model = *(*hosted)->model;
   const io::ModelConfig& c = model.config();
   const int F0 = request.history().observations_size();
   ContextBuffers h;
-  if (absl::Status st = EncodeOneShot(model, request.history(), request.goal(), call, &timings, &h); !st.ok()) return st;
+  if (absl::Status st = EncodeOneShot(*hosted, request.history(), request.goal(), request.session_id(), call, &timings, &h);
+      !st.ok()) {
+    return st;
+  }
   TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
-  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, nullptr, 0, 0, {}, call, &timings);
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, nullptr, 0, 0, {}, call, &timings, &expected);
   if (!im.ok()) return im.status();
 
   v1::PlanResponse response;
@@ -429,6 +488,7 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
 absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, const v1::StreamObservation& request,
                                                           const CallContext& call) {
   const auto start = Clock::now();
+  ExpectedJob expected(batcher_);
   TimingsAcc timings;
   const std::shared_ptr<const HostedModel> hosted = session.model;
   const WorldModel& model = *hosted->model;
@@ -526,7 +586,7 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     }
   }
   auto im = Imagine(hosted, h.Context(), s, *session.selector, window.back()->cls_attention,
-                    candidates.empty() ? nullptr : candidates.data(), K, H, warm, call, &timings);
+                    candidates.empty() ? nullptr : candidates.data(), K, H, warm, call, &timings, &expected);
   if (!im.ok()) {
     undo();
     return im.status();

@@ -11,6 +11,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "server/batcher.h"
+#include "server/goal_cache.h"
 #include "server/model_repository.h"
 #include "server/request_decoder.h"
 #include "server/session_store.h"
@@ -19,16 +20,21 @@
 
 namespace sparseplan::server {
 
+// How a one-shot request's goal was obtained (for the request's log line).
+enum class GoalSource { kEncoded, kCacheHit, kCacheMiss };  // no session id / cached / encoded and cached
+
 // Who is calling and until when.
 struct CallContext {
   std::string client_id;                          // fairness key (peer address or session id)
   absl::Time deadline = absl::InfiniteFuture();
   std::function<bool()> cancelled;                // optional
+  GoalSource* goal_source = nullptr;              // optional out: set by Rank and Plan
 };
 
 struct PlannerCoreOptions {
   DecodeLimits limits;
   double default_drop_ratio = 0.5;  // when a request sets neither drop_ratio nor latency_budget_ms
+  GoalCacheOptions goal_cache;      // Rank/Plan session_id: cached goal encodings
 };
 
 // Server-side time accumulated by one request, in seconds.
@@ -55,6 +61,7 @@ struct ContextBuffers {
   std::vector<float> actions;             // (F0 - 1, fs*A) normalized executed actions
   std::vector<float> goal_visual;         // (T, E)
   std::vector<float> goal_proprio;        // (Pd)
+  std::shared_ptr<const EncodedGoal> shared_goal;  // when set, the goal instead of goal_visual/goal_proprio
   std::vector<float> last_cls_attention;  // (P) of the newest frame, for the attention selector
   int frames = 0;                         // F0
 
@@ -65,8 +72,8 @@ struct ContextBuffers {
     c.history_visual = visual.data();
     c.history_proprio = proprio.data();
     c.history_actions = actions.empty() ? nullptr : actions.data();
-    c.goal_visual = goal_visual.data();
-    c.goal_proprio = goal_proprio.data();
+    c.goal_visual = shared_goal ? shared_goal->visual.data() : goal_visual.data();
+    c.goal_proprio = shared_goal ? shared_goal->proprio.data() : goal_proprio.data();
     return c;
   }
 };
@@ -76,7 +83,8 @@ class PlannerCore {
  public:
   PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher, SessionStore& sessions,
               ComputePool& pool)
-      : options_(options), models_(models), batcher_(batcher), sessions_(sessions), pool_(pool) {}
+      : options_(options), models_(models), batcher_(batcher), sessions_(sessions), pool_(pool),
+        goal_cache_(options.goal_cache) {}
 
   absl::StatusOr<v1::RankResponse> Rank(const v1::RankRequest& request, const CallContext& call);
   absl::StatusOr<v1::PlanResponse> Plan(const v1::PlanRequest& request, const CallContext& call);
@@ -91,11 +99,13 @@ class PlannerCore {
 
   ModelRepository& models() { return models_; }
   SessionStore& sessions() { return sessions_; }
+  GoalCache& goal_cache() { return goal_cache_; }
 
  private:
   absl::StatusOr<Imagined> Imagine(const std::shared_ptr<const HostedModel>& hosted, RolloutContext context, const DecodedSettings& settings, TokenSelector& selector,
                                    std::span<const float> cls_attention, const float* candidates, int K, int H,
-                                   std::span<const float> warm_start, const CallContext& call, TimingsAcc* timings);
+                                   std::span<const float> warm_start, const CallContext& call, TimingsAcc* timings,
+                                   ExpectedJob* expected);
   // Decodes, validates and encodes images with their proprio (one encoder call for all). A caller that
   // is gone by then (deadline, cancellation) gets its status and the encoder is not run.
   absl::StatusOr<std::vector<EncodedFrame>> EncodeImages(const WorldModel& model,
@@ -103,19 +113,25 @@ class PlannerCore {
                                                          const std::vector<const google::protobuf::RepeatedField<float>*>& proprio,
                                                          const std::vector<std::string>& fields,
                                                          const CallContext& call, TimingsAcc* timings);
-  // Decodes and encodes a one-shot request's history and goal into *out (Rank and Plan).
-  absl::Status EncodeOneShot(const WorldModel& model, const v1::History& history, const v1::Goal& goal,
-                             const CallContext& call, TimingsAcc* timings, ContextBuffers* out);
+  // Decodes and encodes a one-shot request's history and goal into *out (Rank and Plan). With a
+  // session id, the goal's encoding comes from (or goes to) the goal cache.
+  absl::Status EncodeOneShot(const std::shared_ptr<const HostedModel>& hosted, const v1::History& history,
+                             const v1::Goal& goal, const std::string& session_id, const CallContext& call,
+                             TimingsAcc* timings, ContextBuffers* out);
   // One batcher job, waited for. `continuation`: a later job of a request the batcher already
   // admitted (see RolloutJob::continuation).
+  // `expected`: the request's announced job (fulfilled by this one); `expect_next`: another job of
+  // this request follows as soon as this one completes.
   absl::Status RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
-                      const CallContext& call, bool continuation, TimingsAcc* timings, int64_t* batched_with);
+                      const CallContext& call, bool continuation, bool expect_next, ExpectedJob* expected,
+                      TimingsAcc* timings, int64_t* batched_with);
 
   PlannerCoreOptions options_;
   ModelRepository& models_;
   Batcher& batcher_;
   SessionStore& sessions_;
   ComputePool& pool_;
+  GoalCache goal_cache_;
 };
 
 }  // namespace sparseplan::server

@@ -82,7 +82,14 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   auto models = ModelRepository::Create(options.models, *s->pool_);
   if (!models.ok()) return models.status();
   s->models_ = std::move(*models);
-  s->core_ = std::make_unique<PlannerCore>(options.planner, *s->models_, *s->batcher_, *s->sessions_, *s->pool_);
+  // Cached goals of Rank/Plan sessions expire like Stream sessions.
+  PlannerCoreOptions planner = options.planner;
+  planner.goal_cache.idle_timeout = options.sessions.idle_timeout;
+  s->core_ = std::make_unique<PlannerCore>(planner, *s->models_, *s->batcher_, *s->sessions_, *s->pool_);
+  // A model version that stops being served (unloaded or replaced) takes its cached goals along.
+  s->models_->SetRetireListener([raw = s.get()](const std::string& name, const std::string& version) {
+    raw->core_->goal_cache().DropModel(name, version);
+  });
   RpcObserver observer = [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "grpc"); };
   s->planner_service_ = std::make_unique<PlannerService>(*s->core_, s->options_.auth, s->draining_, observer);
   s->models_service_ = std::make_unique<ModelsService>(*s->models_, s->options_.auth, observer);
@@ -142,7 +149,10 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     for (int tick = 1; !raw->stop_housekeeping_.WaitForNotificationWithTimeout(absl::Milliseconds(100));
          ++tick) {
       raw->SampleEngine();
-      if (tick % 10 == 0) raw->sessions_->SweepIdle(absl::Now());
+      if (tick % 10 == 0) {
+        raw->sessions_->SweepIdle(absl::Now());
+        raw->core_->goal_cache().SweepIdle(absl::Now());
+      }
     }
   });
   s->serving_ = true;
@@ -191,6 +201,7 @@ absl::Status PlanningServer::Readiness() const {
 
 void PlanningServer::SampleEngine() {
   metrics_->Sample(batcher_->counters(), batcher_->queued_jobs(), sessions_->size());
+  metrics_->SampleGoalCache(core_->goal_cache().counters());
 }
 
 void PlanningServer::ObserveRpc(const RpcRecord& r, const char* transport) {
@@ -211,6 +222,7 @@ void PlanningServer::LogRpc(const RpcRecord& r, const char* transport) {
   if (r.queue_ms > 0) line["queue_ms"] = r.queue_ms;
   if (r.imagine_ms > 0) line["imagine_ms"] = r.imagine_ms;
   if (r.drop_ratio >= 0) line["drop_ratio"] = r.drop_ratio;
+  if (r.goal_cache != nullptr) line["goal_cache"] = r.goal_cache;
   // Replace, not throw, on invalid UTF-8: session ids and model names come from clients.
   const std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   absl::MutexLock lock(&log_mu_);

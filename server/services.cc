@@ -46,7 +46,11 @@ grpc::Status PlannerService::Unary(const char* method, grpc::ServerContext* cont
   absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning);
   if (st.ok() && draining_) st = absl::UnavailableError("server is draining; retry on another replica");
   if (st.ok()) {
-    auto result = handler(request, MakeCall(context));
+    GoalSource goal_source = GoalSource::kEncoded;
+    CallContext call = MakeCall(context);
+    call.goal_source = &goal_source;
+    auto result = handler(request, call);
+    rec.goal_cache = GoalCacheName(goal_source);
     if (result.ok()) {
       *response = std::move(*result);
       rec.queue_ms = response->timings().queue_ms();

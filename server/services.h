@@ -20,7 +20,13 @@ struct RpcRecord {
   absl::StatusCode code;
   double total_ms = 0, queue_ms = 0, imagine_ms = 0;
   float drop_ratio = -1;
+  const char* goal_cache = nullptr;  // Rank/Plan with a session id: "hit" or "miss"
 };
+
+// The log/metrics name of how a request's goal was obtained (nullptr: no session id).
+inline const char* GoalCacheName(GoalSource source) {
+  return source == GoalSource::kCacheHit ? "hit" : source == GoalSource::kCacheMiss ? "miss" : nullptr;
+}
 using RpcObserver = std::function<void(const RpcRecord&)>;
 
 class PlannerService final : public v1::Planner::Service {

@@ -1,6 +1,8 @@
 #include "train/vit_model.h"
 
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 

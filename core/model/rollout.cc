@@ -1,8 +1,11 @@
 #include "core/model/rollout.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
+#include <utility>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 
@@ -18,75 +21,15 @@ struct Item {
   int64_t goal_emb_offset;
 };
 
-}  // namespace
-
-absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProblem& p) {
+// Runs one chunk of items (their rings fit the chunk budget) through all their steps, with `scratch`'s
+// ring, input and predictor buffers; goal_emb holds the goal proprio embeddings of every problem.
+void RunChunk(const WorldModel& model, std::span<Item> items, int64_t ring_rows, const float* goal_emb_all,
+              RolloutScratch& scratch, ComputePool& pool, RolloutStats* stats) {
   const io::ModelConfig& c = model.config();
-  const RolloutContext& ctx = p.context;
-  const int num_hist = c.predictor.num_hist, T = c.predictor_tokens();
-  if (ctx.history_frames < 1 || ctx.history_frames > num_hist) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("history: ", ctx.history_frames, " frames, the model needs 1..", num_hist));
-  }
-  if (!ctx.history_visual || !ctx.history_proprio || !ctx.goal_visual || !ctx.goal_proprio ||
-      (ctx.history_frames > 1 && !ctx.history_actions)) {
-    return absl::InvalidArgumentError("rollout context: missing history or goal buffers");
-  }
-  const char* what = c.cls_tokens() ? " (a CLS-token model has one token per frame)" : "";
-  if (ctx.subset.empty() || static_cast<int>(ctx.subset.size()) > T) {
-    return absl::InvalidArgumentError(absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", T, what));
-  }
-  for (size_t i = 0; i < ctx.subset.size(); ++i) {
-    if (ctx.subset[i] < 0 || ctx.subset[i] >= T || (i > 0 && ctx.subset[i] <= ctx.subset[i - 1])) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("subset: indices must be strictly increasing in [0, ", T, ")", what));
-    }
-  }
-  if (p.num_candidates < 1) return absl::InvalidArgumentError("candidates: need at least one");
-  if (p.horizon < 1) return absl::InvalidArgumentError("horizon: must be >= 1");
-  if (!p.candidates || !p.costs) return absl::InvalidArgumentError("rollout problem: missing buffers");
-  const int fsA = c.step_action_dim();
-  for (int k = 0; k < p.num_candidates; ++k)
-    for (int t = 0; t < p.horizon; ++t)
-      for (int d = 0; d < fsA; ++d)
-        if (!std::isfinite(p.candidates[(static_cast<int64_t>(k) * p.horizon + t) * fsA + d])) {
-          return absl::InvalidArgumentError(absl::StrCat("candidates[", k, "][", t, "][", d, "]: not finite"));
-        }
-  return absl::OkStatus();
-}
-
-void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> problems, RolloutScratch& scratch,
-                 ComputePool& pool, RolloutStats* stats) {
-  const io::ModelConfig& c = model.config();
-  // T visual tokens per frame (P patches, or 1 CLS token): the layout of history_visual and goal_visual.
   const int T = c.predictor_tokens(), E = c.encoder.width, D = c.token_width(), num_hist = c.predictor.num_hist;
   const int pe = c.proprio.emb_dim, fsA = c.step_action_dim();
   const int proprio_off = E, action_off = E + pe;
   StageTimes* times = stats ? &stats->times : nullptr;
-
-  // Goal proprio embeddings, once per problem.
-  scratch.goal_proprio_emb.resize(problems.size() * pe);
-  for (size_t i = 0; i < problems.size(); ++i) {
-    model.EmbedProprio(problems[i].context.goal_proprio, 1, scratch.goal_proprio_emb.data() + i * pe, pe);
-  }
-
-  std::vector<Item> all;
-  for (size_t i = 0; i < problems.size(); ++i)
-    for (int k = 0; k < problems[i].num_candidates; ++k) all.push_back({&problems[i], k, 0, 0, int64_t(i) * pe});
-
-  size_t begin = 0;
-  while (begin < all.size()) {
-    // A group of items whose rings fit the chunk budget.
-    size_t end = begin;
-    int64_t ring_rows = 0;
-    while (end < all.size()) {
-      const int64_t r = static_cast<int64_t>(num_hist) * all[end].problem->context.subset.size();
-      if (end > begin && ring_rows + r > kRolloutChunkRows) break;
-      all[end].ring_offset = ring_rows * D;
-      ring_rows += r;
-      ++end;
-    }
-    std::span<Item> items(all.data() + begin, end - begin);
     scratch.ring.resize(static_cast<size_t>(ring_rows) * D);
     scratch.input.resize(static_cast<size_t>(ring_rows) * D);
 
@@ -175,7 +118,7 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
           }
         }
         double proprio = 0;
-        const float* goal_emb = scratch.goal_proprio_emb.data() + it.goal_emb_offset;
+        const float* goal_emb = goal_emb_all + it.goal_emb_offset;
         for (int k = 0; k < pe; ++k) {
           const double d = static_cast<double>(predicted[proprio_off + k]) - goal_emb[k];
           proprio += d * d;
@@ -189,7 +132,144 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
         }
       }
     }
-    begin = end;
+}
+
+}  // namespace
+
+absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProblem& p) {
+  const io::ModelConfig& c = model.config();
+  const RolloutContext& ctx = p.context;
+  const int num_hist = c.predictor.num_hist, T = c.predictor_tokens();
+  if (ctx.history_frames < 1 || ctx.history_frames > num_hist) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("history: ", ctx.history_frames, " frames, the model needs 1..", num_hist));
+  }
+  if (!ctx.history_visual || !ctx.history_proprio || !ctx.goal_visual || !ctx.goal_proprio ||
+      (ctx.history_frames > 1 && !ctx.history_actions)) {
+    return absl::InvalidArgumentError("rollout context: missing history or goal buffers");
+  }
+  const char* what = c.cls_tokens() ? " (a CLS-token model has one token per frame)" : "";
+  if (ctx.subset.empty() || static_cast<int>(ctx.subset.size()) > T) {
+    return absl::InvalidArgumentError(absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", T, what));
+  }
+  for (size_t i = 0; i < ctx.subset.size(); ++i) {
+    if (ctx.subset[i] < 0 || ctx.subset[i] >= T || (i > 0 && ctx.subset[i] <= ctx.subset[i - 1])) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("subset: indices must be strictly increasing in [0, ", T, ")", what));
+    }
+  }
+  if (p.num_candidates < 1) return absl::InvalidArgumentError("candidates: need at least one");
+  if (p.horizon < 1) return absl::InvalidArgumentError("horizon: must be >= 1");
+  if (!p.candidates || !p.costs) return absl::InvalidArgumentError("rollout problem: missing buffers");
+  const int fsA = c.step_action_dim();
+  for (int k = 0; k < p.num_candidates; ++k)
+    for (int t = 0; t < p.horizon; ++t)
+      for (int d = 0; d < fsA; ++d)
+        if (!std::isfinite(p.candidates[(static_cast<int64_t>(k) * p.horizon + t) * fsA + d])) {
+          return absl::InvalidArgumentError(absl::StrCat("candidates[", k, "][", t, "][", d, "]: not finite"));
+        }
+  return absl::OkStatus();
+}
+
+void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> problems, RolloutScratch& scratch,
+                 ComputePool& pool, RolloutStats* stats) {
+  const io::ModelConfig& c = model.config();
+  const int D = c.token_width(), num_hist = c.predictor.num_hist, pe = c.proprio.emb_dim;
+
+  // Goal proprio embeddings, once per problem.
+  scratch.goal_proprio_emb.resize(problems.size() * pe);
+  for (size_t i = 0; i < problems.size(); ++i) {
+    model.EmbedProprio(problems[i].context.goal_proprio, 1, scratch.goal_proprio_emb.data() + i * pe, pe);
+  }
+
+  std::vector<Item> all;
+  for (size_t i = 0; i < problems.size(); ++i)
+    for (int k = 0; k < problems[i].num_candidates; ++k) all.push_back({&problems[i], k, 0, 0, int64_t(i) * pe});
+
+  const int threads = pool.num_threads();
+  int64_t total_rows = 0;
+  for (const Item& it : all) total_rows += static_cast<int64_t>(num_hist) * it.problem->context.subset.size();
+  // With several threads and at least one item per thread, whole items are split into equal chunks that run
+  // side by side, each single-threaded (a nested ParallelFor runs inline): no thread waits for another
+  // between the ~100 small operators of a step. Otherwise every operator is split across the pool.
+  const bool side_by_side = threads > 1 && all.size() >= static_cast<size_t>(threads);
+  std::vector<std::pair<size_t, size_t>> chunks;
+  std::vector<int64_t> chunk_rows;
+  auto close_chunk = [&](size_t begin, size_t end, int64_t rows) {
+    chunks.emplace_back(begin, end);
+    chunk_rows.push_back(rows);
+  };
+  if (side_by_side) {
+    // threads x waves chunks of about equal rows, each within the memory budget: item i goes to chunk
+    // floor(rows before i x chunks / total rows).
+    const int64_t waves = (total_rows + threads * kRolloutChunkRows - 1) / (threads * kRolloutChunkRows);
+    const int64_t n_chunks = threads * waves;
+    size_t begin = 0;
+    int64_t before = 0, ring_rows = 0, current = 0;
+    for (size_t i = 0; i < all.size(); ++i) {
+      const int64_t target = before * n_chunks / total_rows;
+      if (target != current && i > begin) {
+        close_chunk(begin, i, ring_rows);
+        begin = i;
+        ring_rows = 0;
+      }
+      current = target;
+      const int64_t r = static_cast<int64_t>(num_hist) * all[i].problem->context.subset.size();
+      all[i].ring_offset = ring_rows * D;
+      ring_rows += r;
+      before += r;
+    }
+    close_chunk(begin, all.size(), ring_rows);
+  } else {
+    for (size_t begin = 0; begin < all.size();) {
+      // A group of items whose rings fit the chunk budget.
+      size_t end = begin;
+      int64_t ring_rows = 0;
+      while (end < all.size()) {
+        const int64_t r = static_cast<int64_t>(num_hist) * all[end].problem->context.subset.size();
+        if (end > begin && ring_rows + r > kRolloutChunkRows) break;
+        all[end].ring_offset = ring_rows * D;
+        ring_rows += r;
+        ++end;
+      }
+      close_chunk(begin, end, ring_rows);
+      begin = end;
+    }
+  }
+  const float* goal_emb = scratch.goal_proprio_emb.data();
+  if (!side_by_side || chunks.size() < 2) {
+    for (size_t k = 0; k < chunks.size(); ++k) {
+      RunChunk(model, std::span<Item>(all.data() + chunks[k].first, chunks[k].second - chunks[k].first), chunk_rows[k],
+               goal_emb, scratch, pool, stats);
+    }
+    return;
+  }
+  // Worker w owns scratch.workers[w] and takes chunks in order from a shared counter; results do not depend on
+  // which worker ran a chunk.
+  if (scratch.workers.size() < static_cast<size_t>(threads)) scratch.workers.resize(threads);
+  std::vector<RolloutStats> worker_stats(threads);
+  std::atomic<size_t> next{0};
+  pool.ParallelFor(threads, [&](int64_t w) {
+    for (size_t k = next++; k < chunks.size(); k = next++) {
+      RunChunk(model, std::span<Item>(all.data() + chunks[k].first, chunks[k].second - chunks[k].first),
+               chunk_rows[k], goal_emb, scratch.workers[w], pool, stats ? &worker_stats[w] : nullptr);
+    }
+  });
+  if (stats) {
+    // Chunks of one wave (threads consecutive chunks) run concurrently, as parts of one batched call per
+    // step: count each step of a wave once, whichever worker happened to run which chunk.
+    for (size_t w0 = 0; w0 < chunks.size(); w0 += threads) {
+      int steps = 0;
+      for (size_t k = w0; k < std::min(chunks.size(), w0 + threads); ++k) {
+        for (size_t i = chunks[k].first; i < chunks[k].second; ++i) steps = std::max(steps, all[i].problem->horizon);
+      }
+      stats->predictor_calls += steps;
+    }
+    for (const RolloutStats& ws : worker_stats) {
+      stats->samples += ws.samples;
+      stats->tokens += ws.tokens;
+      stats->times += ws.times;
+    }
   }
 }
 

@@ -55,6 +55,8 @@ struct RolloutScratch {
   std::vector<float> input;  // (rows, D) the predictor batch
   std::vector<float> goal_proprio_emb;
   std::vector<PredictorSample> samples;
+  // One per compute thread when chunks run side by side (see RunRollouts).
+  std::vector<RolloutScratch> workers;
 };
 
 // Checks a problem against the model: shapes, history length, subset, finiteness of candidates.
@@ -63,7 +65,11 @@ absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProble
 
 // Runs every candidate of every problem. At each step t the candidates of all problems still active
 // form one batched predictor call (split only to bound memory), so problems from many sessions share
-// engine calls. Results are identical for any batching and thread count.
+// engine calls. With a pool of n > 1 threads and at least n candidates in all, the candidates are split
+// into n (or a multiple of n) equal chunks that run side by side, each single-threaded, instead of
+// splitting every operator across the pool: small operators cost less than their synchronization.
+// Results are identical for any batching, chunking and thread count. Stage times in stats are summed over
+// the threads that ran chunks side by side (thread-seconds, so they can exceed the wall time).
 // REQUIRES: ValidateRolloutProblem(model, p).ok() for every p.
 void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> problems, RolloutScratch& scratch,
                  ComputePool& pool, RolloutStats* stats = nullptr);

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "absl/synchronization/notification.h"
+
 #include "core/imagine/token_subset.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
@@ -84,8 +86,10 @@ class BatcherTest : public ::testing::Test {
 };
 
 TEST_F(BatcherTest, FullQueueRefusesNewWorkButNotContinuations) {
-  // A long batching window keeps everything queued until Shutdown runs it.
+  // A long batching window, and a request that is still expected, keep everything queued until
+  // Shutdown runs it.
   Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 1}, pool_);
+  batcher.Expect();
   Problem a(*hosted_->model), b(*hosted_->model), c(*hosted_->model);
   absl::Status sa = absl::UnknownError("pending"), sb = sa, sc = sa;
   ASSERT_TRUE(batcher.Schedule(Job(a, &sa)).ok());
@@ -98,6 +102,7 @@ TEST_F(BatcherTest, FullQueueRefusesNewWorkButNotContinuations) {
   EXPECT_TRUE(batcher.Schedule(Job(c, &sc, /*continuation=*/true)).ok());
   EXPECT_EQ(batcher.queued_jobs(), 2);
   batcher.Shutdown();  // finishes the queued jobs
+  batcher.Unexpect();
   EXPECT_TRUE(sa.ok()) << sa;
   EXPECT_TRUE(sc.ok()) << sc;
   EXPECT_EQ(sb.code(), absl::StatusCode::kUnknown);  // a refused job is never completed
@@ -107,6 +112,78 @@ TEST_F(BatcherTest, FullQueueRefusesNewWorkButNotContinuations) {
   EXPECT_EQ(counters.jobs_run, 2);
   EXPECT_EQ(counters.jobs_rejected, 1);
   EXPECT_EQ(batcher.Schedule(Job(b, &sb)).code(), absl::StatusCode::kUnavailable);
+}
+
+TEST_F(BatcherTest, BatchesWaitForCompanyOnlyWhileAJobIsExpected) {
+  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 512}, pool_);
+  Problem a(*hosted_->model);
+  absl::Notification done;
+  RolloutJob job = Job(a, nullptr);
+  job.done = [&](const absl::Status&, const JobReport&) { done.Notify(); };
+  ASSERT_TRUE(batcher.Schedule(std::move(job)).ok());
+  // Nothing is expected: the batch starts at once, not after the 60 s window.
+  EXPECT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(10)));
+
+  // An expected job holds the batch until it arrives (or is given up); the late one joins.
+  batcher.Expect();
+  Problem b(*hosted_->model), c(*hosted_->model);
+  absl::Notification b_done, c_done;
+  int b_jobs = 0, c_jobs = 0;
+  RolloutJob jb = Job(b, nullptr), jc = Job(c, nullptr);
+  jb.client_id = "b";
+  jc.client_id = "c";
+  jb.done = [&](const absl::Status&, const JobReport& r) { b_jobs = r.batch_jobs; b_done.Notify(); };
+  jc.done = [&](const absl::Status&, const JobReport& r) { c_jobs = r.batch_jobs; c_done.Notify(); };
+  jc.fulfils_expectation = true;
+  ASSERT_TRUE(batcher.Schedule(std::move(jb)).ok());
+  EXPECT_FALSE(b_done.WaitForNotificationWithTimeout(absl::Milliseconds(200)));
+  ASSERT_TRUE(batcher.Schedule(std::move(jc)).ok());
+  EXPECT_TRUE(b_done.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_TRUE(c_done.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_EQ(b_jobs, 2);
+  EXPECT_EQ(c_jobs, 2);
+}
+
+TEST_F(BatcherTest, SplitBatchesGiveTheSameCosts) {
+  // Distinct problems (different candidates), run as one batch split over 2 threads and unsplit.
+  ComputePool pool(2);
+  std::vector<std::unique_ptr<Problem>> problems;
+  for (int i = 0; i < 5; ++i) {
+    problems.push_back(std::make_unique<Problem>(*hosted_->model));
+    for (size_t k = 0; k < problems.back()->candidates.size(); ++k) {
+      problems.back()->candidates[k] = 0.1f * static_cast<float>((i + 1) * (k % 3)) - 0.2f;
+    }
+  }
+  auto run = [&](bool split) {
+    BatcherOptions options{true, 1 << 20, 60'000'000, 512};
+    options.split_batches = split;
+    Batcher batcher(options, pool);
+    batcher.Expect();  // hold the batch until all five are queued
+    std::vector<absl::Status> status(problems.size(), absl::UnknownError("pending"));
+    std::vector<int> jobs(problems.size(), 0);
+    for (size_t i = 0; i < problems.size(); ++i) {
+      for (float& c : problems[i]->costs) c = -1.0f;
+      RolloutJob job = Job(*problems[i], &status[i]);
+      job.client_id = "robot-" + std::to_string(i);
+      job.done = [&, i](const absl::Status& st, const JobReport& r) {
+        status[i] = st;
+        jobs[i] = r.batch_jobs;
+      };
+      if (i + 1 == problems.size()) job.fulfils_expectation = true;
+      EXPECT_TRUE(batcher.Schedule(std::move(job)).ok());
+    }
+    batcher.Shutdown();
+    std::vector<float> costs;
+    for (size_t i = 0; i < problems.size(); ++i) {
+      EXPECT_TRUE(status[i].ok()) << status[i];
+      EXPECT_EQ(jobs[i], 5);
+      costs.insert(costs.end(), problems[i]->costs.begin(), problems[i]->costs.end());
+    }
+    return costs;
+  };
+  const std::vector<float> split = run(true), whole = run(false);
+  EXPECT_EQ(split, whole);
+  for (float c : split) EXPECT_GE(c, 0.0f);
 }
 
 TEST_F(BatcherTest, ExpiredAndCancelledJobsNeverReachTheEngine) {

@@ -175,6 +175,15 @@ TEST_F(TinyTraining, ClsBaselineTrainsOnOneTokenPerFrame) {
   EXPECT_EQ((*rows)[0].kept, 1);
 }
 
+TEST_F(TinyTraining, FramePositionalEmbeddingVariantTrains) {
+  PredictorTrainOptions p = Predictor("frame", AttentionMode::kGrouped);
+  p.predictor.pos_embedding = io::PosEmbedding::kFrame;
+  auto run = TrainPredictor(p);
+  ASSERT_TRUE(run.ok()) << run.status();
+  EXPECT_LT(run->last_loss, 0.7 * run->first_loss);
+  EXPECT_THAT(ReadAll(p.out_dir + "/bundle/model.json"), HasSubstr("\"frame\""));
+}
+
 TEST_F(TinyTraining, BadInputsGiveClearErrors) {
   PredictorTrainOptions p = Predictor("bad", AttentionMode::kGrouped);
   p.cache_path = *root_ + "/nope.safetensors";
