@@ -8,6 +8,7 @@
 # Env:   WORK=folder for datasets, runs and caches (default build/models-work; about 1 GB per env)
 #        STEPS_ENCODER, STEPS_PREDICTOR, EPISODES override the sizes below (the committed models used the defaults).
 set -euo pipefail
+case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
 
 envs=("$@")

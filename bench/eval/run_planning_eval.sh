@@ -7,6 +7,7 @@
 #
 # Usage: bash bench/eval/run_planning_eval.sh OUT [ENV=pointmaze] [EPISODES=10] [STEPS=150] [BUILD=build/release]
 set -euo pipefail
+case "${1:-}" in -h|--help|"") sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; [ -n "${1:-}" ]; exit ;; esac
 cd "$(dirname "$0")/../.."
 out="${1:?usage: run_planning_eval.sh OUT [ENV] [EPISODES] [STEPS] [BUILD]}"
 env="${2:-pointmaze}"
