@@ -81,10 +81,9 @@ struct ContextBuffers {
 // Thread-safe; each call blocks its caller until the answer is ready.
 class PlannerCore {
  public:
-  PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher, SessionStore& sessions,
-              ComputePool& pool)
-      : options_(options), models_(models), batcher_(batcher), sessions_(sessions), pool_(pool),
-        goal_cache_(options.goal_cache) {}
+  // Engine work goes through `batcher`; frames are encoded on the calling request's thread.
+  PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher, SessionStore& sessions)
+      : options_(options), models_(models), batcher_(batcher), sessions_(sessions), goal_cache_(options.goal_cache) {}
 
   absl::StatusOr<v1::RankResponse> Rank(const v1::RankRequest& request, const CallContext& call);
   absl::StatusOr<v1::PlanResponse> Plan(const v1::PlanRequest& request, const CallContext& call);
@@ -130,7 +129,6 @@ class PlannerCore {
   ModelRepository& models_;
   Batcher& batcher_;
   SessionStore& sessions_;
-  ComputePool& pool_;
   GoalCache goal_cache_;
 };
 

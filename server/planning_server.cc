@@ -85,7 +85,7 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   // Cached goals of Rank/Plan sessions expire like Stream sessions.
   PlannerCoreOptions planner = options.planner;
   planner.goal_cache.idle_timeout = options.sessions.idle_timeout;
-  s->core_ = std::make_unique<PlannerCore>(planner, *s->models_, *s->batcher_, *s->sessions_, *s->pool_);
+  s->core_ = std::make_unique<PlannerCore>(planner, *s->models_, *s->batcher_, *s->sessions_);
   // A model version that stops being served (unloaded or replaced) takes its cached goals along.
   s->models_->SetRetireListener([raw = s.get()](const std::string& name, const std::string& version) {
     raw->core_->goal_cache().DropModel(name, version);

@@ -59,7 +59,7 @@ struct Harness {
     po.limits.max_image_bytes = 1 << 16;
     po.limits.max_image_side = 64;
     po.limits.max_candidates = 8;
-    core = std::make_unique<PlannerCore>(po, *models, batcher, sessions, pool);
+    core = std::make_unique<PlannerCore>(po, *models, batcher, sessions);
     model = *models->Get("default", "");
   }
   ~Harness() {
