@@ -9,7 +9,7 @@
 namespace sparseplan::server {
 
 Batcher::Batcher(const BatcherOptions& options, ComputePool& pool)
-    : options_(options), pool_(pool), sub_scratch_(static_cast<size_t>(pool.num_threads())) {
+    : options_(options), pool_(pool) {
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -122,55 +122,6 @@ std::vector<Batcher::Queued> Batcher::TakeBatch() {
   return batch;
 }
 
-void Batcher::RunBatch(const WorldModel& model, std::span<const RolloutProblem> problems,
-                       std::span<const double> cost, int64_t rows, RolloutStats* stats) {
-  const int threads = pool_.num_threads();
-  const size_t n = problems.size();
-  if (options_.split_batches && threads > 1 && n >= static_cast<size_t>(threads) && rows <= kRolloutChunkRows) {
-    // Contiguous groups of whole jobs with about equal predicted time.
-    double total = 0;
-    for (double c : cost) total += c;
-    std::vector<size_t> bounds{0};
-    double acc = 0;
-    for (size_t i = 0; i < n && static_cast<int>(bounds.size()) < threads; ++i) {
-      acc += cost[i];
-      const size_t remaining_jobs = n - (i + 1);
-      const size_t remaining_groups = static_cast<size_t>(threads) - bounds.size();
-      if (acc >= total * static_cast<double>(bounds.size()) / threads || remaining_jobs == remaining_groups) {
-        bounds.push_back(i + 1);
-      }
-    }
-    bounds.push_back(n);
-    double longest = 0;
-    for (size_t g = 0; g + 1 < bounds.size(); ++g) {
-      double c = 0;
-      for (size_t i = bounds[g]; i < bounds[g + 1]; ++i) c += cost[i];
-      longest = std::max(longest, c);
-    }
-    // Side by side only when no group runs much longer than an even share; otherwise the pool would
-    // idle while the longest group finishes.
-    const int groups = static_cast<int>(bounds.size()) - 1;
-    if (groups == threads && longest <= 1.25 * total / threads) {
-      std::vector<RolloutStats> group_stats(groups);
-      // Nested ParallelFor calls inside RunRollouts run inline: each group is single-threaded.
-      pool_.ParallelFor(groups, [&](int64_t g) {
-        RunRollouts(model, problems.subspan(bounds[g], bounds[g + 1] - bounds[g]), sub_scratch_[g], pool_,
-                    stats ? &group_stats[g] : nullptr);
-      });
-      if (stats) {
-        for (const RolloutStats& s : group_stats) {
-          stats->predictor_calls += s.predictor_calls;
-          stats->samples += s.samples;
-          stats->tokens += s.tokens;
-          stats->times += s.times;
-        }
-      }
-      return;
-    }
-  }
-  RunRollouts(model, problems, scratch_, pool_, stats);
-}
-
 void Batcher::Loop() {
   for (;;) {
     std::vector<Queued> batch;
@@ -217,18 +168,17 @@ void Batcher::Loop() {
     if (live.empty()) continue;
 
     std::vector<RolloutProblem> problems;
-    std::vector<double> cost;
     int64_t rows = 0;
     for (const Queued& q : live) {
       problems.push_back(q.job.problem);
-      cost.push_back(q.predicted_raw);
       rows += q.rows;
     }
     const WorldModel& model = *live.front().job.model->model;
     RolloutStats stats;
     const auto t0 = std::chrono::steady_clock::now();
     const absl::Time start = absl::Now();
-    RunBatch(model, problems, cost, rows, &stats);
+    // RunRollouts runs the candidates of the batch side by side, one single-threaded chunk per pool thread.
+    RunRollouts(model, problems, scratch_, pool_, &stats);
     const double engine = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     double raw_total = 0;
     for (const Queued& q : live) raw_total += q.predicted_raw;

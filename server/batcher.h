@@ -34,13 +34,6 @@ struct BatcherOptions {
   // expected (Expect): with none, nothing can join but brand-new requests, and the batch starts at once.
   int64_t max_queue_delay_us = 1000;
   int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
-  // A batch of at least as many jobs as the pool has threads, and of at most kRolloutChunkRows ring rows
-  // (small operators, where splitting each one across threads costs more synchronization than it
-  // saves; the bound also keeps the per-thread scratch within one call's), runs as that many packed
-  // sub-batches side by side, one per thread: each single-threaded, so no thread waits on another
-  // between operators. Larger or unbalanced batches split every operator across the pool. Results are
-  // identical either way (RunRollouts is batching-invariant).
-  bool split_batches = true;
 };
 
 // What happened to a job, reported to its completion callback.
@@ -113,9 +106,6 @@ class Batcher {
   void Loop();
   // Takes the next batch under mu_ (fair across clients); empty when shutting down with nothing left.
   std::vector<Queued> TakeBatch() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // Runs one batch's problems on the pool (engine thread only); `cost` is each job's predicted time.
-  void RunBatch(const WorldModel& model, std::span<const RolloutProblem> problems, std::span<const double> cost,
-                int64_t rows, RolloutStats* stats);
 
   const BatcherOptions options_;
   ComputePool& pool_;
@@ -131,7 +121,6 @@ class Batcher {
   double queued_seconds_ ABSL_GUARDED_BY(mu_) = 0;
   Counters counters_ ABSL_GUARDED_BY(mu_);
   RolloutScratch scratch_;                  // engine thread only
-  std::vector<RolloutScratch> sub_scratch_;  // one per pool thread, for split batches
   std::thread thread_;
 };
 

@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
 #endif
   std::string config_path, port_file, http_port_file, metrics_port_file, api_key_file, admin_key_file;
   std::vector<std::string> api_keys, admin_keys;
-  bool no_batching = false, no_calibrate = false, quiet = false, no_split_batches = false;
+  bool no_batching = false, no_calibrate = false, quiet = false;
   double idle_timeout_s = 300, drain_grace_s = 10, drain_delay_s = 0;
   o.metrics_listen = "127.0.0.1:9464";
 
@@ -94,9 +94,6 @@ int main(int argc, char** argv) {
   app.add_option("--max-queue-delay-us", o.batcher.max_queue_delay_us, "max wait for a batch to fill")
       ->check(CLI::Range(0, 10000000));
   app.add_option("--max-queued-jobs", o.batcher.max_queued_jobs, "admission bound")->check(CLI::Range(1, 1 << 20));
-  app.add_flag("--no-split-batches", no_split_batches,
-               "run every batch as one engine call with each operator split across the compute threads "
-               "(default: a batch of at least --threads jobs runs as one single-threaded sub-batch per thread)");
   app.add_option("--session-idle-timeout-s", idle_timeout_s, "free sessions idle this long")->check(CLI::Range(1.0, 86400.0));
   app.add_option("--max-sessions", o.sessions.max_sessions, "most concurrent sessions")->check(CLI::Range(1, 1 << 20));
   app.add_option("--goal-cache-entries", o.planner.goal_cache.max_entries,
@@ -167,7 +164,6 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   o.batcher.enabled = !no_batching;
-  o.batcher.split_batches = !no_split_batches;
   o.models.calibrate = !no_calibrate;
   o.log_requests = !quiet;
   o.sessions.idle_timeout = absl::Seconds(idle_timeout_s);

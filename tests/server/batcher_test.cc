@@ -145,8 +145,9 @@ TEST_F(BatcherTest, BatchesWaitForCompanyOnlyWhileAJobIsExpected) {
 }
 
 TEST_F(BatcherTest, SplitBatchesGiveTheSameCosts) {
-  // Distinct problems (different candidates), run as one batch split over 2 threads and unsplit.
-  ComputePool pool(2);
+  // Distinct problems (different candidates), run as one batch whose candidates the engine splits over
+  // 2 threads, and on one thread (unsplit).
+  ComputePool two(2), one(1);
   std::vector<std::unique_ptr<Problem>> problems;
   for (int i = 0; i < 5; ++i) {
     problems.push_back(std::make_unique<Problem>(*hosted_->model));
@@ -156,8 +157,7 @@ TEST_F(BatcherTest, SplitBatchesGiveTheSameCosts) {
   }
   auto run = [&](bool split) {
     BatcherOptions options{true, 1 << 20, 60'000'000, 512};
-    options.split_batches = split;
-    Batcher batcher(options, pool);
+    Batcher batcher(options, split ? two : one);
     batcher.Expect();  // hold the batch until all five are queued
     std::vector<absl::Status> status(problems.size(), absl::UnknownError("pending"));
     std::vector<int> jobs(problems.size(), 0);
