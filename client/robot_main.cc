@@ -21,6 +21,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/synchronization/mutex.h"
 #include "client/async_robot.h"
 #include "client/episode_media.h"
 #include "client/expert_proposals.h"
@@ -334,6 +335,10 @@ void AddChannelFlags(CLI::App& app, client::PlannerClientOptions* o, const std::
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Debian builds Abseil without NDEBUG, which turns on Mutex deadlock detection: every Lock then
+  // updates a process-wide lock graph under a global mutex (measured: ~5% of the gRPC threads' time
+  // under load). Tests keep it on; the binaries turn it off.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   RobotFlags f;
   CLI::App app{
       "sparseplan-robot: drives a simulated robot (MuJoCo env) against a planning server in the SmolVLA "

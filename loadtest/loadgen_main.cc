@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "CLI/CLI.hpp"
+#include "absl/synchronization/mutex.h"
 #include "nlohmann/json.hpp"
 #include "sparseplan/v1/models.grpc.pb.h"
 #include "sparseplan/v1/planner.grpc.pb.h"
@@ -171,6 +172,10 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Debian builds Abseil without NDEBUG, which turns on Mutex deadlock detection: every Lock then
+  // updates a process-wide lock graph under a global mutex (measured: ~5% of the gRPC threads' time
+  // under load). Tests keep it on; the binaries turn it off.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   Flags f;
   CLI::App app{"sparseplan-loadgen: many simulated robots against a planning server"};
   app.add_option("--target", f.target, "server host:port");

@@ -51,6 +51,7 @@ absl::Status Batcher::Schedule(RolloutJob job) {
     if (fulfils) --expected_;
     ++queued_;
     queued_rows_ += rows;
+    queued_candidates_ += it->second.back().job.problem.num_candidates;
     queued_seconds_ += predicted;
   }
   cv_.Signal();
@@ -104,6 +105,7 @@ std::vector<Batcher::Queued> Batcher::TakeBatch() {
         rows += q.front().rows;
         queued_seconds_ -= q.front().predicted_seconds;
         queued_rows_ -= q.front().rows;
+        queued_candidates_ -= q.front().job.problem.num_candidates;
         batch.push_back(std::move(q.front()));
         q.pop_front();
         --queued_;
@@ -130,11 +132,13 @@ void Batcher::Loop() {
       while (queued_ == 0 && !stopping_) cv_.Wait(&mu_);
       if (queued_ == 0 && stopping_) return;
       if (options_.enabled && !stopping_) {
-        // Wait for company until the oldest job has waited max_queue_delay_us or a batch is full.
+        // Wait for company until the oldest job has waited max_queue_delay_us, a batch is full or there
+        // is a candidate for every compute thread.
         absl::Time oldest = absl::InfiniteFuture();
         for (const auto& [client, q] : by_client_) oldest = std::min(oldest, q.front().enqueued);
         const absl::Time until = oldest + absl::Microseconds(options_.max_queue_delay_us);
-        while (!stopping_ && expected_ > 0 && absl::Now() < until && queued_rows_ < options_.max_batch_rows) {
+        while (!stopping_ && expected_ > 0 && absl::Now() < until && queued_rows_ < options_.max_batch_rows &&
+               queued_candidates_ < pool_.num_threads()) {
           cv_.WaitWithDeadline(&mu_, until);
         }
       }

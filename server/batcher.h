@@ -31,7 +31,9 @@ struct BatcherOptions {
   bool enabled = true;                // false: every job runs alone (the comparison baseline)
   int64_t max_batch_rows = 32768;     // ring rows (K * num_hist * S summed over jobs) per engine call
   // How long the oldest job waits for others to join its batch. The batcher waits only while a job is
-  // expected (Expect): with none, nothing can join but brand-new requests, and the batch starts at once.
+  // expected (Expect) and the queue holds fewer candidates than the pool has threads: with none expected
+  // nothing can join but brand-new requests, and once every thread has a candidate of its own
+  // (RunRollouts then runs them side by side) a bigger batch is no faster per job, only later.
   int64_t max_queue_delay_us = 1000;
   int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
 };
@@ -117,6 +119,7 @@ class Batcher {
   std::deque<std::string> rotation_ ABSL_GUARDED_BY(mu_);
   int queued_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t queued_rows_ ABSL_GUARDED_BY(mu_) = 0;
+  int64_t queued_candidates_ ABSL_GUARDED_BY(mu_) = 0;
   int expected_ ABSL_GUARDED_BY(mu_) = 0;
   double queued_seconds_ ABSL_GUARDED_BY(mu_) = 0;
   Counters counters_ ABSL_GUARDED_BY(mu_);

@@ -46,6 +46,10 @@ struct ServerOptions {
   bool log_requests = true;                 // one JSON line per RPC on stderr
   std::string http_listen;                  // JSON gateway host:port; "" (default): no gateway
   int http_threads = 16;                    // gateway workers; an open keep-alive connection holds one
+  // gRPC handler threads kept parked when idle. gRPC's sync server runs each call on its own thread and,
+  // by default, ends a thread as soon as more than 2 are idle, so under steady concurrent load it creates
+  // and destroys a thread per call; keeping up to this many idle ones removes that churn.
+  int rpc_idle_threads = 64;
   // /metrics, /healthz, /readyz host:port (plain HTTP, no keys); "" (default): off. The
   // sparseplan-server binary's flag defaults to 127.0.0.1:9464.
   std::string metrics_listen;

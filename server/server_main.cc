@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/synchronization/mutex.h"
 #include "CLI/CLI.hpp"
 #include "nlohmann/json.hpp"
 #include "server/planning_server.h"
@@ -48,6 +49,10 @@ std::vector<std::string> ReadKeyFile(const std::string& path, bool* ok) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Debian builds Abseil without NDEBUG, which turns on Mutex deadlock detection: every Lock then
+  // updates a process-wide lock graph under a global mutex (measured: ~5% of the gRPC threads' time
+  // under load). Tests keep it on; the binaries turn it off.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   using sparseplan::server::ServerOptions;
   ServerOptions o;
 #ifdef SPARSEPLAN_MODELS_DIR
@@ -80,6 +85,10 @@ int main(int argc, char** argv) {
   app.add_option("--http-port-file", http_port_file, "write the bound JSON gateway port to this file");
   app.add_option("--http-threads", o.http_threads, "JSON gateway worker threads (one per open connection)")
       ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  app.add_option("--rpc-idle-threads", o.rpc_idle_threads,
+                 "gRPC handler threads kept when idle (fewer: threads are created and ended per call under load)")
+      ->check(CLI::Range(2, 4096))
       ->capture_default_str();
   app.add_option("--metrics-listen", o.metrics_listen,
                  "host:port of /metrics, /healthz, /readyz (plain HTTP; \"\": off)")

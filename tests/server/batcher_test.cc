@@ -115,7 +115,9 @@ TEST_F(BatcherTest, FullQueueRefusesNewWorkButNotContinuations) {
 }
 
 TEST_F(BatcherTest, BatchesWaitForCompanyOnlyWhileAJobIsExpected) {
-  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 512}, pool_);
+  // 8 threads: a K = 2 job leaves threads without a candidate, so company is worth waiting for.
+  ComputePool wide(8);
+  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 512}, wide);
   Problem a(*hosted_->model);
   absl::Notification done;
   RolloutJob job = Job(a, nullptr);
@@ -142,6 +144,23 @@ TEST_F(BatcherTest, BatchesWaitForCompanyOnlyWhileAJobIsExpected) {
   EXPECT_TRUE(c_done.WaitForNotificationWithTimeout(absl::Seconds(10)));
   EXPECT_EQ(b_jobs, 2);
   EXPECT_EQ(c_jobs, 2);
+}
+
+TEST_F(BatcherTest, BatchesDoNotWaitOnceEveryThreadHasACandidate) {
+  // 2 threads and a K = 2 job: RunRollouts already gives each thread a candidate, so an expected job
+  // does not hold the batch back for the 60 s window.
+  ComputePool two(2);
+  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 512}, two);
+  batcher.Expect();
+  Problem a(*hosted_->model);
+  absl::Notification done;
+  int jobs = 0;
+  RolloutJob job = Job(a, nullptr);
+  job.done = [&](const absl::Status&, const JobReport& r) { jobs = r.batch_jobs; done.Notify(); };
+  ASSERT_TRUE(batcher.Schedule(std::move(job)).ok());
+  EXPECT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(10)));
+  EXPECT_EQ(jobs, 1);
+  batcher.Unexpect();
 }
 
 TEST_F(BatcherTest, SplitBatchesGiveTheSameCosts) {
