@@ -8,6 +8,11 @@
 //
 // Like real robots, each robot keeps one goal for the whole run and names its session (session_id
 // "loadgen-<robot>"), so the server can reuse the goal's encoding; --no-session-id sends none.
+//
+// --mode stream: each robot holds one Planner.Stream session (the SmolVLA-style async pattern): it opens
+// the session with its goal, then sends an observation (with the frameskip actions executed since the
+// previous one and K candidate chunks to rank) and waits for the answer before sending the next. After
+// num_hist observations the server's session ring holds a full history window.
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
@@ -38,7 +43,7 @@ namespace v1 = sparseplan::v1;
 
 struct Flags {
   std::string target = "127.0.0.1:50051";
-  std::string mode = "rank";  // rank | plan
+  std::string mode = "rank";  // rank | plan | stream
   int robots = 16;
   double duration_s = 20;
   double warmup_s = 2;
@@ -117,6 +122,91 @@ v1::Goal RobotGoal(const ModelShape& m, int robot) {
   return goal;
 }
 
+// (K, H * frameskip, action_dim) uniform random candidates within the action bounds.
+void RandomCandidates(const Flags& f, const ModelShape& m, std::mt19937_64& rng, v1::FloatArray* c) {
+  const int rows = f.horizon * m.frameskip;
+  c->add_shape(f.candidates);
+  c->add_shape(rows);
+  c->add_shape(m.action_dim);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int k = 0; k < f.candidates * rows; ++k)
+    for (int a = 0; a < m.action_dim; ++a) c->add_values(m.low[a] + (m.high[a] - m.low[a]) * u(rng));
+}
+
+v1::PlanningSettings Settings(const Flags& f, int robot, int step) {
+  v1::PlanningSettings settings;
+  settings.set_drop_ratio(f.drop_ratio);
+  settings.set_seed(f.seed + robot * 1000003ull + step);
+  settings.mutable_cem()->set_horizon(f.horizon);
+  settings.mutable_cem()->set_samples(f.cem_samples);
+  settings.mutable_cem()->set_topk(f.cem_topk);
+  settings.mutable_cem()->set_iterations(f.cem_iterations);
+  return settings;
+}
+
+// One robot's Stream session: opens it, then calls next(sample) for each observation it should send
+// and answer it receives, until next returns false. Returns the final gRPC code.
+class StreamSession {
+ public:
+  StreamSession(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int robot, const v1::Goal& goal)
+      : f_(f), m_(m), robot_(robot) {
+    if (!f.api_key.empty()) ctx_.AddMetadata("x-api-key", f.api_key);
+    stream_ = stub.Stream(&ctx_);
+    v1::StreamRequest open;
+    v1::OpenSession* o = open.mutable_open();
+    o->mutable_model()->set_name(f.model);
+    *o->mutable_goal() = goal;
+    *o->mutable_settings() = Settings(f, robot, 0);
+    if (!f.no_session_id) o->set_session_id("loadgen-" + std::to_string(robot));
+    v1::StreamResponse opened;
+    ok_ = stream_->Write(open) && stream_->Read(&opened) && opened.has_opened();
+  }
+
+  // Sends observation `step` and waits for its chunk; false when the stream broke (see Finish).
+  bool Step(int step, std::mt19937_64& rng, Sample* s) {
+    if (!ok_) return false;
+    v1::StreamRequest req;
+    v1::StreamObservation* so = req.mutable_observation();
+    v1::Observation* obs = so->mutable_observation();
+    *obs->mutable_image() = SyntheticImage(m_.image_size, robot_, step);
+    for (int i = 0; i < m_.proprio_dim; ++i) obs->add_proprio(0.0f);
+    obs->set_timestep(static_cast<int64_t>(step) * m_.frameskip);
+    if (step > 0) {
+      v1::FloatArray* ex = so->mutable_executed_actions();
+      ex->add_shape(m_.frameskip);
+      ex->add_shape(m_.action_dim);
+      for (int i = 0; i < m_.frameskip * m_.action_dim; ++i) ex->add_values(0.0f);
+    }
+    RandomCandidates(f_, m_, rng, so->mutable_candidates());
+    v1::StreamResponse resp;
+    ok_ = stream_->Write(req) && stream_->Read(&resp) && resp.has_chunk();
+    if (ok_) Record(resp.chunk().timings(), resp.chunk().imagination(), s);
+    return ok_;
+  }
+
+  // Ends the stream (once; later calls return the same code): the server's status, UNKNOWN for a stream
+  // that broke with an OK status.
+  int Finish() {
+    if (code_ >= 0) return code_;
+    stream_->WritesDone();
+    v1::StreamResponse ignored;
+    while (stream_->Read(&ignored)) {
+    }
+    const grpc::Status st = stream_->Finish();
+    code_ = st.ok() && !ok_ ? grpc::StatusCode::UNKNOWN : st.error_code();
+    return code_;
+  }
+
+ private:
+  const Flags& f_;
+  const ModelShape& m_;
+  const int robot_;
+  grpc::ClientContext ctx_;
+  std::unique_ptr<grpc::ClientReaderWriter<v1::StreamRequest, v1::StreamResponse>> stream_;
+  bool ok_ = false;
+  int code_ = -1;
+};
+
 // One request of the chosen mode; returns the gRPC code.
 int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int robot, int step, const v1::Goal& goal,
                std::mt19937_64& rng, Sample* s) {
@@ -129,13 +219,7 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
   *obs->mutable_image() = SyntheticImage(m.image_size, robot, step);
   for (int i = 0; i < m.proprio_dim; ++i) obs->add_proprio(0.0f);
   obs->set_timestep(step);
-  v1::PlanningSettings settings;
-  settings.set_drop_ratio(f.drop_ratio);
-  settings.set_seed(f.seed + robot * 1000003ull + step);
-  settings.mutable_cem()->set_horizon(f.horizon);
-  settings.mutable_cem()->set_samples(f.cem_samples);
-  settings.mutable_cem()->set_topk(f.cem_topk);
-  settings.mutable_cem()->set_iterations(f.cem_iterations);
+  const v1::PlanningSettings settings = Settings(f, robot, step);
   grpc::Status st;
   if (f.mode == "plan") {
     v1::PlanRequest req;
@@ -154,14 +238,7 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
     *req.mutable_goal() = goal;
     *req.mutable_settings() = settings;
     req.set_session_id(session_id);
-    v1::FloatArray* c = req.mutable_candidates();
-    const int rows = f.horizon * m.frameskip;
-    c->add_shape(f.candidates);
-    c->add_shape(rows);
-    c->add_shape(m.action_dim);
-    std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    for (int k = 0; k < f.candidates * rows; ++k)
-      for (int a = 0; a < m.action_dim; ++a) c->add_values(m.low[a] + (m.high[a] - m.low[a]) * u(rng));
+    RandomCandidates(f, m, rng, req.mutable_candidates());
     v1::RankResponse resp;
     st = stub.Rank(&ctx, req, &resp);
     Record(resp.timings(), resp.imagination(), s);
@@ -179,7 +256,10 @@ int main(int argc, char** argv) {
   Flags f;
   CLI::App app{"sparseplan-loadgen: many simulated robots against a planning server"};
   app.add_option("--target", f.target, "server host:port");
-  app.add_option("--mode", f.mode, "rank (K given candidates) or plan (server-side CEM)")->check(CLI::IsMember({"rank", "plan"}));
+  app.add_option("--mode", f.mode,
+                 "rank (K given candidates), plan (server-side CEM) or stream (one Planner.Stream session per "
+                 "robot ranking K candidates per observation; closed loop only)")
+      ->check(CLI::IsMember({"rank", "plan", "stream"}));
   app.add_option("--robots", f.robots, "concurrent robots (closed loop) or client threads (open loop)")->check(CLI::Range(1, 4096));
   app.add_option("--duration-s", f.duration_s, "measured seconds")->check(CLI::Range(0.1, 86400.0));
   app.add_option("--warmup-s", f.warmup_s, "unmeasured seconds first")->check(CLI::Range(0.0, 3600.0));
@@ -199,6 +279,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-session-id", f.no_session_id,
                "send no session_id (the server then re-encodes every robot's goal on every request)");
   CLI11_PARSE(app, argc, argv);
+  if (f.mode == "stream" && f.rate > 0) {
+    std::cerr << "sparseplan-loadgen: --rate: stream mode is closed loop only (each robot waits for its answer)\n";
+    return 2;
+  }
 
   std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
   if (!f.tls_ca.empty()) {
@@ -255,6 +339,27 @@ int main(int argc, char** argv) {
       auto stub = v1::Planner::NewStub(channel);
       std::mt19937_64 rng(f.seed * 7919 + r);
       const v1::Goal goal = RobotGoal(shape, r);
+      if (f.mode == "stream") {
+        // Reopens the session after a broken stream (its failure is one sample with the stream's code).
+        while (Clock::now() < stop_at) {
+          StreamSession session(*stub, f, shape, r, goal);
+          for (int step = 0; Clock::now() < stop_at; ++step) {
+            const auto scheduled = Clock::now();
+            Sample s{};
+            const bool ok = session.Step(step, rng, &s);
+            const auto done = Clock::now();
+            s.code = ok ? 0 : session.Finish();
+            s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
+            if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
+            if (!ok) break;
+          }
+          if (Clock::now() >= stop_at) {
+            session.Finish();
+            return;
+          }
+        }
+        return;
+      }
       for (int step = 0;; ++step) {
         Clock::time_point scheduled;
         if (f.rate > 0) {
