@@ -189,10 +189,16 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
   const int threads = pool.num_threads();
   int64_t total_rows = 0;
   for (const Item& it : all) total_rows += static_cast<int64_t>(num_hist) * it.problem->context.subset.size();
-  // With several threads and at least one item per thread, whole items are split into equal chunks that run
-  // side by side, each single-threaded (a nested ParallelFor runs inline): no thread waits for another
-  // between the ~100 small operators of a step. Otherwise every operator is split across the pool.
-  const bool side_by_side = threads > 1 && all.size() >= static_cast<size_t>(threads);
+  // Whole items are split into equal chunks that run side by side, each single-threaded (a nested
+  // ParallelFor runs inline): no thread waits for another between the ~100 small operators of a step.
+  // Only fewer items than threads with large predictor calls split every operator across the pool.
+  double max_item_flops = 0;
+  for (const RolloutProblem& p : problems) {
+    max_item_flops = std::max(max_item_flops, model.predictor().SampleFlops(num_hist, p.context.subset.size()));
+  }
+  const bool split_operators =
+      threads > 1 && all.size() < static_cast<size_t>(threads) && max_item_flops >= kSplitOperatorsMinFlops;
+  const bool side_by_side = threads > 1 && !split_operators;
   std::vector<std::pair<size_t, size_t>> chunks;
   std::vector<int64_t> chunk_rows;
   auto close_chunk = [&](size_t begin, size_t end, int64_t rows) {
@@ -203,7 +209,7 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
     // threads x waves chunks of about equal rows, each within the memory budget: item i goes to chunk
     // floor(rows before i x chunks / total rows).
     const int64_t waves = (total_rows + threads * kRolloutChunkRows - 1) / (threads * kRolloutChunkRows);
-    const int64_t n_chunks = threads * waves;
+    const int64_t n_chunks = std::min<int64_t>(threads * waves, static_cast<int64_t>(all.size()));
     size_t begin = 0;
     int64_t before = 0, ring_rows = 0, current = 0;
     for (size_t i = 0; i < all.size(); ++i) {
@@ -238,9 +244,12 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
   }
   const float* goal_emb = scratch.goal_proprio_emb.data();
   if (!side_by_side || chunks.size() < 2) {
+    // One chunk side by side is one chunk on the calling thread (a one-thread pool runs inline).
+    ComputePool inline_pool(1);
+    ComputePool& run_on = side_by_side ? inline_pool : pool;
     for (size_t k = 0; k < chunks.size(); ++k) {
       RunChunk(model, std::span<Item>(all.data() + chunks[k].first, chunks[k].second - chunks[k].first), chunk_rows[k],
-               goal_emb, scratch, pool, stats);
+               goal_emb, scratch, run_on, stats);
     }
     return;
   }

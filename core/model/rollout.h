@@ -65,9 +65,11 @@ absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProble
 
 // Runs every candidate of every problem. At each step t the candidates of all problems still active
 // form one batched predictor call (split only to bound memory), so problems from many sessions share
-// engine calls. With a pool of n > 1 threads and at least n candidates in all, the candidates are split
-// into n (or a multiple of n) equal chunks that run side by side, each single-threaded, instead of
-// splitting every operator across the pool: small operators cost less than their synchronization.
+// engine calls. With a pool of n > 1 threads, the candidates are split into min(n, candidates) (or a
+// multiple of n) equal chunks that run side by side, each single-threaded, instead of splitting every
+// operator across the pool: small operators cost less than their synchronization. Only fewer candidates
+// than threads whose predictor calls are large (at least kSplitOperatorsMinFlops each) split every
+// operator across the pool instead.
 // Results are identical for any batching, chunking and thread count. Stage times in stats are summed over
 // the threads that ran chunks side by side (thread-seconds, so they can exceed the wall time).
 // REQUIRES: ValidateRolloutProblem(model, p).ok() for every p.
@@ -76,6 +78,12 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
 
 // Rows of ring memory per candidate item; items are grouped so a group holds at most this many rows.
 inline constexpr int64_t kRolloutChunkRows = 8192;
+
+// Predictor FLOPs of one candidate's full-window call from which a lone candidate (fewer candidates than
+// threads) splits its operators across the pool. Measured on 2 threads (H = 2, 50% drop, one candidate):
+// the pointmaze model (33 MFLOP per call) and the small preset ran 10% and 40% slower split than on one
+// thread; the DINO-WM-size predictor (11.6 GFLOP per call) 1.42x faster split.
+inline constexpr double kSplitOperatorsMinFlops = 200e6;
 
 }  // namespace sparseplan
 

@@ -243,6 +243,31 @@ TEST_F(RolloutTest, CostsBitwiseIdenticalForAnyThreadCount) {
   EXPECT_EQ(std::memcmp(one_thread.data(), d.costs.data(), one_thread.size() * sizeof(float)), 0);
 }
 
+TEST_F(RolloutTest, LoneCandidateCostsIdenticalOnOneThreadAndTwo) {
+  // The small model: one candidate on 2 threads runs on the calling thread (its operators are too small
+  // to split); a large one splits every operator across the pool. Both equal the 1-thread run bitwise.
+  for (bool large : {false, true}) {
+    if (large) {
+      io::ModelConfig c = io::SmallConfig();
+      c.predictor.depth = 2;
+      c.predictor.heads = 8;
+      c.predictor.dim_head = 64;
+      c.predictor.mlp_width = 2048;
+      auto wm = WorldModel::Create(io::MakeRandomModelBundle(c, 43));
+      ASSERT_TRUE(wm.ok()) << wm.status();
+      model_ = std::move(*wm);
+      ASSERT_GE(model_->predictor().SampleFlops(model_->config().predictor.num_hist, P()), kSplitOperatorsMinFlops);
+    } else {
+      ASSERT_LT(model_->predictor().SampleFlops(model_->config().predictor.num_hist, P()), kSplitOperatorsMinFlops);
+    }
+    ProblemData d = MakeData(3, 2, 1, P(), 13);
+    Run({d.Problem()}, 1);
+    const std::vector<float> one_thread = d.costs;
+    Run({d.Problem()}, 2);
+    EXPECT_EQ(std::memcmp(one_thread.data(), d.costs.data(), one_thread.size() * sizeof(float)), 0) << large;
+  }
+}
+
 TEST_F(RolloutTest, ScratchDoesNotGrowAcrossCallsOfTheSameShape) {
   ProblemData d = MakeData(2, 4, 6, 24, 13);
   ComputePool pool(2);
