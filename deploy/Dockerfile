@@ -50,6 +50,8 @@ COPY --from=build /src/build/server/sparseplan-server /src/build/client/sparsepl
 COPY --from=build /src/models /src/models
 COPY --from=build /src/sim/assets /src/sim/assets
 COPY deploy/config/server.json /etc/sparseplan/server.json
+# OSMesa (the simulated robot's renderer) would try to create a shader cache in $HOME.
+ENV MESA_SHADER_CACHE_DISABLE=true
 USER 65532:65532
 EXPOSE 50051 8080 9464
 # Plaintext on the pod network only with the explicit flag; deploy/k8s mounts TLS and keys instead.

@@ -8,9 +8,9 @@ set -euo pipefail
 ENGINE="${ENGINE:-$(command -v podman || command -v docker)}"
 [ -n "$ENGINE" ] || { echo "make_base_image: neither podman nor docker found" >&2; exit 1; }
 command -v debootstrap >/dev/null || { echo "make_base_image: install debootstrap first" >&2; exit 1; }
-# The first bookworm mirror in the apt sources (deb822 .sources or one-line .list files).
-MIRROR="$(grep -rhoE '(URIs:|deb) +https?://[^ ]+' /etc/apt/sources.list /etc/apt/sources.list.d/ 2>/dev/null \
-          | grep -v security | head -1 | awk '{print $2}')"
+# The first Debian mirror of the enabled apt sources (deb822 *.sources or one-line *.list files).
+MIRROR="$({ cat /etc/apt/sources.list /etc/apt/sources.list.d/*.sources /etc/apt/sources.list.d/*.list 2>/dev/null || true; } \
+          | grep -oE '^(URIs:|deb) +https?://[^ ]+' | awk '{print $2}' | grep -E '/debian/?$' | head -1 || true)"
 [ -n "$MIRROR" ] || { echo "make_base_image: no apt mirror found in /etc/apt/sources*" >&2; exit 1; }
 ROOT="$(mktemp -d)"
 trap 'rm -rf "$ROOT"' EXIT

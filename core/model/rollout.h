@@ -80,9 +80,9 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
 inline constexpr int64_t kRolloutChunkRows = 8192;
 
 // Predictor FLOPs of one candidate's full-window call from which a lone candidate (fewer candidates than
-// threads) splits its operators across the pool. Measured on 2 threads (H = 2, 50% drop, one candidate):
-// the pointmaze model (33 MFLOP per call) and the small preset ran 10% and 40% slower split than on one
-// thread; the DINO-WM-size predictor (11.6 GFLOP per call) 1.42x faster split.
+// threads) splits its operators across the pool. Measured on 2 threads, one candidate at 50% drop: the
+// pointmaze model (33 MFLOP per call at all tokens, H = 5) and the small preset (H = 2) ran about 40%
+// slower split than on one thread; the DINO-WM-size predictor (11.6 GFLOP per call) 1.42x faster split.
 inline constexpr double kSplitOperatorsMinFlops = 200e6;
 
 }  // namespace sparseplan
