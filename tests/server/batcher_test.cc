@@ -86,9 +86,10 @@ class BatcherTest : public ::testing::Test {
 };
 
 TEST_F(BatcherTest, FullQueueRefusesNewWorkButNotContinuations) {
-  // A long batching window, and a request that is still expected, keep everything queued until
-  // Shutdown runs it.
-  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 1}, pool_);
+  // A long batching window, a request that is still expected and more threads than queued candidates
+  // keep everything queued until Shutdown runs it.
+  ComputePool wide(8);
+  Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 1}, wide);
   batcher.Expect();
   Problem a(*hosted_->model), b(*hosted_->model), c(*hosted_->model);
   absl::Status sa = absl::UnknownError("pending"), sb = sa, sc = sa;
@@ -163,10 +164,10 @@ TEST_F(BatcherTest, BatchesDoNotWaitOnceEveryThreadHasACandidate) {
   batcher.Unexpect();
 }
 
-TEST_F(BatcherTest, SplitBatchesGiveTheSameCosts) {
-  // Distinct problems (different candidates), run as one batch whose candidates the engine splits over
-  // 2 threads, and on one thread (unsplit).
-  ComputePool two(2), one(1);
+TEST_F(BatcherTest, BatchedJobsCostWhatEachCostsAlone) {
+  // Distinct problems (different candidates), run as one batch (held together: 12 threads, 10 candidates,
+  // the last job expected) whose candidates the engine runs side by side, and each alone on one thread.
+  ComputePool many(12), one(1);
   std::vector<std::unique_ptr<Problem>> problems;
   for (int i = 0; i < 5; ++i) {
     problems.push_back(std::make_unique<Problem>(*hosted_->model));
@@ -174,35 +175,40 @@ TEST_F(BatcherTest, SplitBatchesGiveTheSameCosts) {
       problems.back()->candidates[k] = 0.1f * static_cast<float>((i + 1) * (k % 3)) - 0.2f;
     }
   }
-  auto run = [&](bool split) {
-    BatcherOptions options{true, 1 << 20, 60'000'000, 512};
-    Batcher batcher(options, split ? two : one);
-    batcher.Expect();  // hold the batch until all five are queued
-    std::vector<absl::Status> status(problems.size(), absl::UnknownError("pending"));
-    std::vector<int> jobs(problems.size(), 0);
-    for (size_t i = 0; i < problems.size(); ++i) {
-      for (float& c : problems[i]->costs) c = -1.0f;
-      RolloutJob job = Job(*problems[i], &status[i]);
-      job.client_id = "robot-" + std::to_string(i);
-      job.done = [&, i](const absl::Status& st, const JobReport& r) {
-        status[i] = st;
-        jobs[i] = r.batch_jobs;
+  auto run = [&](const std::vector<size_t>& which, ComputePool& pool) {
+    Batcher batcher(BatcherOptions{true, 1 << 20, 60'000'000, 512}, pool);
+    batcher.Expect();  // hold the batch until the last job is queued
+    std::vector<absl::Status> status(which.size(), absl::UnknownError("pending"));
+    std::vector<int> jobs(which.size(), 0);
+    for (size_t n = 0; n < which.size(); ++n) {
+      Problem& p = *problems[which[n]];
+      for (float& c : p.costs) c = -1.0f;
+      RolloutJob job = Job(p, &status[n]);
+      job.client_id = "robot-" + std::to_string(which[n]);
+      job.done = [&, n](const absl::Status& st, const JobReport& r) {
+        status[n] = st;
+        jobs[n] = r.batch_jobs;
       };
-      if (i + 1 == problems.size()) job.fulfils_expectation = true;
+      if (n + 1 == which.size()) job.fulfils_expectation = true;
       EXPECT_TRUE(batcher.Schedule(std::move(job)).ok());
     }
     batcher.Shutdown();
     std::vector<float> costs;
-    for (size_t i = 0; i < problems.size(); ++i) {
-      EXPECT_TRUE(status[i].ok()) << status[i];
-      EXPECT_EQ(jobs[i], 5);
-      costs.insert(costs.end(), problems[i]->costs.begin(), problems[i]->costs.end());
+    for (size_t n = 0; n < which.size(); ++n) {
+      EXPECT_TRUE(status[n].ok()) << status[n];
+      EXPECT_EQ(jobs[n], static_cast<int>(which.size()));
+      costs.insert(costs.end(), problems[which[n]]->costs.begin(), problems[which[n]]->costs.end());
     }
     return costs;
   };
-  const std::vector<float> split = run(true), whole = run(false);
-  EXPECT_EQ(split, whole);
-  for (float c : split) EXPECT_GE(c, 0.0f);
+  const std::vector<float> batched = run({0, 1, 2, 3, 4}, many);
+  std::vector<float> alone;
+  for (size_t i = 0; i < problems.size(); ++i) {
+    const std::vector<float> c = run({i}, one);
+    alone.insert(alone.end(), c.begin(), c.end());
+  }
+  EXPECT_EQ(batched, alone);
+  for (float c : batched) EXPECT_GE(c, 0.0f);
 }
 
 TEST_F(BatcherTest, ExpiredAndCancelledJobsNeverReachTheEngine) {
