@@ -6,14 +6,13 @@
 //   sparseplan-batch-scaling [--bundle DIR] [--threads N] [--candidates K] [--horizon H]
 //                            [--drop-ratio R] [--jobs 1,2,4,8,16] [--seconds S]
 //
-// Two ways to run a call of N jobs on a pool of n threads: "ops" (one RunRollouts over all jobs, each
-// operator split across the threads) and "jobs" (the jobs split into n groups run side by side, each
-// group one single-threaded RunRollouts: no per-operator synchronization), as the server's batcher does
-// for batches of at least n jobs.
+// RunRollouts decides how a call's candidates use the pool (side by side, or each operator split), as
+// in the server's batcher. Also times the encoder per frame for 1..N frames per call.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -26,6 +25,25 @@
 #include "core/model/vit_encoder.h"
 #include "core/model/world_model.h"
 #include "core/ops/rng.h"
+
+namespace {
+
+// Median milliseconds of fn over `seconds` of repeated calls, after one unmeasured warm-up call.
+template <typename Fn>
+double MedianMs(double seconds, Fn fn) {
+  fn();
+  std::vector<double> times;
+  const auto start = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < seconds) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(times.begin(), times.end());
+  return times[times.size() / 2];
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace sparseplan;
@@ -84,38 +102,14 @@ int main(int argc, char** argv) {
   }
   std::printf("model %s: T %d, S %zu, K %d, H %d, threads %d\n", c.name.c_str(), T, subset.indices.size(), K, H,
               pool.num_threads());
-  std::printf("%6s %5s %12s %12s %18s\n", "jobs", "split", "ms/call", "ms/job", "vs 1 job (ops)");
-  const int threads_used = pool.num_threads();
-  std::vector<RolloutScratch> scratch(threads_used);
+  std::printf("%6s %12s %12s %12s\n", "jobs", "ms/call", "ms/job", "vs 1 job");
+  RolloutScratch scratch;
   double single = 0;
   for (int n : jobs_list) {
-    for (const bool split : {false, true}) {
-      if (split && n < threads_used) continue;
-      std::span<const RolloutProblem> batch(problems.data(), n);
-      auto run = [&] {
-        if (!split) {
-          RunRollouts(*model, batch, scratch[0], pool);
-          return;
-        }
-        pool.ParallelFor(threads_used, [&](int64_t g) {
-          const int64_t lo = n * g / threads_used, hi = n * (g + 1) / threads_used;
-          RunRollouts(*model, batch.subspan(lo, hi - lo), scratch[g], pool);  // nested: runs inline
-        });
-      };
-      run();  // warm-up
-      std::vector<double> times;
-      const auto start = std::chrono::steady_clock::now();
-      while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < seconds) {
-        const auto t0 = std::chrono::steady_clock::now();
-        run();
-        times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      }
-      std::sort(times.begin(), times.end());
-      const double median = times[times.size() / 2];
-      if (single == 0) single = median / n;
-      std::printf("%6d %5s %12.3f %12.3f %17.2fx\n", n, split ? "jobs" : "ops", median, median / n,
-                  single / (median / n));
-    }
+    const std::span<const RolloutProblem> batch(problems.data(), n);
+    const double median = MedianMs(seconds, [&] { RunRollouts(*model, batch, scratch, pool); });
+    if (single == 0) single = median / n;
+    std::printf("%6d %12.3f %12.3f %11.2fx\n", n, median, median / n, single / (median / n));
   }
   // The encoder the way the server runs it (on the request's thread, one-thread pool): time per frame
   // when N frames share one Encode call.
@@ -127,16 +121,7 @@ int main(int argc, char** argv) {
   for (int n : jobs_list) {
     std::vector<ImageView> views(n, ImageView{pixels.data(), size, size, 3, 0});
     EncoderOutput out;
-    (void)model->encoder().Encode(views, inline_pool, &out);
-    std::vector<double> times;
-    const auto start = std::chrono::steady_clock::now();
-    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < seconds) {
-      const auto t0 = std::chrono::steady_clock::now();
-      (void)model->encoder().Encode(views, inline_pool, &out);
-      times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    }
-    std::sort(times.begin(), times.end());
-    const double median = times[times.size() / 2];
+    const double median = MedianMs(seconds, [&] { (void)model->encoder().Encode(views, inline_pool, &out); });
     std::printf("                     %6d %12.3f %12.3f\n", n, median, median / n);
   }
   return 0;

@@ -144,8 +144,8 @@ v1::PlanningSettings Settings(const Flags& f, int robot, int step) {
   return settings;
 }
 
-// One robot's Stream session: opens it, then calls next(sample) for each observation it should send
-// and answer it receives, until next returns false. Returns the final gRPC code.
+// One robot's Stream session: opened with the robot's goal on construction; Step sends one observation
+// and waits for its chunk; Finish ends the stream and gives its gRPC code.
 class StreamSession {
  public:
   StreamSession(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int robot, const v1::Goal& goal)
@@ -339,24 +339,25 @@ int main(int argc, char** argv) {
       auto stub = v1::Planner::NewStub(channel);
       std::mt19937_64 rng(f.seed * 7919 + r);
       const v1::Goal goal = RobotGoal(shape, r);
+      // A request answered by `done`, scheduled at `scheduled`: counted when it started in the measured window.
+      auto record = [&](Sample& s, Clock::time_point scheduled, Clock::time_point done) {
+        s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
+        if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
+      };
       if (f.mode == "stream") {
         // Reopens the session after a broken stream (its failure is one sample with the stream's code).
         while (Clock::now() < stop_at) {
           StreamSession session(*stub, f, shape, r, goal);
-          for (int step = 0; Clock::now() < stop_at; ++step) {
+          bool ok = true;
+          for (int step = 0; ok && Clock::now() < stop_at; ++step) {
             const auto scheduled = Clock::now();
             Sample s{};
-            const bool ok = session.Step(step, rng, &s);
+            ok = session.Step(step, rng, &s);
             const auto done = Clock::now();
             s.code = ok ? 0 : session.Finish();
-            s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
-            if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
-            if (!ok) break;
+            record(s, scheduled, done);
           }
-          if (Clock::now() >= stop_at) {
-            session.Finish();
-            return;
-          }
+          session.Finish();
         }
         return;
       }
@@ -373,9 +374,7 @@ int main(int argc, char** argv) {
         }
         Sample s{};
         s.code = OneRequest(*stub, f, shape, r, step * shape.frameskip, goal, rng, &s);
-        const auto done = Clock::now();
-        s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
-        if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
+        record(s, scheduled, Clock::now());
       }
     });
   }

@@ -8,8 +8,7 @@
 
 namespace sparseplan::server {
 
-Batcher::Batcher(const BatcherOptions& options, ComputePool& pool)
-    : options_(options), pool_(pool) {
+Batcher::Batcher(const BatcherOptions& options, ComputePool& pool) : options_(options), pool_(pool) {
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -34,6 +33,7 @@ absl::Status Batcher::Schedule(RolloutJob job) {
   const double raw = job.model->cost->RawPredictSeconds(shape);
   const double predicted = raw * job.model->cost->correction();
   const bool fulfils = job.fulfils_expectation;
+  const int candidates = job.problem.num_candidates;
   {
     absl::MutexLock lock(&mu_);
     if (stopping_) return absl::UnavailableError("server is shutting down");
@@ -51,7 +51,7 @@ absl::Status Batcher::Schedule(RolloutJob job) {
     if (fulfils) --expected_;
     ++queued_;
     queued_rows_ += rows;
-    queued_candidates_ += it->second.back().job.problem.num_candidates;
+    queued_candidates_ += candidates;
     queued_seconds_ += predicted;
   }
   cv_.Signal();
@@ -181,7 +181,7 @@ void Batcher::Loop() {
     RolloutStats stats;
     const auto t0 = std::chrono::steady_clock::now();
     const absl::Time start = absl::Now();
-    // RunRollouts runs the candidates of the batch side by side, one single-threaded chunk per pool thread.
+    // RunRollouts decides how the batch's candidates share the pool (side by side, or operators split).
     RunRollouts(model, problems, scratch_, pool_, &stats);
     const double engine = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     double raw_total = 0;

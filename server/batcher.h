@@ -14,7 +14,6 @@
 #include <functional>
 #include <map>
 #include <memory>
-#include <span>
 #include <string>
 #include <thread>
 #include <vector>
@@ -123,7 +122,7 @@ class Batcher {
   int expected_ ABSL_GUARDED_BY(mu_) = 0;
   double queued_seconds_ ABSL_GUARDED_BY(mu_) = 0;
   Counters counters_ ABSL_GUARDED_BY(mu_);
-  RolloutScratch scratch_;                  // engine thread only
+  RolloutScratch scratch_;  // engine thread only
   std::thread thread_;
 };
 

@@ -30,108 +30,108 @@ void RunChunk(const WorldModel& model, std::span<Item> items, int64_t ring_rows,
   const int pe = c.proprio.emb_dim, fsA = c.step_action_dim();
   const int proprio_off = E, action_off = E + pe;
   StageTimes* times = stats ? &stats->times : nullptr;
-    scratch.ring.resize(static_cast<size_t>(ring_rows) * D);
-    scratch.input.resize(static_cast<size_t>(ring_rows) * D);
+  scratch.ring.resize(static_cast<size_t>(ring_rows) * D);
+  scratch.input.resize(static_cast<size_t>(ring_rows) * D);
 
-    {
-      // Observed frames become tokens [visual of kept tokens | proprio emb | action emb]; the last
-      // observed frame carries the candidate's first action.
-      ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
-      for (Item& it : items) {
-        const RolloutContext& ctx = it.problem->context;
-        const int S = static_cast<int>(ctx.subset.size());
-        const float* chunk = it.problem->candidates + static_cast<int64_t>(it.candidate) * it.problem->horizon * fsA;
-        float* ring = scratch.ring.data() + it.ring_offset;
-        for (int f = 0; f < ctx.history_frames; ++f) {
-          float proprio_emb[64], action_emb[64];
-          model.EmbedProprio(ctx.history_proprio + static_cast<int64_t>(f) * c.proprio.dim, 1, proprio_emb, pe);
-          const float* act = f + 1 < ctx.history_frames ? ctx.history_actions + static_cast<int64_t>(f) * fsA : chunk;
-          model.EmbedActions(act, 1, action_emb, c.action.emb_dim);
-          for (int i = 0; i < S; ++i) {
-            float* tok = ring + (static_cast<int64_t>(f) * S + i) * D;
-            std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * T + ctx.subset[i]) * E, E * sizeof(float));
-            std::memcpy(tok + proprio_off, proprio_emb, pe * sizeof(float));
-            std::memcpy(tok + action_off, action_emb, c.action.emb_dim * sizeof(float));
-          }
-        }
-        it.frames_in_ring = ctx.history_frames;
-      }
-    }
-
-    int max_h = 0;
-    for (const Item& it : items) max_h = std::max(max_h, it.problem->horizon);
-    for (int step = 0; step < max_h; ++step) {
-      // Pack the window (the last min(num_hist, frames) frames) of every active item.
-      scratch.samples.clear();
-      int64_t rows = 0;
-      for (const Item& it : items) {
-        if (step >= it.problem->horizon) continue;
-        const int S = static_cast<int>(it.problem->context.subset.size());
-        const int F = it.frames_in_ring;
-        std::memcpy(scratch.input.data() + rows * D, scratch.ring.data() + it.ring_offset,
-                    static_cast<size_t>(F) * S * D * sizeof(float));
-        scratch.samples.push_back({rows, F, S, it.problem->context.subset.data(), nullptr});
-        rows += static_cast<int64_t>(F) * S;
-      }
-      model.predictor().Forward(scratch.samples, scratch.input.data(), rows, scratch.predictor, pool, times);
-      if (stats) {
-        ++stats->predictor_calls;
-        stats->samples += static_cast<int64_t>(scratch.samples.size());
-        stats->tokens += rows;
-      }
-
-      ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
-      size_t sample_index = 0;
-      for (Item& it : items) {
-        if (step >= it.problem->horizon) continue;
-        const PredictorSample& smp = scratch.samples[sample_index++];
-        const RolloutProblem& p = *it.problem;
-        const int S = smp.tokens_per_frame;
-        const float* predicted = scratch.input.data() + (smp.row_offset + static_cast<int64_t>(smp.frames - 1) * S) * D;
-        if (step + 1 < p.horizon) {
-          // Slide: drop the oldest frame when the ring is full, append the prediction with the next action.
-          float* ring = scratch.ring.data() + it.ring_offset;
-          const size_t frame_floats = static_cast<size_t>(S) * D;
-          if (it.frames_in_ring == num_hist) {
-            std::memmove(ring, ring + frame_floats, (num_hist - 1) * frame_floats * sizeof(float));
-            --it.frames_in_ring;
-          }
-          float* dst = ring + it.frames_in_ring * frame_floats;
-          std::memcpy(dst, predicted, frame_floats * sizeof(float));
-          float action_emb[64];
-          const float* next = p.candidates + (static_cast<int64_t>(it.candidate) * p.horizon + step + 1) * fsA;
-          model.EmbedActions(next, 1, action_emb, c.action.emb_dim);
-          for (int i = 0; i < S; ++i) std::memcpy(dst + i * D + action_off, action_emb, c.action.emb_dim * sizeof(float));
-          ++it.frames_in_ring;
-          continue;
-        }
-        // Final prediction: cost over the kept tokens (the one CLS token of a CLS-token model), proprio
-        // from the first kept token.
-        const RolloutContext& ctx = p.context;
-        double visual = 0;
+  {
+    // Observed frames become tokens [visual of kept tokens | proprio emb | action emb]; the last
+    // observed frame carries the candidate's first action.
+    ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
+    for (Item& it : items) {
+      const RolloutContext& ctx = it.problem->context;
+      const int S = static_cast<int>(ctx.subset.size());
+      const float* chunk = it.problem->candidates + static_cast<int64_t>(it.candidate) * it.problem->horizon * fsA;
+      float* ring = scratch.ring.data() + it.ring_offset;
+      for (int f = 0; f < ctx.history_frames; ++f) {
+        float proprio_emb[64], action_emb[64];
+        model.EmbedProprio(ctx.history_proprio + static_cast<int64_t>(f) * c.proprio.dim, 1, proprio_emb, pe);
+        const float* act = f + 1 < ctx.history_frames ? ctx.history_actions + static_cast<int64_t>(f) * fsA : chunk;
+        model.EmbedActions(act, 1, action_emb, c.action.emb_dim);
         for (int i = 0; i < S; ++i) {
-          const float* a = predicted + static_cast<int64_t>(i) * D;
-          const float* g = ctx.goal_visual + static_cast<int64_t>(ctx.subset[i]) * E;
-          for (int k = 0; k < E; ++k) {
-            const double d = static_cast<double>(a[k]) - g[k];
-            visual += d * d;
-          }
-        }
-        double proprio = 0;
-        const float* goal_emb = goal_emb_all + it.goal_emb_offset;
-        for (int k = 0; k < pe; ++k) {
-          const double d = static_cast<double>(predicted[proprio_off + k]) - goal_emb[k];
-          proprio += d * d;
-        }
-        const double alpha = ctx.alpha >= 0 ? ctx.alpha : c.alpha;
-        p.costs[it.candidate] =
-            static_cast<float>(visual / (static_cast<double>(S) * E) + alpha * proprio / std::max(pe, 1));
-        if (p.final_tokens) {
-          std::memcpy(p.final_tokens + static_cast<int64_t>(it.candidate) * S * D, predicted,
-                      static_cast<size_t>(S) * D * sizeof(float));
+          float* tok = ring + (static_cast<int64_t>(f) * S + i) * D;
+          std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * T + ctx.subset[i]) * E, E * sizeof(float));
+          std::memcpy(tok + proprio_off, proprio_emb, pe * sizeof(float));
+          std::memcpy(tok + action_off, action_emb, c.action.emb_dim * sizeof(float));
         }
       }
+      it.frames_in_ring = ctx.history_frames;
     }
+  }
+
+  int max_h = 0;
+  for (const Item& it : items) max_h = std::max(max_h, it.problem->horizon);
+  for (int step = 0; step < max_h; ++step) {
+    // Pack the window (the last min(num_hist, frames) frames) of every active item.
+    scratch.samples.clear();
+    int64_t rows = 0;
+    for (const Item& it : items) {
+      if (step >= it.problem->horizon) continue;
+      const int S = static_cast<int>(it.problem->context.subset.size());
+      const int F = it.frames_in_ring;
+      std::memcpy(scratch.input.data() + rows * D, scratch.ring.data() + it.ring_offset,
+                  static_cast<size_t>(F) * S * D * sizeof(float));
+      scratch.samples.push_back({rows, F, S, it.problem->context.subset.data(), nullptr});
+      rows += static_cast<int64_t>(F) * S;
+    }
+    model.predictor().Forward(scratch.samples, scratch.input.data(), rows, scratch.predictor, pool, times);
+    if (stats) {
+      ++stats->predictor_calls;
+      stats->samples += static_cast<int64_t>(scratch.samples.size());
+      stats->tokens += rows;
+    }
+
+    ScopedStageTimer t(SPARSEPLAN_STAGE(times, norm_other));
+    size_t sample_index = 0;
+    for (Item& it : items) {
+      if (step >= it.problem->horizon) continue;
+      const PredictorSample& smp = scratch.samples[sample_index++];
+      const RolloutProblem& p = *it.problem;
+      const int S = smp.tokens_per_frame;
+      const float* predicted = scratch.input.data() + (smp.row_offset + static_cast<int64_t>(smp.frames - 1) * S) * D;
+      if (step + 1 < p.horizon) {
+        // Slide: drop the oldest frame when the ring is full, append the prediction with the next action.
+        float* ring = scratch.ring.data() + it.ring_offset;
+        const size_t frame_floats = static_cast<size_t>(S) * D;
+        if (it.frames_in_ring == num_hist) {
+          std::memmove(ring, ring + frame_floats, (num_hist - 1) * frame_floats * sizeof(float));
+          --it.frames_in_ring;
+        }
+        float* dst = ring + it.frames_in_ring * frame_floats;
+        std::memcpy(dst, predicted, frame_floats * sizeof(float));
+        float action_emb[64];
+        const float* next = p.candidates + (static_cast<int64_t>(it.candidate) * p.horizon + step + 1) * fsA;
+        model.EmbedActions(next, 1, action_emb, c.action.emb_dim);
+        for (int i = 0; i < S; ++i) std::memcpy(dst + i * D + action_off, action_emb, c.action.emb_dim * sizeof(float));
+        ++it.frames_in_ring;
+        continue;
+      }
+      // Final prediction: cost over the kept tokens (the one CLS token of a CLS-token model), proprio
+      // from the first kept token.
+      const RolloutContext& ctx = p.context;
+      double visual = 0;
+      for (int i = 0; i < S; ++i) {
+        const float* a = predicted + static_cast<int64_t>(i) * D;
+        const float* g = ctx.goal_visual + static_cast<int64_t>(ctx.subset[i]) * E;
+        for (int k = 0; k < E; ++k) {
+          const double d = static_cast<double>(a[k]) - g[k];
+          visual += d * d;
+        }
+      }
+      double proprio = 0;
+      const float* goal_emb = goal_emb_all + it.goal_emb_offset;
+      for (int k = 0; k < pe; ++k) {
+        const double d = static_cast<double>(predicted[proprio_off + k]) - goal_emb[k];
+        proprio += d * d;
+      }
+      const double alpha = ctx.alpha >= 0 ? ctx.alpha : c.alpha;
+      p.costs[it.candidate] =
+          static_cast<float>(visual / (static_cast<double>(S) * E) + alpha * proprio / std::max(pe, 1));
+      if (p.final_tokens) {
+        std::memcpy(p.final_tokens + static_cast<int64_t>(it.candidate) * S * D, predicted,
+                    static_cast<size_t>(S) * D * sizeof(float));
+      }
+    }
+  }
 }
 
 }  // namespace
@@ -187,18 +187,21 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
     for (int k = 0; k < problems[i].num_candidates; ++k) all.push_back({&problems[i], k, 0, 0, int64_t(i) * pe});
 
   const int threads = pool.num_threads();
+  auto ring_rows_of = [&](const Item& it) -> int64_t {
+    return int64_t{num_hist} * static_cast<int64_t>(it.problem->context.subset.size());
+  };
   int64_t total_rows = 0;
-  for (const Item& it : all) total_rows += static_cast<int64_t>(num_hist) * it.problem->context.subset.size();
+  for (const Item& it : all) total_rows += ring_rows_of(it);
   // Whole items are split into equal chunks that run side by side, each single-threaded (a nested
   // ParallelFor runs inline): no thread waits for another between the ~100 small operators of a step.
   // Only fewer items than threads with large predictor calls split every operator across the pool.
-  double max_item_flops = 0;
-  for (const RolloutProblem& p : problems) {
-    max_item_flops = std::max(max_item_flops, model.predictor().SampleFlops(num_hist, p.context.subset.size()));
-  }
-  const bool split_operators =
-      threads > 1 && all.size() < static_cast<size_t>(threads) && max_item_flops >= kSplitOperatorsMinFlops;
-  const bool side_by_side = threads > 1 && !split_operators;
+  auto large_calls = [&] {
+    for (const RolloutProblem& p : problems) {
+      if (model.predictor().SampleFlops(num_hist, p.context.subset.size()) >= kSplitOperatorsMinFlops) return true;
+    }
+    return false;
+  };
+  const bool side_by_side = threads > 1 && (all.size() >= static_cast<size_t>(threads) || !large_calls());
   std::vector<std::pair<size_t, size_t>> chunks;
   std::vector<int64_t> chunk_rows;
   auto close_chunk = [&](size_t begin, size_t end, int64_t rows) {
@@ -220,7 +223,7 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
         ring_rows = 0;
       }
       current = target;
-      const int64_t r = static_cast<int64_t>(num_hist) * all[i].problem->context.subset.size();
+      const int64_t r = ring_rows_of(all[i]);
       all[i].ring_offset = ring_rows * D;
       ring_rows += r;
       before += r;
@@ -232,7 +235,7 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
       size_t end = begin;
       int64_t ring_rows = 0;
       while (end < all.size()) {
-        const int64_t r = static_cast<int64_t>(num_hist) * all[end].problem->context.subset.size();
+        const int64_t r = ring_rows_of(all[end]);
         if (end > begin && ring_rows + r > kRolloutChunkRows) break;
         all[end].ring_offset = ring_rows * D;
         ring_rows += r;

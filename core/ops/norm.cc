@@ -7,34 +7,19 @@ namespace sparseplan {
 
 namespace {
 
-// Sums in kLanes independent partial sums (then those in order): a fixed order, so results never depend
-// on the thread, and one the compiler can vectorize; a single running float sum cannot be reordered
-// without -ffast-math, and its dependency chain made the row statistics most of LayerNorm's time.
 constexpr int64_t kLanes = 16;
 
-float SumOf(const float* v, int64_t d) {
+// sum over i < d of term(v[i]), in kLanes independent partial sums (then those in order): a fixed order,
+// so results never depend on the thread, and one the compiler can vectorize; a single running float sum
+// cannot be reordered without -ffast-math, and its dependency chain made the row statistics most of
+// LayerNorm's time.
+template <typename Term>
+float LaneSum(const float* v, int64_t d, Term term) {
   float acc[kLanes] = {};
   int64_t i = 0;
   for (; i + kLanes <= d; i += kLanes)
-    for (int64_t l = 0; l < kLanes; ++l) acc[l] += v[i + l];
-  for (int64_t l = 0; i < d; ++i, ++l) acc[l] += v[i];
-  float sum = 0.0f;
-  for (int64_t l = 0; l < kLanes; ++l) sum += acc[l];
-  return sum;
-}
-
-float CenteredSquares(const float* v, int64_t d, float mean) {
-  float acc[kLanes] = {};
-  int64_t i = 0;
-  for (; i + kLanes <= d; i += kLanes)
-    for (int64_t l = 0; l < kLanes; ++l) {
-      const float c = v[i + l] - mean;
-      acc[l] += c * c;
-    }
-  for (int64_t l = 0; i < d; ++i, ++l) {
-    const float c = v[i] - mean;
-    acc[l] += c * c;
-  }
+    for (int64_t l = 0; l < kLanes; ++l) acc[l] += term(v[i + l]);
+  for (int64_t l = 0; i < d; ++i, ++l) acc[l] += term(v[i]);
   float sum = 0.0f;
   for (int64_t l = 0; l < kLanes; ++l) sum += acc[l];
   return sum;
@@ -50,8 +35,11 @@ void LayerNormRows(const float* x, int64_t m, int64_t ld, const io::NormWeights&
     const float* xr = x + r * ld;
     float* yr = y + r * ld;
     // Two passes in float, with the mean removed before squaring, match PyTorch to ~1e-7.
-    const float mean = SumOf(xr, d) / static_cast<float>(d);
-    const float var = CenteredSquares(xr, d, mean);
+    const float mean = LaneSum(xr, d, [](float v) { return v; }) / static_cast<float>(d);
+    const float var = LaneSum(xr, d, [mean](float v) {
+      const float c = v - mean;
+      return c * c;
+    });
     const float inv = 1.0f / std::sqrt(var / static_cast<float>(d) + eps);
     for (int64_t i = 0; i < d; ++i) yr[i] = (xr[i] - mean) * inv * g[i] + b[i];
   }

@@ -95,6 +95,16 @@ class GoalCacheServerTest : public ::testing::Test {
     }
     return r.ranked;
   }
+  // Models.Load of one version (the admin call a hot reload makes).
+  grpc::Status LoadVersion(const std::string& name, const std::string& version) {
+    grpc::ClientContext context;
+    SetTimeout(context, 60000);
+    v1::LoadModelRequest load;
+    load.set_name(name);
+    load.set_version(version);
+    v1::ModelDescription d;
+    return models_->Load(&context, load, &d);
+  }
 
   std::unique_ptr<ServerProcess> server_;
   std::shared_ptr<grpc::Channel> channel_;
@@ -156,16 +166,8 @@ TEST_F(GoalCacheServerTest, ModelsAndVersionsDoNotShare) {
   ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 2), repo.File("arm/2")).ok());
   ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 3), repo.File("leg/1")).ok());
   StartServer({"--threads", "2", "--no-calibrate", "--model-repository", repo.path()});
-  {
-    // Load every version of arm (the repository serves the latest at start).
-    grpc::ClientContext context;
-    SetTimeout(context, 60000);
-    v1::LoadModelRequest load;
-    load.set_name("arm");
-    load.set_version("1");
-    v1::ModelDescription d;
-    ASSERT_TRUE(models_->Load(&context, load, &d).ok());
-  }
+  // Load every version of arm (the repository serves the latest at start).
+  ASSERT_TRUE(LoadVersion("arm", "1").ok());
   const auto arm1 = RankOk(RankWith("", 99, "arm", "1"), "");
   const auto arm2 = RankOk(RankWith("", 99, "arm", "2"), "");
   const auto leg1 = RankOk(RankWith("", 99, "leg", "1"), "");
@@ -191,15 +193,7 @@ TEST_F(GoalCacheServerTest, ModelsAndVersionsDoNotShare) {
   }
   EXPECT_EQ(Rank(*planner_, RankWith("robot-a", 99, "arm", "1")).status.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(log_->Next("robot-a"), "");  // refused before the goal
-  {
-    grpc::ClientContext context;
-    SetTimeout(context, 60000);
-    v1::LoadModelRequest load;
-    load.set_name("arm");
-    load.set_version("1");
-    v1::ModelDescription d;
-    ASSERT_TRUE(models_->Load(&context, load, &d).ok());
-  }
+  ASSERT_TRUE(LoadVersion("arm", "1").ok());
   EXPECT_EQ(RankOk(RankWith("robot-a", 99, "arm", "1"), "miss"), arm1);
   EXPECT_EQ(RankOk(RankWith("robot-a", 99, "arm", "2"), "hit"), arm2);
 }
