@@ -5,4 +5,7 @@ target_include_directories(engine_bench PRIVATE ${PROJECT_SOURCE_DIR})
 
 if(SPARSEPLAN_BUILD_SIM)
   add_subdirectory(sim)
+  if(SPARSEPLAN_BUILD_SERVER)  # the evaluator's realtime clock uses client/'s action queue
+    add_subdirectory(eval)
+  endif()
 endif()

@@ -22,8 +22,12 @@ target_include_directories(sparseplan_proposer_proto PUBLIC ${PROPOSER_GEN})
 target_link_libraries(sparseplan_proposer_proto PUBLIC sparseplan_proto)
 target_compile_options(sparseplan_proposer_proto PRIVATE -w)
 
+# The action queue alone (no gRPC): the closed-loop evaluator's realtime clock uses it too.
+add_library(sparseplan_action_queue action_queue.cc)
+target_include_directories(sparseplan_action_queue PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_action_queue PUBLIC absl::status absl::statusor absl::strings)
+
 add_library(sparseplan_client
-  action_queue.cc
   image_codec.cc
   planner_client.cc
   grpc_stream_transport.cc
@@ -34,7 +38,7 @@ add_library(sparseplan_client
 )
 target_include_directories(sparseplan_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_client
-  PUBLIC sparseplan_proto sparseplan_proposer_proto gRPC::grpc++ absl::status absl::statusor absl::strings
+  PUBLIC sparseplan_action_queue sparseplan_proto sparseplan_proposer_proto gRPC::grpc++ absl::status absl::statusor absl::strings
     absl::str_format absl::synchronization absl::time nlohmann_json::nlohmann_json
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)
 

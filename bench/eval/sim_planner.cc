@@ -1,0 +1,145 @@
+#include "bench/eval/sim_planner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "absl/strings/str_cat.h"
+#include "core/model/embedders.h"
+#include "core/model/preprocess.h"
+#include "sim/random.h"
+
+namespace sparseplan::eval {
+
+SimPlanner::SimPlanner(const WorldModel& model, std::unique_ptr<sim::Env> sim_copy, const SimPlannerOptions& options,
+                       ComputePool& pool)
+    : model_(model), sim_(std::move(sim_copy)), options_(options), pool_(pool) {}
+
+absl::Status SimPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal& goal) {
+  if (absl::Status st = ValidateCemOptions(options_.cem); !st.ok()) return st;
+  // The copy's per-episode layout (Wall's door) comes from the reset seed, exactly as the episode's.
+  if (auto obs = sim_->Reset(episode_seed); !obs.ok()) return obs.status();
+  episode_seed_ = episode_seed;
+  step_count_ = 0;
+  goal_ = goal;
+  selector_ = std::make_unique<TokenSelector>(SelectorKind::kRandom, model_.config().encoder.grid(),
+                                              sim::MixSeed(options_.cem.seed ^ 0x5e1ec7, episode_seed));
+  if (options_.cost == SimCost::kLatent) {
+    if (model_.cls_tokens()) return absl::InvalidArgumentError("sim-latent: needs a patch-token model");
+    const int side = sim_->image_size();
+    ImageView view{goal.rgb.data(), side, side, 3, 0};
+    EncoderOutput out;
+    if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out); !st.ok())
+      return st;
+    const float* v = model_.PredictorVisual(out, 0);
+    goal_visual_.assign(v, v + static_cast<size_t>(model_.predictor_tokens()) * model_.visual_width());
+    const auto& pc = model_.config().proprio;
+    std::vector<float> raw(goal.proprio.begin(), goal.proprio.end()), norm(raw.size());
+    NormalizeVectors(pc, raw.data(), 1, norm.data());
+    goal_proprio_emb_.assign(pc.emb_dim, 0.0f);
+    model_.EmbedProprio(norm.data(), 1, goal_proprio_emb_.data(), pc.emb_dim);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<const double> sim_state,
+                               const std::vector<int32_t>& subset, std::vector<float>* costs) {
+  const auto& ac = model_.config().action;
+  const int A = ac.dim, fsA = model_.step_action_dim(), H = options_.cem.horizon;
+  const int N = static_cast<int>(candidates.size() / (static_cast<size_t>(H) * fsA));
+  const int side = sim_->image_size();
+  costs->assign(N, 0.0f);
+  std::vector<float> raw(static_cast<size_t>(H) * fsA);
+  std::vector<double> action(A);
+  std::vector<std::vector<uint8_t>> frames;
+  std::vector<std::vector<double>> proprios;
+  if (options_.cost == SimCost::kLatent) {
+    frames.assign(N, std::vector<uint8_t>(static_cast<size_t>(side) * side * 3));
+    proprios.resize(N);
+  }
+  for (int n = 0; n < N; ++n) {
+    if (absl::Status st = sim_->SetState(sim_state); !st.ok()) return st;
+    DenormalizeVectors(ac, candidates.data() + static_cast<size_t>(n) * H * fsA, static_cast<int64_t>(H) * fsA / A,
+                       raw.data());
+    bool unstable = false;
+    for (int i = 0; i < H * fsA / A && !unstable; ++i) {
+      for (int d = 0; d < A; ++d) action[d] = raw[static_cast<size_t>(i) * A + d];
+      auto obs = sim_->Step(action);
+      if (!obs.ok()) unstable = true;  // an unstable rollout is the worst candidate, not an error
+    }
+    if (unstable) {
+      (*costs)[n] = std::numeric_limits<float>::max();
+      continue;
+    }
+    if (options_.cost == SimCost::kState) {
+      (*costs)[n] = static_cast<float>(sim_->DistanceToGoal(goal_.state));
+    } else {
+      if (absl::Status st = sim_->Render(frames[n]); !st.ok()) return st;
+      proprios[n] = sim_->Proprio();
+    }
+  }
+  if (options_.cost == SimCost::kState) return absl::OkStatus();
+
+  std::vector<ImageView> views(N);
+  for (int n = 0; n < N; ++n) views[n] = ImageView{frames[n].data(), side, side, 3, 0};
+  EncoderOutput out;
+  if (absl::Status st = model_.encoder().Encode(views, pool_, &out); !st.ok()) return st;
+  const auto& pc = model_.config().proprio;
+  const int E = model_.visual_width(), pe = pc.emb_dim, S = static_cast<int>(subset.size());
+  const double alpha = options_.alpha >= 0 ? options_.alpha : model_.config().alpha;
+  std::vector<float> norm(pc.dim), emb(pe);
+  for (int n = 0; n < N; ++n) {
+    if ((*costs)[n] == std::numeric_limits<float>::max()) continue;
+    const float* v = model_.PredictorVisual(out, n);
+    double visual = 0;
+    for (int32_t i : subset) {
+      for (int k = 0; k < E; ++k) {
+        const double d = static_cast<double>(v[static_cast<size_t>(i) * E + k]) - goal_visual_[static_cast<size_t>(i) * E + k];
+        visual += d * d;
+      }
+    }
+    std::vector<float> p(proprios[n].begin(), proprios[n].end());
+    NormalizeVectors(pc, p.data(), 1, norm.data());
+    model_.EmbedProprio(norm.data(), 1, emb.data(), pe);
+    double proprio = 0;
+    for (int k = 0; k < pe; ++k) proprio += (static_cast<double>(emb[k]) - goal_proprio_emb_[k]) * (emb[k] - goal_proprio_emb_[k]);
+    (*costs)[n] = static_cast<float>(visual / (static_cast<double>(S) * E) + alpha * proprio / std::max(pe, 1));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const> /*history*/,
+                                            std::span<const double> sim_state) {
+  if (!selector_) return absl::FailedPreconditionError("Plan before StartEpisode");
+  const auto t0 = std::chrono::steady_clock::now();
+  const int fsA = model_.step_action_dim(), A = model_.config().action.dim;
+  std::vector<int32_t> subset;
+  int kept = 0;
+  if (options_.cost == SimCost::kLatent) {
+    auto s = selector_->Select(options_.drop_ratio);
+    if (!s.ok()) return s.status();
+    subset = s->indices;
+    kept = s->size();
+  }
+  CemOptions cem = options_.cem;
+  cem.seed = sim::MixSeed(options_.cem.seed, episode_seed_) + 0x9E3779B97F4A7C15ull * (step_count_ + 1);
+  // Every planned step is executed, so a warm start would be all zeros: each search starts at the prior.
+  CemSearch search(cem, fsA, model_.normalized_action_low(), model_.normalized_action_high());
+  std::vector<float> costs;
+  while (!search.done()) {
+    if (absl::Status st = Score(search.candidates(), sim_state, subset, &costs); !st.ok()) return st;
+    search.Update(costs);
+  }
+  ++step_count_;
+  PlanResult r;
+  std::vector<float> raw(search.mean().size());
+  DenormalizeVectors(model_.config().action, search.mean().data(), static_cast<int64_t>(raw.size()) / A, raw.data());
+  r.actions.assign(raw.begin(), raw.end());
+  r.predicted_cost = search.best_costs().back();
+  r.kept_tokens = kept;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+}  // namespace sparseplan::eval
