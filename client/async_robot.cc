@@ -51,6 +51,10 @@ AsyncRobot::AsyncRobot(const AsyncRobotOptions& options, Clock& clock, ChunkTran
 absl::Status AsyncRobot::Validate() const {
   const AsyncRobotOptions& o = options_;
   if (o.action_dim < 1) return absl::InvalidArgumentError("action_dim: must be >= 1");
+  if (!(o.latency_budget_fraction >= 0.0 && o.latency_budget_fraction <= 1.0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("latency_budget_fraction: ", o.latency_budget_fraction, " outside [0, 1]"));
+  }
   if (!(o.chunk_size_threshold >= 0.0 && o.chunk_size_threshold <= 1.0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("chunk_size_threshold: ", o.chunk_size_threshold, " outside [0, 1]"));
@@ -373,6 +377,14 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
       const std::vector<float>& a = executed_.at(s);
       actions->mutable_values()->Add(a.begin(), a.end());
     }
+  }
+  // The budget: how long the queue lasts, or for an empty queue what a normal observation would have (g x
+  // chunk); before the first chunk there is no queue to protect and the session's settings decide.
+  if (options_.latency_budget_fraction > 0 && (!queue_->empty() || chunk > 0)) {
+    const double lasts = queue_->empty() ? std::max(1.0, options_.chunk_size_threshold * chunk)
+                                         : static_cast<double>(queue_->size());
+    const double ms = lasts * absl::ToDoubleMilliseconds(options_.control_period) * options_.latency_budget_fraction;
+    message.set_latency_budget_ms(std::clamp(ms, 1.0, 3.6e6));
   }
   if (must_go) {
     must_go_armed_ = false;

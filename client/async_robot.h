@@ -50,6 +50,11 @@ struct AsyncRobotOptions {
   // server returns (H * frameskip).
   int chunk_size = 0;
   std::vector<float> safe_action;  // held on an underrun; empty: zeros
+  // Each observation carries a latency budget: how long the queue lasts after it (queued actions x
+  // control period; for an empty queue, threshold x chunk; none before the first chunk) times this
+  // fraction, the rest being left for transport and jitter. The server fits drop ratio and CEM iterations into it, so a plan arrives
+  // before the queue runs dry. 0: no budget (the session's drop ratio or budget decides).
+  double latency_budget_fraction = 0.7;
   ImageEncoding image_encoding = ImageEncoding::kPng;
   // Send observations only frameskip steps (or multiples) after the previous one, so the server's history
   // window (frames frameskip apart) stays complete; must-go observations ignore it. Off by default: the

@@ -61,6 +61,7 @@ struct RobotFlags {
   bool warm_start = false;
   std::optional<float> drop_ratio;
   std::optional<double> latency_budget_ms;
+  double budget_fraction = 0.7;
   std::string selector;
   // The async loop.
   double threshold = 0.5;
@@ -129,6 +130,9 @@ int RunRobot(const RobotFlags& f) {
   options.control_period = absl::Seconds(1.0 / fps);
   options.chunk_size = f.chunk_size;
   options.align_to_frameskip = f.align;
+  // By default each observation's budget is how long the queue lasts; an explicit drop ratio or fixed
+  // budget is the user's choice and is kept.
+  options.latency_budget_fraction = f.drop_ratio || f.latency_budget_ms ? 0.0 : f.budget_fraction;
   options.proposal_chunk_length = f.horizon * fs;
   const sim::ActionBounds bounds = (*env)->action_bounds();
   for (int a = 0; a < options.action_dim; ++a) {
@@ -197,7 +201,7 @@ int RunRobot(const RobotFlags& f) {
   json episodes = json::array();
   std::vector<double> all_latency, all_server, all_overhead;
   int64_t total_steps = 0, total_underruns = 0, total_reconnects = 0;
-  int successes = 0, ran = 0;
+  int successes = 0, reached_count = 0, ran = 0;
   for (int e = 0; e < f.episodes && !g_stop; ++e) {
     const uint64_t reset_seed = sim::MixSeed(f.seed, 2 * e), goal_seed = sim::MixSeed(f.seed, 2 * e + 1);
     auto initial = (*env)->Reset(reset_seed);
@@ -227,14 +231,17 @@ int RunRobot(const RobotFlags& f) {
     spec.open.set_session_id(absl::StrCat(f.session_prefix, "-", f.seed, "-", e));
     spec.max_steps = f.steps;
     spec.stop = &g_stop;
-    if (action_log.is_open()) {
-      spec.on_execute = [&action_log, e](const client::ExecutedAction& x) {
-        action_log << e << '\t' << x.timestep << '\t' << (x.held ? "hold" : "chunk") << '\t'
-                   << x.chunk_observation;
-        for (float v : x.action) action_log << '\t' << v;
-        action_log << std::endl;  // flushed per action: the log is complete even if the robot dies
-      };
-    }
+    // "Reached": within the success radius at some step (the paper's early-stop protocol), judged here
+    // from the env for this report only, like the final success below.
+    bool reached = false;
+    spec.on_execute = [&action_log, &reached, &env, &goal_state, e](const client::ExecutedAction& x) {
+      if ((*env)->IsSuccess(goal_state)) reached = true;
+      if (!action_log.is_open()) return;
+      action_log << e << '\t' << x.timestep << '\t' << (x.held ? "hold" : "chunk") << '\t'
+                 << x.chunk_observation;
+      for (float v : x.action) action_log << '\t' << v;
+      action_log << std::endl;  // flushed per action: the log is complete even if the robot dies
+    };
     client::SimRobot robot(**env, std::move(*initial), !f.video.empty());
     client::AsyncRobot loop(options, clock, transport, robot, proposals);
     auto report = loop.RunEpisode(spec);
@@ -248,7 +255,9 @@ int RunRobot(const RobotFlags& f) {
     // Judged from the env after acting, for this report only.
     const bool success = (*env)->IsSuccess(goal_state);
     const double distance = (*env)->DistanceToGoal(goal_state);
+    reached = reached || success;
     successes += success;
+    reached_count += reached;
     total_steps += report->steps;
     total_underruns += report->underruns;
     total_reconnects += report->reconnects;
@@ -259,6 +268,7 @@ int RunRobot(const RobotFlags& f) {
     json ep = client::EpisodeReportJson(*report);
     ep["episode"] = e;
     ep["success"] = success;
+    ep["reached"] = reached;
     ep["final_distance"] = distance;
     if (!f.video.empty()) {
       const std::string path = client::EpisodeMediaPath(f.video, e);
@@ -272,9 +282,9 @@ int RunRobot(const RobotFlags& f) {
     episodes.push_back(ep);
     if (!f.quiet) {
       human << absl::StrFormat(
-          "episode %d: %-7s steps %d  distance %.2f  latency p50 %.1f ms p99 %.1f ms (server p50 %.1f ms)  "
-          "underruns %d  stale %d  drop ratio %.2f  reconnects %d\n",
-          e, success ? "success" : "fail", report->steps, distance,
+          "episode %d: %-7s (reached: %s) steps %d  distance %.2f  latency p50 %.1f ms p99 %.1f ms (server p50 "
+          "%.1f ms)  underruns %d  stale %d  drop ratio %.2f  reconnects %d\n",
+          e, success ? "success" : "fail", reached ? "yes" : "no", report->steps, distance,
           client::Percentile(report->latency_ms, 50), client::Percentile(report->latency_ms, 99),
           client::Percentile(report->server_total_ms, 50), report->underruns, report->actions_stale, drop,
           report->reconnects);
@@ -282,6 +292,7 @@ int RunRobot(const RobotFlags& f) {
   }
   json summary = {{"episodes", ran},
                   {"successes", successes},
+                  {"reached", reached_count},
                   {"success_rate", ran ? static_cast<double>(successes) / ran : 0.0},
                   {"steps", total_steps},
                   {"latency_ms", client::LatencySummary(all_latency)},
@@ -308,9 +319,10 @@ int RunRobot(const RobotFlags& f) {
     std::cout << out.dump(2) << "\n";
   } else if (!f.quiet) {
     human << absl::StrFormat(
-        "summary: %d/%d successful (%.0f%%), action latency p50 %.1f ms p99 %.1f ms (server p50 %.1f ms, "
-        "client + network p50 %.1f ms), underruns %d of %d steps, reconnects %d\n",
-        successes, ran, ran ? 100.0 * successes / ran : 0.0, client::Percentile(all_latency, 50),
+        "summary: %d/%d successful at the end (%.0f%%), %d/%d reached the goal, action latency p50 %.1f ms "
+        "p99 %.1f ms (server p50 %.1f ms, client + network p50 %.1f ms), underruns %d of %d steps, "
+        "reconnects %d\n",
+        successes, ran, ran ? 100.0 * successes / ran : 0.0, reached_count, ran, client::Percentile(all_latency, 50),
         client::Percentile(all_latency, 99), client::Percentile(all_server, 50),
         client::Percentile(all_overhead, 50), total_underruns, total_steps, total_reconnects);
   }
@@ -379,6 +391,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 0.99));
   app.add_option("--latency-budget-ms", f.latency_budget_ms,
                  "let the server pick the drop ratio to fit this budget");
+  app.add_option("--budget-fraction", f.budget_fraction,
+                 "each observation asks for its plan within this fraction of the time its queue lasts "
+                 "(the server fits drop ratio and CEM iterations; 0: off; off with --drop-ratio or "
+                 "--latency-budget-ms)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   app.add_option("--selector", f.selector,
                  "token selector: full, random, fixed, lhs, attention (default random)");
   app.add_option("--threshold", f.threshold, "g: observe when queue / chunk size <= g")

@@ -2,9 +2,11 @@
 # The main job: a planning server and a simulated robot.
 #
 # Sets up the machine (scripts/setup.sh), builds sparseplan-server and sparseplan-robot, starts the server
-# with the embedded default model on a free loopback port, runs the robot on PointMaze for a few episodes
-# (Planner.Stream in the SmolVLA async pattern, server-side CEM with small settings), prints the per-episode
-# lines and the summary, and stops the server cleanly (SIGTERM, then wait).
+# with the embedded default model on a free loopback port, runs the robot on PointMaze for 5 episodes of the
+# paper's budget (375 actions at 20 Hz; Planner.Stream in the SmolVLA async pattern; server-side MPC-CEM with
+# the paper's 100 samples, top 10, 10 iterations, horizon 5, each observation asking for its plan within the
+# time its queue lasts, so the server picks the drop ratio), prints the per-episode lines and the summary,
+# writes a contact sheet of each episode to build/demo/episode-<e>.png, and stops the server cleanly.
 #
 # The embedded default model is models/pointmaze (trained by scripts/make_default_models.sh; card in
 # models/pointmaze/README.md). Success is judged by the simulator after acting and never reaches the planner.
@@ -52,8 +54,9 @@ sed 's/^/  /' "$work/server.log"
 
 # 3 episodes of 100 actions at PointMaze's 20 Hz; CEM: horizon 5, 30 samples, top 5, 3 iterations.
 status=0
-"$bin/client/sparseplan-robot" --target "127.0.0.1:$port" --env pointmaze --episodes 3 --steps 100 \
-  --horizon 5 --samples 30 --topk 5 --iterations 3 "$@" || status=$?
+mkdir -p build/demo
+"$bin/client/sparseplan-robot" --target "127.0.0.1:$port" --env pointmaze --episodes 5 --steps 375 \
+  --horizon 5 --samples 100 --topk 10 --iterations 10 --video build/demo/episode.png "$@" || status=$?
 
 kill -TERM "$server_pid"
 wait "$server_pid" || true

@@ -5,8 +5,12 @@
 # models/<env>/TRAINING.json and the model card. Stages resume when the script is rerun (checkpoints).
 #
 # Usage: bash scripts/make_default_models.sh [ENV ...]      (default: pointmaze wall)
-# Env:   WORK=folder for datasets, runs and caches (default build/models-work; about 1 GB per env)
-#        STEPS_ENCODER, STEPS_PREDICTOR, EPISODES override the sizes below (the committed models used the defaults).
+# Env:   WORK=folder for datasets, runs and caches (default build/models-work; about 3 GB per env)
+#        STEPS_ENCODER, STEPS_PREDICTOR, EPISODES override the sizes below (each model card states the
+#        sizes its model was made with).
+#        MODES="grouped full cls" picks the predictors to train (the grouped model is the default bundle).
+# Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
+# about 3 min per 1000 steps (30 min at the default 10000), the CLS predictor 2 min: ~1 h 25 min per env.
 set -euo pipefail
 case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
@@ -15,17 +19,19 @@ envs=("$@")
 [ ${#envs[@]} -gt 0 ] || envs=(pointmaze wall)
 work="${WORK:-build/models-work}"
 bin=build/release
-episodes="${EPISODES:-600}"
+episodes="${EPISODES:-2000}"
 steps_encoder="${STEPS_ENCODER:-2000}"
-steps_predictor="${STEPS_PREDICTOR:-2000}"
+steps_predictor="${STEPS_PREDICTOR:-10000}"
+modes=(${MODES:-grouped full cls})
 # Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
 # predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
 encoder_arch=(--image-size 64 --patch 8 --width 32 --depth 4 --heads 4 --mlp 128)
 predictor_arch=(--depth 3 --heads 4 --dim-head 16 --mlp 128 --num-hist 3)
 
-if [ ! -x "$bin/train/sparseplan-train" ] || [ ! -x "$bin/sim/sparseplan-datagen" ]; then
+if [ ! -x "$bin/train/sparseplan-train" ] || [ ! -x "$bin/sim/sparseplan-datagen" ] || \
+   [ ! -x "$bin/bench/eval/sparseplan-eval" ]; then
   cmake --preset release >/dev/null
-  cmake --build --preset release --target sparseplan-train sparseplan-datagen sparseplan-engine
+  cmake --build --preset release --target sparseplan-train sparseplan-datagen sparseplan-engine sparseplan-eval
 fi
 mkdir -p "$work"
 
@@ -41,7 +47,8 @@ for env in "${envs[@]}"; do
   case "$env" in
     pointmaze) seed=1; alpha=1.0 ;;
     wall) seed=2; alpha=1.0 ;;
-    *) echo "make_default_models: unknown env '$env' (pointmaze or wall)" >&2; exit 2 ;;
+    pusht) seed=3; alpha=1.0 ;;
+    *) echo "make_default_models: unknown env '$env' (pointmaze, wall or pusht)" >&2; exit 2 ;;
   esac
   w="$work/$env"
   mkdir -p "$w"
@@ -55,25 +62,28 @@ for env in "${envs[@]}"; do
   echo "== $env: feature cache"
   [ -s "$w/cache.safetensors" ] || timed cache "$bin/train/sparseplan-train" cache --data "$w/data" \
     --encoder "$w/encoder" --out "$w/cache.safetensors"
-  for mode in grouped full cls; do
+  for mode in "${modes[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     echo "== $env: predictor $mode ($steps_predictor steps)"
     timed "predictor-$mode" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
       --encoder "$w/encoder" --out "$w/pred-$mode" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
-      --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed"
+      --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000
   done
   echo "== $env: validation"
-  "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" --bundle "grouped=$w/pred-grouped/bundle" \
-    --bundle "full=$w/pred-full/bundle" --bundle "cls=$w/pred-cls/bundle" --out "$w/validation.json" \
+  bundles=()
+  for mode in "${modes[@]}"; do bundles+=(--bundle "$mode=$w/pred-$mode/bundle"); done
+  "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" "${bundles[@]}" --out "$w/validation.json" \
     | tee "$w/validation.md"
   echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"
   /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0 "$w/cem_full.json" 5
   /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0.5 "$w/cem_half.json" 5
-  for mode in grouped full cls; do
+  for mode in "${modes[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     rm -rf "models/$name"
     mkdir -p "models/$name"
     cp "$w/pred-$mode/bundle/model.json" "$w/pred-$mode/bundle/weights.safetensors" "models/$name/"
+    echo "== $env: stopping threshold for $name (training frames)"
+    "$bin/bench/eval/sparseplan-eval" calibrate --env "$env" --model "models/$name" --data "$w/data"
   done
   /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models models \
     --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor"

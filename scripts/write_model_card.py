@@ -7,20 +7,22 @@ import json
 import os
 import re
 
-LIMITS = {
-    "pointmaze": [
-        "Trained on random-action trajectories of the U-maze only (600 episodes x 100 steps); the medium maze "
-        "and goals far outside the visited states are out of distribution.",
-        "64 px frames and 8 px patches: the ball covers about one patch, so most visual tokens are walls and "
-        "floor; the proprio term (alpha 1) carries much of the cost's signal.",
-    ],
-    "wall": [
-        "Trained on random-action trajectories (600 episodes x 100 steps) with a door position drawn per "
-        "episode; crossings through the door are rare in random data, so long-horizon plans through it are "
-        "the weakest part of the model.",
-        "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
-    ],
-}
+def limits(env, episodes):
+    return {
+        "pointmaze": [
+            f"Trained on random-action trajectories of the U-maze only ({episodes} episodes x 100 steps); the "
+            "medium maze and goals far outside the visited states are out of distribution.",
+            "64 px frames and 8 px patches: the ball covers about half a patch, so most visual tokens are walls "
+            "and floor; the proprio term (alpha 1) carries much of the cost's signal (with the simulator's own "
+            "dynamics, the visual cost alone plans worse than with alpha 1: docs/RESULTS.md).",
+        ],
+        "wall": [
+            f"Trained on random-action trajectories ({episodes} episodes x 100 steps) with a door position drawn "
+            "per episode; crossings through the door are rare in random data, so long-horizon plans through it "
+            "are the weakest part of the model.",
+            "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
+        ],
+    }.get(env, [])
 
 
 def read_times(path):
@@ -37,6 +39,18 @@ def fmt_time(s):
         return "reused (resumed run)"
     m, sec = divmod(int(round(s)), 60)
     return f"{m} min {sec:02d} s" if m else f"{sec} s"
+
+
+def held_out_curve(log_path):
+    curve = []
+    if not os.path.exists(log_path):
+        return curve
+    with open(log_path) as f:
+        for line in f:
+            m = re.search(r"step (\d+): train loss [0-9.eE+-]+, held-out loss ([0-9.eE+-]+)", line)
+            if m:
+                curve.append((int(m.group(1)), float(m.group(2))))
+    return curve
 
 
 def last_held_out(log_path):
@@ -97,7 +111,18 @@ def main():
         full = next((r for r in validation["full"] if abs(r["drop_ratio"] - g["drop_ratio"]) < 1e-9), None)
         rows.append(f"| {g['drop_ratio']:.1f} | {g['kept']} | {g['error']:.4f} | "
                     f"{full['error']:.4f} | {g['copy']:.4f} |")
+    changed_rows = []
+    for g in validation["grouped"]:
+        full = next((r for r in validation["full"] if abs(r["drop_ratio"] - g["drop_ratio"]) < 1e-9), None)
+        if "changed_error" in g:
+            changed_rows.append(f"| {g['drop_ratio']:.1f} | {g['changed_fraction']:.3f} | {g['changed_error']:.4f} | "
+                                f"{full['changed_error']:.4f} | {g['changed_copy']:.4f} |")
     cls_err = validation["cls"][0]["error"]
+    stop = {}
+    stop_path = os.path.join(a.models, a.env, "stop.json")
+    if os.path.exists(stop_path):
+        stop = json.load(open(stop_path))
+    curve = held_out_curve(os.path.join(w, "pred-grouped", "train.log"))
     total = sum(times.values())
     card = f"""# {a.env}: sparse-imagination world model (embedded default)
 
@@ -138,6 +163,25 @@ baseline's error on its single token is {cls_err:.4f}.
 |---|---|---|---|---|
 """ + "\n".join(rows) + f"""
 
+The same errors on the tokens that change between frames only (squared change above 1% of the token's
+squared norm: the agent and what it moves), where copying is no longer nearly right:
+
+| drop ratio | changing share | grouped (this model) | full attention | copy |
+|---|---|---|---|---|
+""" + "\n".join(changed_rows) + f"""
+
+Learning curve of this model (held-out teacher-forced loss, full attention mask, from `train.log`):
+
+| step | held-out loss |
+|---|---|
+""" + "\n".join(f"| {s} | {v:.6f} |" for s, v in curve) + f"""
+
+## Stopping rule
+`stop.json`: a robot stops on its own once its plan's predicted cost is below {stop.get('threshold', 0):.6g}
+(`sparseplan-eval calibrate`: the cost between encoded training frames, {stop.get('arrived_pairs', 0)} pairs within
+the success radius and {stop.get('away_pairs', 0)} farther apart, allowing {100 * stop.get('max_false_stop', 0):.0f}% false stops; 0 means
+no threshold separates them and the robot acts for its whole budget).
+
 ## Planning cost
 One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model took
 {cem_full['seconds']:.2f} s with all tokens and {cem_half['seconds']:.2f} s at 50% drop (medians of 5:
@@ -145,7 +189,7 @@ One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model
 no other work on the machine).
 
 ## Known limits
-""" + "\n".join(f"- {x}" for x in LIMITS.get(a.env, [])) + """
+""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes)) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).

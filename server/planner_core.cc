@@ -13,6 +13,11 @@
 namespace sparseplan::server {
 namespace {
 
+// Latency budgets: tokens are dropped up to this ratio (in tenths) before CEM iterations are cut, and
+// iterations are cut down to this count before the sparsest ratio (0.9) is tried.
+constexpr int kBudgetMaxDropTenths = 7;
+constexpr int kBudgetMinIterations = 3;
+
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -34,6 +39,7 @@ void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::Imagina
   out->set_chosen_by_budget(im.chosen_by_budget);
   out->set_predictor_calls(im.predictor_calls);
   out->set_batched_with(im.batched_with);
+  out->set_cem_iterations(im.cem_iterations);
 }
 
 void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c) {
@@ -164,23 +170,44 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
   // the full (one-token) subset and the report says so (drop ratio 0, 1 of 1 token, selector "full",
   // not chosen by budget). docs/BUNDLE.md, "CLS-token models".
   im.single_token = model.cls_tokens();
-  if (settings.has_budget && settings.selector != SelectorKind::kFull && !im.single_token) {
-    // The smallest drop ratio whose predicted time (queue ahead + our jobs) fits the budget; when none
-    // does, the sparsest: imagination degrades before work is rejected.
-    const int jobs = candidates ? 1 : settings.cem.iterations;
-    const int k = candidates ? K : settings.cem.samples, h = candidates ? H : settings.cem.horizon;
+  CemOptions cem = settings.cem;
+  if (settings.has_budget && !im.single_token) {
+    // The smallest drop ratio up to kBudgetMaxDrop whose predicted time (queue ahead + our jobs) fits the
+    // budget; when none does, fewer CEM iterations at that drop ratio, then the sparsest ratio:
+    // imagination degrades before work is rejected. With the full selector only iterations can give.
+    const bool full = settings.selector == SelectorKind::kFull;
+    const int jobs = candidates ? 1 : cem.iterations;
+    const int k = candidates ? K : cem.samples, h = candidates ? H : cem.horizon;
     const double queue = batcher_.queued_seconds();
-    drop = 0.9f;
-    for (int step = 0; step <= 9; ++step) {
-      const float d = step / 10.0f;
-      const double predicted = queue + jobs * hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
-      if (predicted * 1e3 <= settings.latency_budget_ms) {
-        drop = d;
-        break;
+    auto seconds = [&](float d, int n) {
+      return queue + n * hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
+    };
+    const double budget = settings.latency_budget_ms * 1e-3;
+    bool fits = false;
+    for (int step = 0; step <= (full ? 0 : kBudgetMaxDropTenths) && !fits; ++step) {
+      drop = step / 10.0f;
+      fits = seconds(drop, jobs) <= budget;
+    }
+    if (!fits && candidates == nullptr) {
+      // Per-iteration time at this ratio decides how many iterations fit (at least kBudgetMinIterations
+      // before going sparser still).
+      const double per = seconds(drop, 1) - queue;
+      const int n = per > 0 ? static_cast<int>((budget - queue) / per) : jobs;
+      if (n >= kBudgetMinIterations || full) {
+        cem.iterations = std::clamp(n, 1, jobs);
+        fits = true;
+      }
+    }
+    if (!fits && !full) {
+      drop = 0.9f;
+      const double per = seconds(drop, 1) - queue;
+      if (candidates == nullptr) {
+        cem.iterations = std::clamp(per > 0 ? static_cast<int>((budget - queue) / per) : jobs, 1, jobs);
       }
     }
     im.chosen_by_budget = true;
   }
+  im.cem_iterations = candidates ? 0 : cem.iterations;
   if (im.single_token) {
     im.subset = FullSubset(1);
   } else {
@@ -203,24 +230,23 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     im.predictor_calls = H;
     return im;
   }
-  CemSearch search(settings.cem, model.step_action_dim(), model.normalized_action_low(),
-                   model.normalized_action_high(), warm_start);
-  std::vector<float> costs(settings.cem.samples);
+  CemSearch search(cem, model.step_action_dim(), model.normalized_action_low(), model.normalized_action_high(),
+                   warm_start);
+  std::vector<float> costs(cem.samples);
   while (!search.done()) {
-    RolloutProblem problem{context, settings.cem.samples, settings.cem.horizon, search.candidates().data(),
-                           costs.data(), nullptr};
+    RolloutProblem problem{context, cem.samples, cem.horizon, search.candidates().data(), costs.data(), nullptr};
     if (search.iteration() == 0) {
       if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
     }
     // Admission is decided once per request: later iterations of an admitted search are never
     // refused for queue length, so admitted work completes.
     const bool continuation = search.iteration() > 0;
-    const bool more = search.iteration() + 1 < settings.cem.iterations;
+    const bool more = search.iteration() + 1 < cem.iterations;
     if (absl::Status st = RunJob(hosted, problem, call, continuation, more, expected, timings, &im.batched_with);
         !st.ok()) {
       return st;
     }
-    im.predictor_calls += settings.cem.horizon;
+    im.predictor_calls += cem.horizon;
     search.Update(costs);
   }
   im.plan = search.mean();
@@ -495,6 +521,11 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   const io::ModelConfig& c = model.config();
   const int A = c.action.dim, fs = c.frameskip, num_hist = c.predictor.num_hist;
   const v1::Observation& obs = request.observation();
+  if (request.has_latency_budget_ms() &&
+      !(request.latency_budget_ms() > 0 && request.latency_budget_ms() <= 3.6e6)) {
+    return absl::InvalidArgumentError(absl::StrCat("observation.latency_budget_ms: ", request.latency_budget_ms(),
+                                                   " outside (0, 3600000]"));
+  }
   absl::MutexLock lock(&session.mu);
   session.last_used = absl::Now();
   const int64_t t = obs.timestep();
@@ -576,7 +607,12 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   h.goal_proprio = session.goal.proprio;
 
   std::vector<float> warm;
-  const DecodedSettings& s = session.settings;
+  DecodedSettings s = session.settings;
+  if (request.has_latency_budget_ms()) {  // this observation's deadline replaces the session's choice
+    s.has_drop_ratio = false;
+    s.has_budget = true;
+    s.latency_budget_ms = request.latency_budget_ms();
+  }
   if (candidates.empty() && s.warm_start && !session.warm_plan.empty() && (t - session.warm_plan_timestep) % fs == 0) {
     const int64_t shift = (t - session.warm_plan_timestep) / fs;
     const int Da = model.step_action_dim();

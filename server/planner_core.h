@@ -52,6 +52,7 @@ struct Imagined {
   bool chosen_by_budget = false;
   int64_t predictor_calls = 0;
   int64_t batched_with = 0;
+  int cem_iterations = 0;          // CEM: iterations run (fewer than asked when a latency budget cut them)
 };
 
 // Contiguous engine inputs of one request: the history window and the goal (normalized, encoded).

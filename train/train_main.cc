@@ -180,10 +180,35 @@ int Run(int argc, char** argv) {
     }
     std::printf(" %.4f |\n", first.copy);
   }
+  // The same on the tokens that change between frames (the agent, moved objects), against copying.
+  std::printf("\nChanged tokens only (normalized L2 error; copy = predict no change):\n\n| drop ratio | kept |");
+  for (auto& [name, rows] : results) std::printf(" %s | %s copy | %s changed share |", name.c_str(), name.c_str(),
+                                                 name.c_str());
+  std::printf("\n|---|---|");
+  for (size_t i = 0; i < results.size(); ++i) std::printf("---|---|---|");
+  std::printf("\n");
+  for (size_t r = 0; r < results.front().second.size(); ++r) {
+    const ValidationRow& first = results.front().second[r];
+    std::printf("| %.1f | %d |", first.drop_ratio, first.kept);
+    for (auto& [name, rows] : results) {
+      const ValidationRow* match = nullptr;
+      for (const auto& row : rows) {
+        if (std::abs(row.drop_ratio - first.drop_ratio) < 1e-9) match = &row;
+      }
+      if (match != nullptr) {
+        std::printf(" %.4f | %.4f | %.3f |", match->changed_error, match->changed_copy, match->changed_fraction);
+      } else {
+        std::printf(" - | - | - |");
+      }
+    }
+    std::printf("\n");
+  }
   for (auto& [name, rows] : results) {
     nlohmann::json list = nlohmann::json::array();
     for (const auto& row : rows) {
-      list.push_back({{"drop_ratio", row.drop_ratio}, {"kept", row.kept}, {"error", row.error}, {"copy", row.copy}});
+      list.push_back({{"drop_ratio", row.drop_ratio}, {"kept", row.kept}, {"error", row.error}, {"copy", row.copy},
+                      {"changed_error", row.changed_error}, {"changed_copy", row.changed_copy},
+                      {"changed_fraction", row.changed_fraction}});
     }
     report[name] = list;
   }

@@ -34,7 +34,7 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
     if (cls && ratio > 0) continue;
     const int kept = std::max(1, static_cast<int>(std::lround((1.0 - ratio) * P)));
     std::mt19937_64 rng(o.seed);
-    double err = 0, copy = 0, norm = 0;
+    double err = 0, copy = 0, norm = 0, ch_err = 0, ch_copy = 0, ch_norm = 0, ch_count = 0, count = 0;
     for (int64_t done = 0; done < o.windows; done += o.batch) {
       const int64_t B = std::min<int64_t>(o.batch, o.windows - done);
       std::vector<int64_t> starts(B);
@@ -52,11 +52,21 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
       torch::Tensor out = PredictorForward(store, config, P, in, nh, index, AttentionMask(nh, kept));
       torch::Tensor pred = out.view({B, nh, kept, -1}).slice(-1, 0, E);
       torch::Tensor target = visual.slice(1, 1);
-      err += (pred - target).pow(2).sum().item<double>();
-      copy += (visual.slice(1, 0, nh) - target).pow(2).sum().item<double>();
-      norm += target.pow(2).sum().item<double>();
+      torch::Tensor pred_sq = (pred - target).pow(2).sum(-1);                 // (B, nh, S)
+      torch::Tensor copy_sq = (visual.slice(1, 0, nh) - target).pow(2).sum(-1);
+      torch::Tensor target_sq = target.pow(2).sum(-1);
+      torch::Tensor changed = (copy_sq > 0.01 * target_sq).to(torch::kFloat32);
+      err += pred_sq.sum().item<double>();
+      copy += copy_sq.sum().item<double>();
+      norm += target_sq.sum().item<double>();
+      ch_err += (pred_sq * changed).sum().item<double>();
+      ch_copy += (copy_sq * changed).sum().item<double>();
+      ch_norm += (target_sq * changed).sum().item<double>();
+      ch_count += changed.sum().item<double>();
+      count += static_cast<double>(changed.numel());
     }
-    rows.push_back({ratio, kept, err / norm, copy / norm});
+    rows.push_back({ratio, kept, err / norm, copy / norm, ch_norm > 0 ? ch_err / ch_norm : 0.0,
+                    ch_norm > 0 ? ch_copy / ch_norm : 0.0, count > 0 ? ch_count / count : 0.0});
   }
   return rows;
 }

@@ -31,6 +31,11 @@ struct ValidationRow {
   int kept = 0;        // tokens kept per frame
   double error = 0;    // normalized L2 (above)
   double copy = 0;     // the nothing-changes baseline's error on the same windows and tokens
+  // The same two errors on the tokens that change between frames only (squared change above 1% of the
+  // target token's squared norm): the static background dominates the errors above.
+  double changed_error = 0;
+  double changed_copy = 0;
+  double changed_fraction = 0;  // share of kept tokens that change
 };
 
 // Evaluates the bundle in `bundle_dir` on `cache` (which must come from the bundle's encoder). CLS-token

@@ -9,6 +9,7 @@
 // are the paper's (MPC-CEM, horizon 5, 100 samples, top 10, 10 iterations, all planned steps executed, at
 // most 15 MPC steps for PointMaze and PushT, 10 for Wall and Block Pushing). `calibrate` derives the
 // stopping rule's threshold from training data and writes it to MODEL/stop.json.
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -370,7 +371,16 @@ int Calibrate(const CalibrateFlags& f) {
     (within ? arrived : away).push_back(*cost);
   }
   const double threshold = CalibrateStopThreshold(arrived, away, f.max_false_stop);
+  auto quantiles = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    json q = json::object();
+    for (double p : {0.02, 0.1, 0.25, 0.5, 0.75, 0.9}) {
+      q[absl::StrFormat("p%02.0f", 100 * p)] = v.empty() ? 0.0 : v[static_cast<size_t>(p * (v.size() - 1))];
+    }
+    return q;
+  };
   json out = {{"threshold", threshold}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
+              {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
               {"max_false_stop", f.max_false_stop}, {"data", f.data}, {"pairs_seed", f.seed},
               {"rule", "stop once the plan's predicted cost is below threshold; calibrated on training frame pairs "
                        "(cost between encoded frames, split by the env's success test on their recorded states)"}};

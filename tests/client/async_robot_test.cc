@@ -108,6 +108,28 @@ INSTANTIATE_TEST_SUITE_P(
                       // g = 0: only an empty queue sends (must-go), and the robot holds while it waits.
                       ThresholdCase{0.0, {0, 10, 20}, 2}));
 
+// Chunks of 10 at g = 0.5: each observation after the first goes out with 5 queued actions, which last
+// 5 x 50 ms; the budget asks for the answer within 0.7 of that. The first (no chunk yet, nothing queued
+// to protect) carries none.
+TEST_F(AsyncRobotTest, ObservationsAskForTheirPlanWithinTheTimeTheQueueLasts) {
+  auto report = Run(30);
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_GE(transport.sent.size(), 3u);
+  EXPECT_FALSE(transport.sent[0].observation.has_latency_budget_ms());
+  for (size_t i = 1; i < transport.sent.size(); ++i) {
+    const v1::StreamObservation& o = transport.sent[i].observation;
+    ASSERT_TRUE(o.has_latency_budget_ms()) << i;
+    EXPECT_DOUBLE_EQ(o.latency_budget_ms(), 5 * 50.0 * 0.7) << i;
+  }
+  // Off: no budget, the session's settings decide.
+  options.latency_budget_fraction = 0;
+  transport.sent.clear();
+  auto off = Run(10);
+  ASSERT_TRUE(off.ok()) << off.status();
+  ASSERT_FALSE(transport.sent.empty());
+  for (const auto& s : transport.sent) EXPECT_FALSE(s.observation.has_latency_budget_ms());
+}
+
 TEST_F(AsyncRobotTest, ObservationsAreNumberedByExecutedActionsAndCarryTheActionsSinceThePreviousOne) {
   transport.reply_latency = absl::Milliseconds(120);
   auto report = Run(40);
@@ -390,6 +412,11 @@ TEST_F(AsyncRobotTest, BadOptionsNameTheField) {
   report = Run(10);
   ASSERT_FALSE(report.ok());
   EXPECT_NE(report.status().message().find("safe_action"), std::string::npos);
+  options.safe_action = {};
+  options.latency_budget_fraction = 1.5;
+  report = Run(10);
+  ASSERT_FALSE(report.ok());
+  EXPECT_NE(report.status().message().find("latency_budget_fraction"), std::string::npos);
 }
 
 }  // namespace

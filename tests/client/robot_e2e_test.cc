@@ -64,7 +64,8 @@ TEST(RobotE2eTest, CemEpisodesComplete) {
   TempDir dir;
   auto r = RunToExit(
       RobotBinary(),
-      RobotArgs((*server)->target(), {"--episodes", "2", "--steps", "40", "--action-log", dir.File("a.tsv")}),
+      RobotArgs((*server)->target(),
+                {"--episodes", "2", "--steps", "40", "--drop-ratio", "0.5", "--action-log", dir.File("a.tsv")}),
       std::chrono::seconds(60));
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_EQ(r->exit_code, 0) << r->err;
@@ -84,6 +85,25 @@ TEST(RobotE2eTest, CemEpisodesComplete) {
   auto logged = LoggedTimesteps(dir.File("a.tsv"));
   ASSERT_EQ(logged.size(), 2u);
   for (auto& [episode, timesteps] : logged) ExpectEachTimestepOnce(timesteps, 40);
+}
+
+// Default flags: every observation after the first asks for its plan within the time its queue lasts,
+// and the server picks the drop ratio (and CEM iterations) to fit.
+TEST(RobotE2eTest, DefaultFlagsLetTheServerFitTheQueueBudget) {
+  auto server = ServerProcess::Start({"--quiet"});
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto r = RunToExit(RobotBinary(), RobotArgs((*server)->target(), {"--episodes", "1", "--steps", "40"}),
+                     std::chrono::seconds(60));
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->exit_code, 0) << r->err;
+  json j = ParseJson(r->out);
+  ASSERT_EQ(j["episodes"].size(), 1u);
+  const json& e = j["episodes"][0];
+  EXPECT_EQ(e["steps"], 40);
+  EXPECT_TRUE(e["reached"].is_boolean());
+  EXPECT_GE(e["drop_ratio"].get<double>(), 0.0);
+  EXPECT_LE(e["drop_ratio"].get<double>(), 0.9 + 1e-6);
+  EXPECT_TRUE(j["summary"]["reached"].is_number());
 }
 
 // Noise-free expert proposals: every candidate is the expert's own chunk, so whatever the (random-weight)

@@ -190,6 +190,49 @@ TEST_F(RpcTest, StreamOpensAndAnswersEachObservation) {
   EXPECT_TRUE(st.ok()) << st.error_message();
 }
 
+TEST_F(RpcTest, StreamObservationBudgetsChooseDropRatioAndIterations) {
+  grpc::ClientContext context;
+  SetTimeout(context, 60000);
+  auto stream = planner_->Stream(&context);
+  v1::StreamRequest open;
+  *open.mutable_open() = MakeOpenSession("budget-robot");
+  open.mutable_open()->mutable_settings()->set_drop_ratio(0.2f);  // the session's choice
+  open.mutable_open()->mutable_settings()->mutable_cem()->set_iterations(6);
+  ASSERT_TRUE(stream->Write(open));
+  v1::StreamResponse response;
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.has_opened());
+  // No budget: the session's drop ratio and all iterations.
+  ASSERT_TRUE(stream->Write(MakeStreamObservation(0, 0, 0)));
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.has_chunk());
+  EXPECT_FALSE(response.chunk().imagination().chosen_by_budget());
+  EXPECT_NEAR(response.chunk().imagination().drop_ratio(), 0.2f, 0.05f);
+  EXPECT_EQ(response.chunk().imagination().cem_iterations(), 6);
+  // An hour: every token and every iteration fit.
+  v1::StreamRequest generous = MakeStreamObservation(5, 5, 5);
+  generous.mutable_observation()->set_latency_budget_ms(3.6e6);
+  ASSERT_TRUE(stream->Write(generous));
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.has_chunk());
+  EXPECT_TRUE(response.chunk().imagination().chosen_by_budget());
+  EXPECT_EQ(response.chunk().imagination().drop_ratio(), 0.0f);
+  EXPECT_EQ(response.chunk().imagination().cem_iterations(), 6);
+  // A microsecond: nothing fits, so imagination degrades (sparsest ratio, one iteration) instead of failing.
+  v1::StreamRequest tight = MakeStreamObservation(10, 5, 10);
+  tight.mutable_observation()->set_latency_budget_ms(0.001);
+  ASSERT_TRUE(stream->Write(tight));
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.has_chunk());
+  EXPECT_TRUE(response.chunk().imagination().chosen_by_budget());
+  EXPECT_GE(response.chunk().imagination().drop_ratio(), 0.85f);
+  EXPECT_EQ(response.chunk().imagination().cem_iterations(), 1);
+  ASSERT_TRUE(stream->WritesDone());
+  EXPECT_FALSE(stream->Read(&response));
+  const grpc::Status st = stream->Finish();
+  EXPECT_TRUE(st.ok()) << st.error_message();
+}
+
 TEST_F(RpcTest, ModelsListDescribeLoadUnload) {
   {
     grpc::ClientContext context;
