@@ -52,7 +52,6 @@ for env in "${envs[@]}"; do
   esac
   w="$work/$env"
   mkdir -p "$w"
-  : > "$w/times"
   echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed)"
   timed datagen "$bin/sim/sparseplan-datagen" --env "$env" --out "$w/data" --episodes "$episodes" --steps 100 \
     --size 64 --seed "$seed" --quiet
@@ -70,8 +69,10 @@ for env in "${envs[@]}"; do
       --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000
   done
   echo "== $env: validation"
-  bundles=()
-  for mode in "${modes[@]}"; do bundles+=(--bundle "$mode=$w/pred-$mode/bundle"); done
+  bundles=()  # every predictor trained so far (this run's or an earlier run's), for the card's comparison
+  for mode in grouped full cls; do
+    [ -s "$w/pred-$mode/bundle/model.json" ] && bundles+=(--bundle "$mode=$w/pred-$mode/bundle")
+  done
   "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" "${bundles[@]}" --out "$w/validation.json" \
     | tee "$w/validation.md"
   echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"

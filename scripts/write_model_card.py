@@ -30,7 +30,9 @@ def read_times(path):
     with open(path) as f:
         for line in f:
             name, seconds = line.split()
-            times[name] = float(seconds)
+            # Reruns append a line per stage; a resumed stage that had nothing left to do takes ~0 s, so the
+            # longest entry is the stage's real time.
+            times[name] = max(times.get(name, 0.0), float(seconds))
     return times
 
 
@@ -87,18 +89,22 @@ def main():
     w = a.work
     times = read_times(os.path.join(w, "times"))
     validation = json.load(open(os.path.join(w, "validation.json")))
-    cem_full = json.load(open(os.path.join(w, "cem_full.json")))["mpc_step"]
-    cem_half = json.load(open(os.path.join(w, "cem_half.json")))["mpc_step"]
+    def cem(name):
+        path = os.path.join(w, name)
+        return json.load(open(path))["mpc_step"] if os.path.exists(path) else None
+    cem_full, cem_half = cem("cem_full.json"), cem("cem_half.json")
     model = json.load(open(os.path.join(w, "pred-grouped", "bundle", "model.json")))
     dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
     enc, pred = model["encoder"], model["predictor"]
+    trained = [m for m in ("grouped", "full", "cls") if m in validation]
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
-             for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls"))}
+             for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls")) if m in trained}
     training = {
         "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": 64,
         "encoder_steps": a.steps_encoder, "predictor_steps": a.steps_predictor,
         "stage_seconds": times, "validation": validation,
-        "mpc_cem_step_seconds": {"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]},
+        "mpc_cem_step_seconds": ({"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]}
+                                 if cem_full and cem_half else None),
         "weights_bytes": sizes,
         "command": f"bash scripts/make_default_models.sh {a.env}",
     }
@@ -106,18 +112,23 @@ def main():
         json.dump(training, f, indent=2)
         f.write("\n")
 
+    def match(mode, g):
+        return next((r for r in validation.get(mode, []) if abs(r["drop_ratio"] - g["drop_ratio"]) < 1e-9), None)
+
+    def val(row, key):
+        return f"{row[key]:.4f}" if row and key in row else "-"
     rows = []
     for g in validation["grouped"]:
-        full = next((r for r in validation["full"] if abs(r["drop_ratio"] - g["drop_ratio"]) < 1e-9), None)
         rows.append(f"| {g['drop_ratio']:.1f} | {g['kept']} | {g['error']:.4f} | "
-                    f"{full['error']:.4f} | {g['copy']:.4f} |")
+                    f"{val(match('full', g), 'error')} | {g['copy']:.4f} |")
     changed_rows = []
     for g in validation["grouped"]:
-        full = next((r for r in validation["full"] if abs(r["drop_ratio"] - g["drop_ratio"]) < 1e-9), None)
         if "changed_error" in g:
             changed_rows.append(f"| {g['drop_ratio']:.1f} | {g['changed_fraction']:.3f} | {g['changed_error']:.4f} | "
-                                f"{full['changed_error']:.4f} | {g['changed_copy']:.4f} |")
-    cls_err = validation["cls"][0]["error"]
+                                f"{val(match('full', g), 'changed_error')} | {g['changed_copy']:.4f} |")
+    cls_err = validation["cls"][0]["error"] if "cls" in validation else None
+    siblings = [m for m in ("full", "cls") if m in trained]
+    stale = [m for m in ("full", "cls") if m not in trained]
     stop = {}
     stop_path = os.path.join(a.models, a.env, "stop.json")
     if os.path.exists(stop_path):
@@ -127,8 +138,11 @@ def main():
     card = f"""# {a.env}: sparse-imagination world model (embedded default)
 
 Made by `bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
-by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline), same encoder
-and data.
+by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline)""" + (
+        ", same encoder and data." if not stale else
+        f"; {' and '.join(a.env + '-' + m for m in stale)} not yet retrained with this encoder: they are the "
+        "previous generation (their own encoder, 600 episodes, 2000 predictor steps) until the script's "
+        "remaining stages run (`MODES=\"" + " ".join(stale) + "\" bash scripts/make_default_models.sh " + a.env + "`).") + f"""
 
 ## Data
 `sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}`:
@@ -156,8 +170,8 @@ and data.
 ## Validation (held-out episodes)
 Normalized L2 error of the kept tokens' next-frame prediction (sum ||pred - target||^2 / sum ||target||^2 over
 the visual slice, teacher-forced, a random subset per batch shared by all frames;
-`sparseplan-train validate`). "copy" predicts no change, the floor a useful model must beat. The CLS-token
-baseline's error on its single token is {cls_err:.4f}.
+`sparseplan-train validate`). "copy" predicts no change, the floor a useful model must beat.""" + (
+        f" The CLS-token baseline's error on its single token is {cls_err:.4f}." if cls_err is not None else "") + f"""
 
 | drop ratio | tokens kept | grouped (this model) | full attention | copy |
 |---|---|---|---|---|
@@ -174,7 +188,11 @@ Learning curve of this model (held-out teacher-forced loss, full attention mask,
 
 | step | held-out loss |
 |---|---|
-""" + "\n".join(f"| {s} | {v:.6f} |" for s, v in curve) + f"""
+""" + "\n".join(f"| {s} | {v:.6f} |" for s, v in curve) + (
+        f"""
+
+Still falling by {100 * (curve[-2][1] - curve[-1][1]) / curve[-2][1]:.1f}% over the last {curve[-1][0] - curve[-2][0]} steps: not converged;
+a longer run (`STEPS_PREDICTOR`) should lower it further.""" if len(curve) >= 2 and curve[-1][1] < 0.99 * curve[-2][1] else "") + f"""
 
 ## Stopping rule
 `stop.json`: a robot stops on its own once its plan's predicted cost is below {stop.get('threshold', 0):.6g}
@@ -183,10 +201,11 @@ the success radius and {stop.get('away_pairs', 0)} farther apart, allowing {100 
 no threshold separates them and the robot acts for its whole budget).
 
 ## Planning cost
-One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model took
+""" + (f"""One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model took
 {cem_full['seconds']:.2f} s with all tokens and {cem_half['seconds']:.2f} s at 50% drop (medians of 5:
 `scripts/measure_cem_step.py build/release/tools/sparseplan-engine models/{a.env} 0|0.5 OUT.json`, 2 threads,
-no other work on the machine).
+no other work on the machine).""" if cem_full and cem_half else
+       "Time per MPC step at each drop ratio: docs/RESULTS.md (measured by `sparseplan-eval` in the closed loop).") + f"""
 
 ## Known limits
 """ + "\n".join(f"- {x}" for x in limits(a.env, a.episodes)) + """
@@ -198,6 +217,8 @@ no other work on the machine).
         f.write(card)
     for mode, what in (("full", "the full-attention baseline (trained without grouped attention)"),
                        ("cls", "the CLS-token baseline (the world model over the encoder's single CLS token)")):
+        if mode not in trained:
+            continue
         with open(os.path.join(a.models, f"{a.env}-{mode}", "README.md"), "w") as f:
             f.write(f"# {a.env}-{mode}\n\n{what[0].upper() + what[1:]} for `{a.env}`: same data, encoder, "
                     f"predictor size and schedule as `models/{a.env}` (see its README.md for data, training "

@@ -52,6 +52,7 @@ struct RunFlags {
   uint64_t seed = 99;  // evaluation seeds; training data uses its own (models/*/README.md)
   std::string clock = "lockstep";
   int horizon = 5, samples = 100, topk = 10, iterations = 10;
+  float init_sigma = 1.0f;
   int max_mpc_steps = 0;  // 0: the env's default
   float alpha = -1.0f;
   double stop_cost = -1;  // < 0: MODEL/stop.json when present; 0: no stopping
@@ -119,7 +120,7 @@ int Run(const RunFlags& f) {
     if (p != "model" && p != "sim-state" && p != "sim-latent")
       return Fail("--planner: '" + p + "' (expected model, sim-state or sim-latent)");
   }
-  CemOptions cem{f.horizon, f.samples, f.topk, f.iterations, 1.0f, f.seed};
+  CemOptions cem{f.horizon, f.samples, f.topk, f.iterations, f.init_sigma, f.seed};
   if (absl::Status st = ValidateCemOptions(cem); !st.ok()) return Fail(std::string(st.message()));
   const int max_mpc = f.max_mpc_steps > 0 ? f.max_mpc_steps : DefaultMaxMpcSteps(f.env);
   const int cores = ComputePool::DefaultThreads();
@@ -298,7 +299,7 @@ int Run(const RunFlags& f) {
     json out = {{"env", f.env},
                 {"settings",
                  {{"clock", f.clock}, {"horizon", f.horizon}, {"samples", f.samples}, {"topk", f.topk},
-                  {"iterations", f.iterations}, {"max_mpc_steps", max_mpc}, {"selector", f.selector},
+                  {"iterations", f.iterations}, {"init_sigma", f.init_sigma}, {"max_mpc_steps", max_mpc}, {"selector", f.selector},
                   {"episodes", f.episodes}, {"seed", f.seed}, {"alpha", f.alpha}, {"workers", workers},
                   {"threads", threads}, {"cpu_flags", CpuFlags()}, {"models", f.models}}},
                 {"cells", cells_json}};
@@ -416,6 +417,7 @@ int main(int argc, char** argv) {
   run->add_option("--samples", r.samples, "CEM samples per iteration")->capture_default_str();
   run->add_option("--topk", r.topk, "CEM elites")->capture_default_str();
   run->add_option("--iterations", r.iterations, "CEM iterations")->capture_default_str();
+  run->add_option("--init-sigma", r.init_sigma, "CEM's initial std in normalized action units")->capture_default_str();
   run->add_option("--max-mpc-steps", r.max_mpc_steps, "planning calls per episode (0: 15, or 10 for wall/blockpush)")
       ->capture_default_str();
   run->add_option("--alpha", r.alpha, "proprio weight of the objective (< 0: the model's)")->capture_default_str();
