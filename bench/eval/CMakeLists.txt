@@ -3,10 +3,10 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 # planners that imagine in copies of the simulator. Evaluation only: nothing here links into server/.
 add_library(sparseplan_eval
-  wilson.cc stopping_rule.cc model_planner.cc sim_planner.cc episode.cc report.cc)
+  wilson.cc stopping_rule.cc model_planner.cc sim_planner.cc episode.cc report.cc calibration.cc)
 target_include_directories(sparseplan_eval PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(sparseplan_eval PUBLIC sparseplan_core sparseplan_sim sparseplan_action_queue absl::status absl::statusor
+target_link_libraries(sparseplan_eval PUBLIC sparseplan_core sparseplan_sim sparseplan_sim_data sparseplan_action_queue absl::status absl::statusor
   absl::strings absl::str_format nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
 
 add_executable(sparseplan-eval eval_main.cc)
-target_link_libraries(sparseplan-eval PRIVATE sparseplan_eval sparseplan_sim_data CLI11::CLI11)
+target_link_libraries(sparseplan-eval PRIVATE sparseplan_eval CLI11::CLI11)

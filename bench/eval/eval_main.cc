@@ -25,6 +25,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "bench/eval/calibration.h"
 #include "bench/eval/episode.h"
 #include "bench/eval/model_planner.h"
 #include "bench/eval/report.h"
@@ -33,7 +34,6 @@
 #include "core/model/world_model.h"
 #include "core/ops/compute_pool.h"
 #include "nlohmann/json.hpp"
-#include "sim/dataset_reader.h"
 #include "sim/env_registry.h"
 #include "sim/random.h"
 
@@ -310,84 +310,13 @@ int Run(const RunFlags& f) {
   return 0;
 }
 
-struct CalibrateFlags {
-  std::string env = "pointmaze";
-  std::string model;
-  std::string data;
-  int pairs = 2000;
-  uint64_t seed = 7;
-  float alpha = -1.0f;
-  double max_false_stop = 0.02;
-};
-
-// Pairs of training frames, 15 env steps apart in one episode (often within the success radius) and from
-// different windows (mostly far apart), classified by the env's own success test on their recorded states.
-int Calibrate(const CalibrateFlags& f) {
-  auto model = WorldModel::Load(f.model);
-  if (!model.ok()) return Fail(absl::StrCat("--model: ", model.status().message()));
-  sim::DatasetReaderOptions ro;
-  ro.num_hist = 3;
-  ro.frameskip = (*model)->config().frameskip;
-  auto reader = sim::DatasetReader::Open(f.data, ro);
-  if (!reader.ok()) return Fail(absl::StrCat("--data: ", reader.status().message()));
-  sim::EnvOptions eo;
-  eo.render = false;
-  eo.image_size = (*model)->config().encoder.image_size;
-  auto env = sim::MakeEnv(f.env, eo);
-  if (!env.ok()) return Fail(std::string(env.status().message()));
-  if (auto st = (*env)->Reset(0); !st.ok()) return Fail(std::string(st.status().message()));
-  ComputePool pool(ComputePool::DefaultThreads());
-  MpcOptions mpc;
-  auto planner = ModelPlanner::Create(**model, mpc, f.alpha, pool);
-  if (!planner.ok()) return Fail(std::string(planner.status().message()));
-  const int64_t n = (*reader)->num_windows();
-  if (n < 2) return Fail("--data: fewer than 2 windows");
-  const int side = eo.image_size;
-  const size_t frame_bytes = static_cast<size_t>(side) * side * 3;
-  if ((*reader)->info().image_size != side) return Fail("--data: frames differ in size from the model's input");
-  sim::SimRandom rng(f.seed);
-  std::vector<double> arrived, away;
-  sim::Window a, b;
-  const int F = (*reader)->num_frames();
-  const int S = static_cast<int>(a.states.size());
-  (void)S;
-  for (int i = 0; i < f.pairs; ++i) {
-    (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &a);
-    const bool same = i % 2 == 0;
-    if (!same) (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &b);
-    const sim::Window& w2 = same ? a : b;
-    const int sd = static_cast<int>(a.states.size() / F), pd = static_cast<int>(a.proprio.size() / F);
-    ObservedFrame x, y;
-    x.rgb.assign(a.frames.begin(), a.frames.begin() + frame_bytes);
-    x.proprio.assign(a.proprio.begin(), a.proprio.begin() + pd);
-    const size_t last = static_cast<size_t>(F - 1);
-    y.rgb.assign(w2.frames.begin() + last * frame_bytes, w2.frames.begin() + (last + 1) * frame_bytes);
-    y.proprio.assign(w2.proprio.begin() + last * pd, w2.proprio.begin() + (last + 1) * pd);
-    std::vector<double> sx(a.states.begin(), a.states.begin() + sd);
-    std::vector<double> sy(w2.states.begin() + last * sd, w2.states.begin() + (last + 1) * sd);
-    if (absl::Status st = (*env)->SetState(sx); !st.ok()) return Fail(std::string(st.message()));
-    const bool within = (*env)->IsSuccess(sy);
-    auto cost = (*planner)->FrameCost(x, y);
-    if (!cost.ok()) return Fail(std::string(cost.status().message()));
-    (within ? arrived : away).push_back(*cost);
-  }
-  const double threshold = CalibrateStopThreshold(arrived, away, f.max_false_stop);
-  auto quantiles = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    json q = json::object();
-    for (double p : {0.02, 0.1, 0.25, 0.5, 0.75, 0.9}) {
-      q[absl::StrFormat("p%02.0f", 100 * p)] = v.empty() ? 0.0 : v[static_cast<size_t>(p * (v.size() - 1))];
-    }
-    return q;
-  };
-  json out = {{"threshold", threshold}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
-              {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
-              {"max_false_stop", f.max_false_stop}, {"data", f.data}, {"pairs_seed", f.seed},
-              {"rule", "stop once the plan's predicted cost is below threshold; calibrated on training frame pairs "
-                       "(cost between encoded frames, split by the env's success test on their recorded states)"}};
-  std::ofstream(f.model + "/stop.json") << out.dump(1) << "\n";
+int Calibrate(const CalibrationOptions& f) {
+  auto out = CalibrateStopRule(f);
+  if (!out.ok()) return Fail(std::string(out.status().message()));
+  std::ofstream(f.model + "/stop.json") << out->dump(1) << "\n";
   std::printf("calibrated %s: threshold %.6g from %zu arrived / %zu away pairs -> %s/stop.json\n", f.model.c_str(),
-              threshold, arrived.size(), away.size(), f.model.c_str());
+              (*out)["threshold"].get<double>(), (*out)["arrived_pairs"].get<size_t>(),
+              (*out)["away_pairs"].get<size_t>(), f.model.c_str());
   return 0;
 }
 
@@ -395,7 +324,7 @@ int Calibrate(const CalibrateFlags& f) {
 }  // namespace sparseplan::eval
 
 int main(int argc, char** argv) {
-  using sparseplan::eval::CalibrateFlags;
+  using sparseplan::eval::CalibrationOptions;
   using sparseplan::eval::RunFlags;
   CLI::App app{"sparseplan-eval: closed-loop planning evaluation in the simulated envs (in process)"};
   app.require_subcommand(1);
@@ -430,7 +359,7 @@ int main(int argc, char** argv) {
   run->add_option("--contact-sheets", r.contact_sheets, "write a contact sheet of the first N episodes of each cell")
       ->capture_default_str();
   run->add_flag("--quiet", r.quiet, "no per-episode lines");
-  CalibrateFlags c;
+  CalibrationOptions c;
   CLI::App* cal = app.add_subcommand("calibrate", "derive the stopping threshold from training data -> MODEL/stop.json");
   cal->add_option("--env", c.env, "env of the dataset")->capture_default_str();
   cal->add_option("--model", c.model, "model bundle folder")->required();

@@ -1,0 +1,86 @@
+#include "bench/eval/calibration.h"
+
+#include <algorithm>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "bench/eval/model_planner.h"
+#include "bench/eval/stopping_rule.h"
+#include "core/model/world_model.h"
+#include "core/ops/compute_pool.h"
+#include "sim/dataset_reader.h"
+#include "sim/env_registry.h"
+#include "sim/random.h"
+
+namespace sparseplan::eval {
+
+using nlohmann::json;
+
+absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
+  auto model = WorldModel::Load(f.model);
+  if (!model.ok()) return absl::InvalidArgumentError(absl::StrCat("--model: ", model.status().message()));
+  sim::DatasetReaderOptions ro;
+  ro.num_hist = 3;
+  ro.frameskip = (*model)->config().frameskip;
+  auto reader = sim::DatasetReader::Open(f.data, ro);
+  if (!reader.ok()) return absl::InvalidArgumentError(absl::StrCat("--data: ", reader.status().message()));
+  sim::EnvOptions eo;
+  eo.render = false;
+  eo.image_size = (*model)->config().encoder.image_size;
+  auto env = sim::MakeEnv(f.env, eo);
+  if (!env.ok()) return env.status();
+  if (auto st = (*env)->Reset(0); !st.ok()) return st.status();
+  ComputePool pool(ComputePool::DefaultThreads());
+  MpcOptions mpc;
+  auto planner = ModelPlanner::Create(**model, mpc, f.alpha, pool);
+  if (!planner.ok()) return planner.status();
+  const int64_t n = (*reader)->num_windows();
+  if (n < 2) return absl::InvalidArgumentError("--data: fewer than 2 windows");
+  const int side = eo.image_size;
+  const size_t frame_bytes = static_cast<size_t>(side) * side * 3;
+  if ((*reader)->info().image_size != side) {
+    return absl::InvalidArgumentError("--data: frames differ in size from the model's input");
+  }
+  sim::SimRandom rng(f.seed);
+  std::vector<double> arrived, away;
+  sim::Window a, b;
+  const int F = (*reader)->num_frames();
+  for (int i = 0; i < f.pairs; ++i) {
+    (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &a);
+    const bool same = i % 2 == 0;
+    if (!same) (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &b);
+    const sim::Window& w2 = same ? a : b;
+    const int sd = static_cast<int>(a.states.size() / F), pd = static_cast<int>(a.proprio.size() / F);
+    ObservedFrame x, y;
+    x.rgb.assign(a.frames.begin(), a.frames.begin() + frame_bytes);
+    x.proprio.assign(a.proprio.begin(), a.proprio.begin() + pd);
+    const size_t last = static_cast<size_t>(F - 1);
+    y.rgb.assign(w2.frames.begin() + last * frame_bytes, w2.frames.begin() + (last + 1) * frame_bytes);
+    y.proprio.assign(w2.proprio.begin() + last * pd, w2.proprio.begin() + (last + 1) * pd);
+    std::vector<double> sx(a.states.begin(), a.states.begin() + sd);
+    std::vector<double> sy(w2.states.begin() + last * sd, w2.states.begin() + (last + 1) * sd);
+    if (absl::Status st = (*env)->SetState(sx); !st.ok()) return st;
+    const bool within = (*env)->IsSuccess(sy);
+    auto cost = (*planner)->FrameCost(x, y);
+    if (!cost.ok()) return cost.status();
+    (within ? arrived : away).push_back(*cost);
+  }
+  const double threshold = CalibrateStopThreshold(arrived, away, f.max_false_stop);
+  auto quantiles = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    json q = json::object();
+    for (double p : {0.02, 0.1, 0.25, 0.5, 0.75, 0.9}) {
+      q[absl::StrFormat("p%02.0f", 100 * p)] = v.empty() ? 0.0 : v[static_cast<size_t>(p * (v.size() - 1))];
+    }
+    return q;
+  };
+  json out = {{"threshold", threshold}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
+              {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
+              {"max_false_stop", f.max_false_stop}, {"data", f.data}, {"pairs_seed", f.seed},
+              {"rule", "stop once the plan's predicted cost is below threshold; calibrated on training frame pairs "
+                       "(cost between encoded frames, split by the env's success test on their recorded states)"}};
+  return out;
+}
+
+}  // namespace sparseplan::eval

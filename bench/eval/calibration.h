@@ -1,0 +1,32 @@
+// Stop-threshold calibration: derives the stopping rule's threshold for a model from its training data
+// (never from evaluation episodes), as the JSON that `sparseplan-eval calibrate` writes to MODEL/stop.json.
+#ifndef SPARSEPLAN_BENCH_EVAL_CALIBRATION_H_
+#define SPARSEPLAN_BENCH_EVAL_CALIBRATION_H_
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "nlohmann/json.hpp"
+
+namespace sparseplan::eval {
+
+struct CalibrationOptions {
+  std::string env = "pointmaze";
+  std::string model;  // bundle folder
+  std::string data;   // training dataset folder (sparseplan-datagen)
+  int pairs = 2000;
+  uint64_t seed = 7;
+  float alpha = -1.0f;  // proprio weight; < 0: the model's
+  double max_false_stop = 0.02;
+};
+
+// Scores pairs of training frames with the model's objective: half 15 env steps apart in one episode
+// (often within the success radius), half from two random windows (mostly far apart), split by the env's
+// own success test on their recorded states; then CalibrateStopThreshold. Returns {"threshold", pair
+// counts, cost quantiles of both sets, the settings}. Errors name the option ("--data: ...").
+absl::StatusOr<nlohmann::json> CalibrateStopRule(const CalibrationOptions& options);
+
+}  // namespace sparseplan::eval
+
+#endif  // SPARSEPLAN_BENCH_EVAL_CALIBRATION_H_
