@@ -28,6 +28,14 @@
 namespace sparseplan::train {
 namespace {
 
+// The row of `rows` at `drop_ratio`, or nullptr (CLS bundles report drop ratio 0 only).
+const ValidationRow* RowAt(const std::vector<ValidationRow>& rows, double drop_ratio) {
+  for (const auto& row : rows) {
+    if (std::abs(row.drop_ratio - drop_ratio) < 1e-9) return &row;
+  }
+  return nullptr;
+}
+
 int Fail(const absl::Status& status) {
   std::fprintf(stderr, "sparseplan-train: %s\n", std::string(status.message()).c_str());
   return status.code() == absl::StatusCode::kInvalidArgument ? 2 : 1;
@@ -168,10 +176,7 @@ int Run(int argc, char** argv) {
     const ValidationRow& first = results.front().second[r];
     std::printf("| %.1f | %d |", first.drop_ratio, first.kept);
     for (auto& [name, rows] : results) {
-      const ValidationRow* match = nullptr;
-      for (const auto& row : rows) {
-        if (std::abs(row.drop_ratio - first.drop_ratio) < 1e-9) match = &row;
-      }
+      const ValidationRow* match = RowAt(rows, first.drop_ratio);
       if (match != nullptr) {
         std::printf(" %.4f |", match->error);
       } else {
@@ -191,10 +196,7 @@ int Run(int argc, char** argv) {
     const ValidationRow& first = results.front().second[r];
     std::printf("| %.1f | %d |", first.drop_ratio, first.kept);
     for (auto& [name, rows] : results) {
-      const ValidationRow* match = nullptr;
-      for (const auto& row : rows) {
-        if (std::abs(row.drop_ratio - first.drop_ratio) < 1e-9) match = &row;
-      }
+      const ValidationRow* match = RowAt(rows, first.drop_ratio);
       if (match != nullptr) {
         std::printf(" %.4f | %.4f | %.3f |", match->changed_error, match->changed_copy, match->changed_fraction);
       } else {

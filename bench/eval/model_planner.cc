@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "absl/strings/str_cat.h"
+#include "bench/eval/objective.h"
 #include "core/model/embedders.h"
 #include "core/model/preprocess.h"
 #include "sim/random.h"
@@ -137,21 +138,8 @@ absl::StatusOr<double> ModelPlanner::FrameCost(const ObservedFrame& a, const Obs
   if (!ea.ok()) return ea.status();
   auto eb = Encode(b.rgb);
   if (!eb.ok()) return eb.status();
-  const auto& cfg = model_.config();
-  const int T = model_.predictor_tokens(), E = model_.visual_width(), pe = cfg.proprio.emb_dim;
-  double visual = 0;
-  for (size_t i = 0; i < static_cast<size_t>(T) * E; ++i) {
-    const double d = static_cast<double>(ea->visual[i]) - eb->visual[i];
-    visual += d * d;
-  }
-  std::vector<float> pa = NormalizedProprio(a.proprio), pb = NormalizedProprio(b.proprio);
-  std::vector<float> emb_a(pe), emb_b(pe);
-  model_.EmbedProprio(pa.data(), 1, emb_a.data(), pe);
-  model_.EmbedProprio(pb.data(), 1, emb_b.data(), pe);
-  double proprio = 0;
-  for (int k = 0; k < pe; ++k) proprio += (static_cast<double>(emb_a[k]) - emb_b[k]) * (emb_a[k] - emb_b[k]);
-  const double alpha = alpha_ >= 0 ? alpha_ : cfg.alpha;
-  return visual / (static_cast<double>(T) * E) + alpha * proprio / std::max(pe, 1);
+  return ObjectiveCost(model_, ea->visual.data(), eb->visual.data(), {}, EmbedRawProprio(model_, a.proprio),
+                       EmbedRawProprio(model_, b.proprio), alpha_);
 }
 
 }  // namespace sparseplan::eval

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "absl/strings/str_cat.h"
+#include "bench/eval/objective.h"
 #include "core/model/embedders.h"
 #include "core/model/preprocess.h"
 #include "sim/random.h"
@@ -34,11 +35,7 @@ absl::Status SimPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal& 
       return st;
     const float* v = model_.PredictorVisual(out, 0);
     goal_visual_.assign(v, v + static_cast<size_t>(model_.predictor_tokens()) * model_.visual_width());
-    const auto& pc = model_.config().proprio;
-    std::vector<float> raw(goal.proprio.begin(), goal.proprio.end()), norm(raw.size());
-    NormalizeVectors(pc, raw.data(), 1, norm.data());
-    goal_proprio_emb_.assign(pc.emb_dim, 0.0f);
-    model_.EmbedProprio(norm.data(), 1, goal_proprio_emb_.data(), pc.emb_dim);
+    goal_proprio_emb_ = EmbedRawProprio(model_, goal.proprio);
   }
   return absl::OkStatus();
 }
@@ -85,26 +82,11 @@ absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<c
   for (int n = 0; n < N; ++n) views[n] = ImageView{frames[n].data(), side, side, 3, 0};
   EncoderOutput out;
   if (absl::Status st = model_.encoder().Encode(views, pool_, &out); !st.ok()) return st;
-  const auto& pc = model_.config().proprio;
-  const int E = model_.visual_width(), pe = pc.emb_dim, S = static_cast<int>(subset.size());
-  const double alpha = options_.alpha >= 0 ? options_.alpha : model_.config().alpha;
-  std::vector<float> norm(pc.dim), emb(pe);
   for (int n = 0; n < N; ++n) {
     if ((*costs)[n] == std::numeric_limits<float>::max()) continue;
-    const float* v = model_.PredictorVisual(out, n);
-    double visual = 0;
-    for (int32_t i : subset) {
-      for (int k = 0; k < E; ++k) {
-        const double d = static_cast<double>(v[static_cast<size_t>(i) * E + k]) - goal_visual_[static_cast<size_t>(i) * E + k];
-        visual += d * d;
-      }
-    }
-    std::vector<float> p(proprios[n].begin(), proprios[n].end());
-    NormalizeVectors(pc, p.data(), 1, norm.data());
-    model_.EmbedProprio(norm.data(), 1, emb.data(), pe);
-    double proprio = 0;
-    for (int k = 0; k < pe; ++k) proprio += (static_cast<double>(emb[k]) - goal_proprio_emb_[k]) * (emb[k] - goal_proprio_emb_[k]);
-    (*costs)[n] = static_cast<float>(visual / (static_cast<double>(S) * E) + alpha * proprio / std::max(pe, 1));
+    (*costs)[n] = static_cast<float>(ObjectiveCost(model_, model_.PredictorVisual(out, n), goal_visual_.data(), subset,
+                                                   EmbedRawProprio(model_, proprios[n]), goal_proprio_emb_,
+                                                   options_.alpha));
   }
   return absl::OkStatus();
 }

@@ -43,11 +43,11 @@ class SimPlannerTest : public testing::Test {
     return *std::move(env);
   }
 
-  // Executes `actions` from the start state; returns the env there.
-  std::unique_ptr<sim::Env> Execute(const std::vector<double>& actions) const {
+  // Executes `actions` from `from` (default: the start state); returns the env there.
+  std::unique_ptr<sim::Env> Execute(const std::vector<double>& actions, std::vector<double> from = {}) const {
     auto env = MakeEnv();
     EXPECT_TRUE(env->Reset(1).ok());
-    EXPECT_TRUE(env->SetState(start_).ok());
+    EXPECT_TRUE(env->SetState(from.empty() ? start_ : from).ok());
     for (size_t i = 0; i + 1 < actions.size(); i += 2) {
       EXPECT_TRUE(env->Step(std::vector<double>{actions[i], actions[i + 1]}).ok());
     }
@@ -96,12 +96,7 @@ TEST_F(SimPlannerTest, StateCostImaginesExactlyWhatTheSimulatorDoes) {
   std::vector<double> moving = {1.0, 1.0, 0.8, 0.5};  // a moving start: zero actions still go somewhere
   auto plan = planner.Plan({}, moving);
   ASSERT_TRUE(plan.ok()) << plan.status();
-  auto env = MakeEnv();
-  ASSERT_TRUE(env->Reset(1).ok());
-  ASSERT_TRUE(env->SetState(moving).ok());
-  for (size_t i = 0; i + 1 < plan->actions.size(); i += 2) {
-    ASSERT_TRUE(env->Step(std::vector<double>{plan->actions[i], plan->actions[i + 1]}).ok());
-  }
+  auto env = Execute(plan->actions, moving);
   EXPECT_FLOAT_EQ(static_cast<float>(env->DistanceToGoal(goal_state_)), static_cast<float>(plan->predicted_cost));
   EXPECT_GT(plan->predicted_cost, 0.0);
 }
@@ -145,12 +140,7 @@ TEST_F(SimPlannerTest, LatentCostIsTheModelObjectiveOfTheFrameReached) {
   std::vector<double> moving = {1.0, 1.0, 0.8, 0.5};
   auto plan = planner.Plan({}, moving);
   ASSERT_TRUE(plan.ok()) << plan.status();
-  auto env = MakeEnv();
-  ASSERT_TRUE(env->Reset(1).ok());
-  ASSERT_TRUE(env->SetState(moving).ok());
-  for (size_t i = 0; i + 1 < plan->actions.size(); i += 2) {
-    ASSERT_TRUE(env->Step(std::vector<double>{plan->actions[i], plan->actions[i + 1]}).ok());
-  }
+  auto env = Execute(plan->actions, moving);
   ObservedFrame reached, goal_frame;
   reached.rgb.resize(goal_.rgb.size());
   ASSERT_TRUE(env->Render(reached.rgb).ok());
