@@ -183,16 +183,19 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
       return queue + n * hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
     };
     const double budget = settings.latency_budget_ms * 1e-3;
+    // CEM iterations that fit at drop ratio d, from its per-iteration time (unclamped).
+    auto iterations_at = [&](float d) {
+      const double per = seconds(d, 1) - queue;
+      return per > 0 ? static_cast<int>((budget - queue) / per) : jobs;
+    };
     bool fits = false;
     for (int step = 0; step <= (full ? 0 : kBudgetMaxDropTenths) && !fits; ++step) {
       drop = step / 10.0f;
       fits = seconds(drop, jobs) <= budget;
     }
     if (!fits && candidates == nullptr) {
-      // Per-iteration time at this ratio decides how many iterations fit (at least kBudgetMinIterations
-      // before going sparser still).
-      const double per = seconds(drop, 1) - queue;
-      const int n = per > 0 ? static_cast<int>((budget - queue) / per) : jobs;
+      // At least kBudgetMinIterations at this ratio before going sparser still.
+      const int n = iterations_at(drop);
       if (n >= kBudgetMinIterations || full) {
         cem.iterations = std::clamp(n, 1, jobs);
         fits = true;
@@ -200,10 +203,7 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     }
     if (!fits && !full) {
       drop = 0.9f;
-      const double per = seconds(drop, 1) - queue;
-      if (candidates == nullptr) {
-        cem.iterations = std::clamp(per > 0 ? static_cast<int>((budget - queue) / per) : jobs, 1, jobs);
-      }
+      if (candidates == nullptr) cem.iterations = std::clamp(iterations_at(drop), 1, jobs);
     }
     im.chosen_by_budget = true;
   }
