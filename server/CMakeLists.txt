@@ -9,6 +9,7 @@ pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_library(sparseplan_server_lib
   status_mapping.cc
+  error_text.cc
   cost_model.cc
   model_repository.cc
   batcher.cc
@@ -20,7 +21,7 @@ add_library(sparseplan_server_lib
 target_include_directories(sparseplan_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_core sparseplan_proto absl::synchronization absl::time
   opencv_core opencv_imgproc opencv_imgcodecs)
-target_sources(sparseplan_server_lib PRIVATE auth.cc services.cc planning_server.cc)
+target_sources(sparseplan_server_lib PRIVATE auth.cc services.cc parse_error_interceptor.cc planning_server.cc)
 target_link_libraries(sparseplan_server_lib PUBLIC gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
 # Metrics and the HTTP listeners (JSON gateway, /metrics and probes).
 target_sources(sparseplan_server_lib PRIVATE metrics.cc metrics_endpoint.cc http_listener.cc json_mapping.cc

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <functional>
 
 #include "absl/strings/str_cat.h"
 #include "server/status_mapping.h"
@@ -24,20 +26,39 @@ void Batcher::Shutdown() {
   if (thread_.joinable()) thread_.join();
 }
 
+RolloutProblem Batcher::Queued::Problem() const {
+  RolloutProblem p = state->job.problem;
+  const int Da = state->job.model->model->step_action_dim();
+  p.num_candidates = count;
+  p.candidates += static_cast<int64_t>(first) * p.horizon * Da;
+  p.costs += first;
+  return p;  // final_tokens: jobs that want them are never split (see Schedule)
+}
+
 absl::Status Batcher::Schedule(RolloutJob job) {
   const RolloutContext& ctx = job.problem.context;
   const int num_hist = job.model->model->config().predictor.num_hist;
-  const int64_t rows = static_cast<int64_t>(job.problem.num_candidates) * num_hist * ctx.subset.size();
-  const RolloutShape shape{job.problem.num_candidates, job.problem.horizon, static_cast<int>(ctx.subset.size()),
-                           ctx.history_frames};
-  const double raw = job.model->cost->RawPredictSeconds(shape);
-  const double predicted = raw * job.model->cost->correction();
+  const int K = job.problem.num_candidates;
+  const int S = static_cast<int>(ctx.subset.size());
+  const double raw = job.model->cost->RawPredictSeconds({K, job.problem.horizon, S, ctx.history_frames});
+  const double correction = job.model->cost->correction();
+  // Equal slices of the candidates, each predicted at about max_chunk_seconds, with at least one
+  // candidate per compute thread (RunRollouts runs a call's candidates side by side on the pool).
+  int chunks = 1;
+  if (options_.max_chunk_seconds > 0 && job.problem.final_tokens == nullptr) {
+    const int most = std::max(1, K / std::max(1, pool_.num_threads()));
+    chunks = static_cast<int>(std::clamp(std::ceil(raw * correction / options_.max_chunk_seconds), 1.0,
+                                         static_cast<double>(most)));
+  }
   const bool fulfils = job.fulfils_expectation;
-  const int candidates = job.problem.num_candidates;
+  const bool continuation = job.continuation;
+  auto state = std::make_shared<JobState>();
+  state->job = std::move(job);
+  state->chunks = state->chunks_left = chunks;
   {
     absl::MutexLock lock(&mu_);
     if (stopping_) return absl::UnavailableError("server is shutting down");
-    if (queued_ >= options_.max_queued_jobs && !job.continuation) {
+    if (queued_ >= options_.max_queued_jobs && !continuation) {
       ++counters_.jobs_rejected;
       absl::Status st = absl::ResourceExhaustedError(
           absl::StrCat("planner queue is full (", queued_, " jobs); retry later"));
@@ -45,14 +66,23 @@ absl::Status Batcher::Schedule(RolloutJob job) {
       SetRetryAfterMs(st, std::clamp<int64_t>(static_cast<int64_t>(queued_seconds_ * 500), 10, 10000));
       return st;
     }
-    auto [it, inserted] = by_client_.try_emplace(job.client_id);
-    if (it->second.empty()) rotation_.push_back(job.client_id);
-    it->second.push_back(Queued{std::move(job), absl::Now(), rows, predicted, raw});
+    state->enqueued = absl::Now();
+    auto [it, inserted] = by_client_.try_emplace(state->job.client_id);
+    for (int c = 0; c < chunks; ++c) {
+      Queued q;
+      q.state = state;
+      q.first = static_cast<int>(static_cast<int64_t>(K) * c / chunks);
+      q.count = static_cast<int>(static_cast<int64_t>(K) * (c + 1) / chunks) - q.first;
+      q.rows = static_cast<int64_t>(q.count) * num_hist * S;
+      q.predicted_raw = raw * q.count / std::max(K, 1);
+      q.predicted_seconds = q.predicted_raw * correction;
+      queued_rows_ += q.rows;
+      queued_candidates_ += q.count;
+      queued_seconds_ += q.predicted_seconds;
+      it->second.queue.push_back(std::move(q));
+    }
     if (fulfils) --expected_;
     ++queued_;
-    queued_rows_ += rows;
-    queued_candidates_ += candidates;
-    queued_seconds_ += predicted;
   }
   cv_.Signal();
   return absl::OkStatus();
@@ -86,42 +116,83 @@ Batcher::Counters Batcher::counters() const {
   return counters_;
 }
 
+void Batcher::Unqueue(const Queued& q) {
+  queued_seconds_ -= q.predicted_seconds;
+  queued_rows_ -= q.rows;
+  queued_candidates_ -= q.count;
+}
+
+std::map<std::string, Batcher::ClientQueue>::iterator Batcher::NextClient(
+    const std::function<bool(const std::string&, const Queued&)>& eligible) {
+  auto best = by_client_.end();
+  double best_tag = 0;
+  for (auto it = by_client_.begin(); it != by_client_.end(); ++it) {
+    if (it->second.queue.empty() || !eligible(it->first, it->second.queue.front())) continue;
+    const double tag = std::max(virtual_time_, it->second.finish);
+    // Ties (clients idle until now share the virtual time): the one waiting longest.
+    if (best == by_client_.end() || tag < best_tag ||
+        (tag == best_tag && it->second.queue.front().state->enqueued < best->second.queue.front().state->enqueued)) {
+      best = it;
+      best_tag = tag;
+    }
+  }
+  return best;
+}
+
 std::vector<Batcher::Queued> Batcher::TakeBatch() {
   std::vector<Queued> batch;
-  if (rotation_.empty()) return batch;
-  // The model of the first client in rotation decides the batch; others join if they match.
-  const HostedModel* model = by_client_[rotation_.front()].front().job.model.get();
-  int64_t rows = 0;
-  bool progress = true;
-  while (progress) {
-    progress = false;
-    const size_t clients = rotation_.size();
-    for (size_t i = 0; i < clients; ++i) {
-      std::string client = rotation_.front();
-      rotation_.pop_front();
-      auto& q = by_client_[client];
-      const bool fits = batch.empty() || rows + q.front().rows <= options_.max_batch_rows;
-      if (q.front().job.model.get() == model && fits) {
-        rows += q.front().rows;
-        queued_seconds_ -= q.front().predicted_seconds;
-        queued_rows_ -= q.front().rows;
-        queued_candidates_ -= q.front().job.problem.num_candidates;
-        batch.push_back(std::move(q.front()));
-        q.pop_front();
-        --queued_;
-        progress = true;
-      }
-      if (q.empty()) {
-        by_client_.erase(client);
-      } else {
-        rotation_.push_back(client);
-      }
-      if (!options_.enabled && !batch.empty()) return batch;
-    }
-    if (rows >= options_.max_batch_rows) break;
+  auto take = [&](std::map<std::string, ClientQueue>::iterator it) {
+    ClientQueue& c = it->second;
+    const double start = std::max(virtual_time_, c.finish);
+    if (batch.empty()) virtual_time_ = start;
+    c.finish = start + c.queue.front().predicted_raw;
+    Unqueue(c.queue.front());
+    batch.push_back(std::move(c.queue.front()));
+    c.queue.pop_front();
+    // A job leaves the queue with its last chunk (chunks are taken in order; a whole job is one).
+    if (batch.back().first + batch.back().count == batch.back().state->job.problem.num_candidates) --queued_;
+  };
+  auto leader = NextClient([](const std::string&, const Queued&) { return true; });
+  if (leader == by_client_.end()) return batch;
+  take(leader);
+  // Whole jobs of the same model join, in fair order, while the rows fit. Chunks of other jobs never
+  // join: a chunk is work that has been split so that it does not hold others up.
+  const HostedModel* model = batch.front().state->job.model.get();
+  int64_t rows = batch.front().rows;
+  std::map<std::string, bool> done_clients;  // clients whose head did not fit: FIFO within a client
+  while (options_.enabled) {
+    auto next = NextClient([&](const std::string& client, const Queued& q) {
+      return !done_clients.count(client) && q.whole() && q.state->job.model.get() == model &&
+             rows + q.rows <= options_.max_batch_rows;
+    });
+    if (next == by_client_.end()) break;
+    rows += next->second.queue.front().rows;
+    take(next);
+  }
+  // Forget clients with nothing queued whose finish tag the virtual time has passed.
+  for (auto it = by_client_.begin(); it != by_client_.end();) {
+    it = it->second.queue.empty() && it->second.finish <= virtual_time_ ? by_client_.erase(it) : std::next(it);
   }
   if (queued_ == 0) queued_seconds_ = 0;
   return batch;
+}
+
+int Batcher::DropQueuedChunks(const JobState* state) {
+  int dropped = 0;
+  auto it = by_client_.find(state->job.client_id);
+  if (it == by_client_.end()) return 0;
+  auto& queue = it->second.queue;
+  for (auto q = queue.begin(); q != queue.end();) {
+    if (q->state.get() == state) {
+      Unqueue(*q);
+      q = queue.erase(q);
+      ++dropped;
+    } else {
+      ++q;
+    }
+  }
+  if (dropped > 0) --queued_;  // its last chunk was still queued
+  return dropped;
 }
 
 void Batcher::Loop() {
@@ -135,7 +206,9 @@ void Batcher::Loop() {
         // Wait for company until the oldest job has waited max_queue_delay_us, a batch is full or there
         // is a candidate for every compute thread.
         absl::Time oldest = absl::InfiniteFuture();
-        for (const auto& [client, q] : by_client_) oldest = std::min(oldest, q.front().enqueued);
+        for (const auto& [client, c] : by_client_) {
+          if (!c.queue.empty()) oldest = std::min(oldest, c.queue.front().state->enqueued);
+        }
         const absl::Time until = oldest + absl::Microseconds(options_.max_queue_delay_us);
         while (!stopping_ && expected_ > 0 && absl::Now() < until && queued_rows_ < options_.max_batch_rows &&
                queued_candidates_ < pool_.num_threads()) {
@@ -146,65 +219,88 @@ void Batcher::Loop() {
     }
     if (batch.empty()) continue;
 
-    // Drop work nobody is waiting for before it reaches the engine.
+    // Drop work nobody is waiting for before it reaches the engine, with the job's other chunks.
     std::vector<Queued> live;
     const absl::Time now = absl::Now();
-    int64_t expired = 0, cancelled = 0;
     for (Queued& q : batch) {
-      JobReport report;
-      report.queue_seconds = absl::ToDoubleSeconds(now - q.enqueued);
+      JobState& s = *q.state;
+      absl::Status gone;
       // Deadline first: gRPC also reports a call whose deadline passed as cancelled.
-      if (now >= q.job.deadline) {
-        ++expired;
-        q.job.done(absl::DeadlineExceededError("deadline expired while queued; no imagination was run"), report);
-      } else if (q.job.cancelled && q.job.cancelled()) {
-        ++cancelled;
-        q.job.done(absl::CancelledError("request cancelled before imagination"), report);
-      } else {
-        live.push_back(std::move(q));
+      if (now >= s.job.deadline) {
+        gone = absl::DeadlineExceededError(s.chunks_left == s.chunks
+                                               ? "deadline expired while queued; no imagination was run"
+                                               : "deadline expired during imagination; the rest was not run");
+      } else if (s.job.cancelled && s.job.cancelled()) {
+        gone = absl::CancelledError(s.chunks_left == s.chunks ? "request cancelled before imagination"
+                                                              : "request cancelled during imagination");
       }
-    }
-    {
-      absl::MutexLock lock(&mu_);
-      counters_.jobs_expired += expired;
-      counters_.jobs_cancelled += cancelled;
+      if (gone.ok()) {
+        live.push_back(std::move(q));
+        continue;
+      }
+      int dropped = 0;
+      {
+        absl::MutexLock lock(&mu_);
+        if (!q.whole() && q.first + q.count != s.job.problem.num_candidates) dropped = DropQueuedChunks(&s);
+        (gone.code() == absl::StatusCode::kDeadlineExceeded ? counters_.jobs_expired : counters_.jobs_cancelled)++;
+        counters_.chunks_dropped += dropped;
+      }
+      JobReport report;
+      report.queue_seconds = absl::ToDoubleSeconds(now - s.enqueued) - s.engine_seconds;
+      report.engine_seconds = s.engine_seconds;
+      report.chunks = s.chunks - s.chunks_left;
+      s.job.done(gone, report);
     }
     if (live.empty()) continue;
 
     std::vector<RolloutProblem> problems;
     int64_t rows = 0;
     for (const Queued& q : live) {
-      problems.push_back(q.job.problem);
+      problems.push_back(q.Problem());
       rows += q.rows;
     }
-    const WorldModel& model = *live.front().job.model->model;
+    const WorldModel& model = *live.front().state->job.model->model;
     RolloutStats stats;
     const auto t0 = std::chrono::steady_clock::now();
-    const absl::Time start = absl::Now();
     // RunRollouts decides how the batch's candidates share the pool (side by side, or operators split).
     RunRollouts(model, problems, scratch_, pool_, &stats);
     const double engine = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     double raw_total = 0;
     for (const Queued& q : live) raw_total += q.predicted_raw;
-    live.front().job.model->cost->Observe(raw_total, engine);
+    live.front().state->job.model->cost->Observe(raw_total, engine);
+    std::vector<JobState*> finished;
+    for (Queued& q : live) {
+      JobState& s = *q.state;
+      s.engine_seconds += engine;
+      s.max_batch_jobs = std::max(s.max_batch_jobs, static_cast<int>(live.size()));
+      s.max_batch_rows = std::max(s.max_batch_rows, rows);
+      s.stats.predictor_calls += stats.predictor_calls;
+      s.stats.samples += stats.samples;
+      s.stats.tokens += stats.tokens;
+      s.stats.times += stats.times;
+      if (--s.chunks_left == 0) finished.push_back(&s);
+    }
     {
       absl::MutexLock lock(&mu_);
       ++counters_.engine_calls;
-      counters_.jobs_run += static_cast<int64_t>(live.size());
+      counters_.chunks_run += static_cast<int64_t>(live.size());
+      counters_.jobs_run += static_cast<int64_t>(finished.size());
       counters_.rows += rows;
-      for (const Queued& q : live) {
-        if (q.job.expect_next) ++expected_;
+      for (const JobState* s : finished) {
+        if (s->job.expect_next) ++expected_;
       }
     }
-    for (Queued& q : live) {
+    const absl::Time end = absl::Now();
+    for (JobState* s : finished) {
       JobReport report;
-      report.expectation_armed = q.job.expect_next;
-      report.queue_seconds = absl::ToDoubleSeconds(start - q.enqueued);
-      report.engine_seconds = engine;
-      report.batch_jobs = static_cast<int>(live.size());
-      report.batch_rows = rows;
-      report.stats = stats;
-      q.job.done(absl::OkStatus(), report);
+      report.expectation_armed = s->job.expect_next;
+      report.engine_seconds = s->engine_seconds;
+      report.queue_seconds = std::max(0.0, absl::ToDoubleSeconds(end - s->enqueued) - s->engine_seconds);
+      report.batch_jobs = s->max_batch_jobs;
+      report.batch_rows = s->max_batch_rows;
+      report.chunks = s->chunks;
+      report.stats = s->stats;
+      s->job.done(absl::OkStatus(), report);
     }
   }
 }

@@ -1,11 +1,21 @@
 // Batcher: continuous batching of rollout work from every request and session onto the engine.
 //
-// A job is one unit of imagination: one ranking pass, or one CEM iteration of one request. Jobs for the
-// same model are packed into one RunRollouts call (so candidates of many robots share each predictor
-// batch), up to max_batch_rows, waiting at most max_queue_delay_us for company. A small explicit
-// state machine behind a narrow interface: Schedule never blocks and refuses work when the queue is
-// full; expired or cancelled jobs are completed without reaching the engine; clients are served round
-// robin so one robot cannot starve the others.
+// A job is one unit of imagination: one ranking pass, or one CEM iteration of one request. A job the
+// cost model predicts to take longer than max_chunk_seconds runs as chunks (equal slices of its
+// candidates, each one engine call), so that no engine call of one job holds the others for long, and
+// a job whose caller has gone (deadline, cancellation) stops within one chunk: its queued chunks are
+// dropped. Whole jobs (not chunks) of the same model are packed into one RunRollouts call (so
+// candidates of many robots share each predictor batch), up to max_batch_rows, waiting at most
+// max_queue_delay_us for company.
+//
+// Fairness: clients (session ids, or peers) are served by start-time fair queueing on predicted engine
+// time, not by arrival: each client's next piece of work is tagged max(virtual time, the client's last
+// finish tag) and the smallest tag runs next, so a client with a 1024-candidate job gets its chunks
+// between other clients' requests instead of ahead of them. A light request waits at most for the engine
+// call in flight (about one chunk) plus its own.
+//
+// A small explicit state machine behind a narrow interface: Schedule never blocks and refuses work
+// when the queue is full; expired or cancelled jobs are completed without reaching the engine.
 #ifndef SPARSEPLAN_SERVER_BATCHER_H_
 #define SPARSEPLAN_SERVER_BATCHER_H_
 
@@ -35,15 +45,19 @@ struct BatcherOptions {
   // (RunRollouts then runs them side by side) a bigger batch is no faster per job, only later.
   int64_t max_queue_delay_us = 1000;
   int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
+  // Jobs predicted (by the model's cost model) to take longer run as chunks of about this engine time:
+  // the bound on how long one engine call can delay others and on how late a cancellation takes effect.
+  double max_chunk_seconds = 0.05;
 };
 
 // What happened to a job, reported to its completion callback.
 struct JobReport {
-  double queue_seconds = 0;    // from Schedule to the start of its engine call
-  double engine_seconds = 0;   // the engine call it was part of
-  int batch_jobs = 1;          // jobs in that call
-  int64_t batch_rows = 0;      // ring rows in that call
-  RolloutStats stats;          // of the whole call
+  double queue_seconds = 0;    // from Schedule to completion, less engine_seconds
+  double engine_seconds = 0;   // the engine calls it was part of (one per chunk)
+  int batch_jobs = 1;          // jobs in the largest of those calls
+  int64_t batch_rows = 0;      // ring rows in the largest of those calls
+  int chunks = 1;              // engine calls the job ran as
+  RolloutStats stats;          // summed over those calls (whole calls, other jobs' candidates included)
   bool expectation_armed = false;  // expect_next took effect: the submitter now holds one expectation
 };
 
@@ -52,7 +66,7 @@ struct RolloutJob {
   RolloutProblem problem;  // buffers owned by the submitter; valid until `done` has run
   std::string client_id;   // fairness key: session id or peer
   absl::Time deadline = absl::InfiniteFuture();
-  std::function<bool()> cancelled;  // optional; polled before compute
+  std::function<bool()> cancelled;  // optional; polled before each chunk's compute
   // A later job of a request whose first job was admitted (e.g. CEM iteration >= 1): never refused for
   // queue length, so admitted requests complete; the bound then only holds back new requests.
   bool continuation = false;
@@ -93,29 +107,57 @@ class Batcher {
   // Lifetime counters for metrics.
   struct Counters {
     int64_t engine_calls = 0, jobs_run = 0, jobs_expired = 0, jobs_cancelled = 0, jobs_rejected = 0, rows = 0;
+    int64_t chunks_run = 0;   // engine calls' worth of job slices (a whole job counts one)
+    int64_t chunks_dropped = 0;  // queued chunks of jobs that expired or were cancelled meanwhile
   };
   Counters counters() const;
 
  private:
-  struct Queued {
+  // A scheduled job, shared by its chunks.
+  struct JobState {
     RolloutJob job;
     absl::Time enqueued;
-    int64_t rows;
-    double predicted_seconds;
-    double predicted_raw;
+    int chunks = 1;          // total
+    int chunks_left = 1;     // not yet run
+    double engine_seconds = 0;
+    int max_batch_jobs = 0;
+    int64_t max_batch_rows = 0;
+    RolloutStats stats;
+  };
+  // One chunk in a client's queue: candidates [first, first + count) of its job.
+  struct Queued {
+    std::shared_ptr<JobState> state;
+    int first = 0, count = 0;
+    int64_t rows = 0;
+    double predicted_seconds = 0;  // corrected by the cost model's online factor
+    double predicted_raw = 0;
+    bool whole() const { return state->chunks == 1; }
+    RolloutProblem Problem() const;  // the job's problem narrowed to this chunk
+  };
+  struct ClientQueue {
+    std::deque<Queued> queue;
+    double finish = 0;  // fair-queueing finish tag of the client's last taken chunk
   };
   void Loop();
   // Takes the next batch under mu_ (fair across clients); empty when shutting down with nothing left.
   std::vector<Queued> TakeBatch() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The client whose head chunk has the smallest start tag among those `eligible` accepts; end() if none.
+  std::map<std::string, ClientQueue>::iterator NextClient(
+      const std::function<bool(const std::string&, const Queued&)>& eligible) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Removes the queued chunks of `state` (its caller has gone); returns how many.
+  int DropQueuedChunks(const JobState* state) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Unqueue(const Queued& q) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const BatcherOptions options_;
   ComputePool& pool_;
   mutable absl::Mutex mu_;
   absl::CondVar cv_;
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
-  // Per-client FIFO queues and the round-robin order of clients with work.
-  std::map<std::string, std::deque<Queued>> by_client_ ABSL_GUARDED_BY(mu_);
-  std::deque<std::string> rotation_ ABSL_GUARDED_BY(mu_);
+  // Per-client FIFO queues of chunks with their fair-queueing tags. A client stays while it has work
+  // or a finish tag ahead of the virtual time (so a heavy client that pauses between CEM iterations
+  // does not come back with a clean slate).
+  std::map<std::string, ClientQueue> by_client_ ABSL_GUARDED_BY(mu_);
+  double virtual_time_ ABSL_GUARDED_BY(mu_) = 0;  // start tag of the last batch's leader
   int queued_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t queued_rows_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t queued_candidates_ ABSL_GUARDED_BY(mu_) = 0;

@@ -8,6 +8,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "httplib.h"
+#include "server/error_text.h"
 #include "server/json_mapping.h"
 #include "server/status_mapping.h"
 #include "sparseplan/v1/models.pb.h"
@@ -43,7 +44,7 @@ absl::Status ParseDeadline(const Request& req, absl::Time received, absl::Time* 
   int64_t ms = 0;
   if (!absl::SimpleAtoi(value, &ms) || ms <= 0) {
     return absl::InvalidArgumentError(
-        absl::StrCat("X-Deadline-Ms: expected a positive whole number of milliseconds, got '", value, "'"));
+        absl::StrCat("X-Deadline-Ms: expected a positive whole number of milliseconds, got ", ErrorValue(value)));
   }
   *deadline = received + absl::Milliseconds(ms);
   return absl::OkStatus();
@@ -62,7 +63,7 @@ httplib::Params QueryOf(const Request& req) {
 absl::Status CheckQuery(const Request& req, const std::string& allowed) {
   for (const auto& [key, value] : QueryOf(req)) {
     if (key == allowed) continue;
-    return absl::InvalidArgumentError(absl::StrCat("query parameter '", key, "': not accepted by ",
+    return absl::InvalidArgumentError(absl::StrCat("query parameter ", ErrorValue(key), ": not accepted by ",
                                                    req.method, " ", req.path,
                                                    allowed.empty() ? "" : " (only '" + allowed + "')"));
   }

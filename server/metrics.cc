@@ -102,12 +102,17 @@ ServerMetrics::ServerMetrics()
                         .Add({})),
       jobs_expired_(BuildCounter()
                         .Name("sparseplan_jobs_expired_total")
-                        .Help("Jobs whose deadline passed while queued (never computed)")
+                        .Help("Jobs whose deadline passed while queued or between their chunks (the rest never computed)")
                         .Register(*registry_)
                         .Add({})),
       jobs_cancelled_(BuildCounter()
                           .Name("sparseplan_jobs_cancelled_total")
-                          .Help("Jobs cancelled while queued (never computed)")
+                          .Help("Jobs cancelled while queued or between their chunks (the rest never computed)")
+                          .Register(*registry_)
+                          .Add({})),
+      chunks_dropped_(BuildCounter()
+                          .Name("sparseplan_chunks_dropped_total")
+                          .Help("Queued chunks of expired or cancelled jobs dropped without compute")
                           .Register(*registry_)
                           .Add({})),
       jobs_rejected_(BuildCounter()
@@ -163,7 +168,7 @@ void ServerMetrics::Sample(const Batcher::Counters& c, int queued_jobs, int acti
     return static_cast<double>(d);
   };
   const double calls = delta(c.engine_calls, last_.engine_calls);
-  const double jobs = delta(c.jobs_run, last_.jobs_run);
+  const double jobs = delta(c.chunks_run, last_.chunks_run);  // job slices per call (a whole job is one)
   const double rows = delta(c.rows, last_.rows);
   if (calls > 0) {
     ObserveMean(batch_jobs_, BatchJobBuckets(), calls, jobs);
@@ -173,6 +178,7 @@ void ServerMetrics::Sample(const Batcher::Counters& c, int queued_jobs, int acti
   tokens_.Increment(rows);
   jobs_expired_.Increment(delta(c.jobs_expired, last_.jobs_expired));
   jobs_cancelled_.Increment(delta(c.jobs_cancelled, last_.jobs_cancelled));
+  chunks_dropped_.Increment(delta(c.chunks_dropped, last_.chunks_dropped));
   jobs_rejected_.Increment(delta(c.jobs_rejected, last_.jobs_rejected));
 }
 

@@ -57,6 +57,7 @@ class ServerMetrics {
   prometheus::Counter& engine_calls_;
   prometheus::Counter& jobs_expired_;
   prometheus::Counter& jobs_cancelled_;
+  prometheus::Counter& chunks_dropped_;
   prometheus::Counter& jobs_rejected_;
   prometheus::Gauge& active_sessions_;
   prometheus::Gauge& queue_depth_;

@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
+#include "server/error_text.h"
 
 namespace sparseplan::server {
 namespace fs = std::filesystem;
@@ -98,7 +99,7 @@ absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Get(const st
   absl::MutexLock lock(&mu_);
   auto it = models_.find(name);
   if (it == models_.end() || it->second.empty()) {
-    return absl::NotFoundError(absl::StrCat("model.name: no model '", name, "' is loaded"));
+    return absl::NotFoundError(absl::StrCat("model.name: no model ", ErrorValue(name), " is loaded"));
   }
   if (version.empty()) {
     auto best = std::max_element(it->second.begin(), it->second.end(),
@@ -107,7 +108,7 @@ absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Get(const st
   }
   auto v = it->second.find(version);
   if (v == it->second.end()) {
-    return absl::NotFoundError(absl::StrCat("model.version: model '", name, "' has no loaded version '", version, "'"));
+    return absl::NotFoundError(absl::StrCat("model.version: model ", ErrorValue(name), " has no loaded version ", ErrorValue(version)));
   }
   return v->second;
 }
@@ -117,25 +118,25 @@ absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Load(const s
   if (options_.root.empty()) {
     return absl::FailedPreconditionError("this server has no model repository (--model-repository)");
   }
-  if (!ValidName(name)) return absl::InvalidArgumentError(absl::StrCat("name: invalid model name '", name, "'"));
+  if (!ValidName(name)) return absl::InvalidArgumentError(absl::StrCat("name: invalid model name ", ErrorValue(name), " (1..128 of A-Z a-z 0-9 - _ .)"));
   if (!version.empty() && !ValidName(version)) {
-    return absl::InvalidArgumentError(absl::StrCat("version: invalid version '", version, "'"));
+    return absl::InvalidArgumentError(absl::StrCat("version: invalid version ", ErrorValue(version)));
   }
   absl::MutexLock load_lock(&load_mu_);
   const fs::path dir = fs::path(options_.root) / name;
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return absl::NotFoundError(absl::StrCat("name: no folder for model '", name, "'"));
+  if (!fs::is_directory(dir, ec)) return absl::NotFoundError(absl::StrCat("name: no folder for model ", ErrorValue(name)));
   std::string chosen = version;
   if (chosen.empty()) {
     for (const auto& entry : fs::directory_iterator(dir, ec)) {
       const std::string v = entry.path().filename().string();
       if (entry.is_directory() && ValidName(v) && (chosen.empty() || VersionLess(chosen, v))) chosen = v;
     }
-    if (chosen.empty()) return absl::NotFoundError(absl::StrCat("name: model '", name, "' has no version folders"));
+    if (chosen.empty()) return absl::NotFoundError(absl::StrCat("name: model ", ErrorValue(name), " has no version folders"));
   }
   const std::string path = (dir / chosen).string();
   if (!fs::is_directory(path, ec)) {
-    return absl::NotFoundError(absl::StrCat("version: model '", name, "' has no version '", chosen, "'"));
+    return absl::NotFoundError(absl::StrCat("version: model ", ErrorValue(name), " has no version ", ErrorValue(chosen)));
   }
   auto model = WorldModel::Load(path);  // a failure leaves the served version untouched
   if (!model.ok()) return model.status();
@@ -161,13 +162,13 @@ absl::Status ModelRepository::Unload(const std::string& name, const std::string&
 absl::Status ModelRepository::EraseServed(const std::string& name, const std::string& version) {
   absl::MutexLock lock(&mu_);
   auto it = models_.find(name);
-  if (it == models_.end()) return absl::NotFoundError(absl::StrCat("model.name: no model '", name, "' is loaded"));
+  if (it == models_.end()) return absl::NotFoundError(absl::StrCat("model.name: no model ", ErrorValue(name), " is loaded"));
   if (version.empty()) {
     models_.erase(it);
     return absl::OkStatus();
   }
   if (it->second.erase(version) == 0) {
-    return absl::NotFoundError(absl::StrCat("model.version: model '", name, "' has no loaded version '", version, "'"));
+    return absl::NotFoundError(absl::StrCat("model.version: model ", ErrorValue(name), " has no loaded version ", ErrorValue(version)));
   }
   if (it->second.empty()) models_.erase(it);
   return absl::OkStatus();

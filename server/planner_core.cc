@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/synchronization/notification.h"
 #include "core/model/embedders.h"
 #include "core/ops/rng.h"
@@ -75,6 +77,32 @@ absl::Status CheckCallLive(const CallContext& call, const char* stage) {
     return absl::CancelledError(absl::StrCat("request cancelled before ", stage));
   }
   return absl::OkStatus();
+}
+
+// Inputs are bounded so that costs stay finite (DecodeProprio, DecodeActions); a cost that is not is
+// an engine fault, reported as such rather than returned.
+absl::Status CheckFinite(const std::vector<float>& costs, const char* what) {
+  for (size_t i = 0; i < costs.size(); ++i) {
+    if (!std::isfinite(costs[i])) {
+      return absl::InternalError(absl::StrCat("imagination gave a non-finite cost (", what, " ", i,
+                                              "); the request's inputs were within bounds: please report it"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+// The per-request work limit (PlannerCoreOptions::max_request_seconds): `jobs` engine jobs (CEM
+// iterations, or 1 for a ranking pass) of K candidates over H steps at S of T tokens.
+absl::Status CheckWork(const HostedModel& hosted, int K, int H, int jobs, int S, int T, int history_frames,
+                       double limit_seconds) {
+  if (limit_seconds <= 0) return absl::OkStatus();
+  const double seconds = jobs * hosted.cost->PredictSeconds({K, H, S, history_frames});
+  if (seconds <= limit_seconds) return absl::OkStatus();
+  return absl::ResourceExhaustedError(absl::StrFormat(
+      "settings: the imagination asked for (%d candidates x horizon %d x %d %s, %d of %d tokens) is predicted "
+      "to take %.1f s, over this server's per-request work limit of %.1f s (--max-request-seconds); use "
+      "fewer samples, a shorter horizon, fewer iterations or a higher drop_ratio, or set latency_budget_ms",
+      K, H, jobs, jobs == 1 ? "pass" : "iterations", S, T, seconds, limit_seconds));
 }
 
 absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref) {
@@ -215,6 +243,12 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     if (!subset.ok()) return subset.status();
     im.subset = std::move(*subset);
   }
+  if (absl::Status st = CheckWork(*hosted, candidates ? K : cem.samples, candidates ? H : cem.horizon,
+                                  candidates ? 1 : cem.iterations, static_cast<int>(im.subset.size()), T,
+                                  context.history_frames, options_.max_request_seconds);
+      !st.ok()) {
+    return st;
+  }
   context.subset = im.subset.indices;
   context.alpha = settings.alpha;
 
@@ -228,6 +262,7 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
       return st;
     }
     im.predictor_calls = H;
+    if (absl::Status st = CheckFinite(im.costs, "candidate"); !st.ok()) return st;
     return im;
   }
   CemSearch search(cem, model.step_action_dim(), model.normalized_action_low(), model.normalized_action_high(),
@@ -251,13 +286,15 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
   }
   im.plan = search.mean();
   im.best_costs = search.best_costs();
+  if (absl::Status st = CheckFinite(im.best_costs, "iteration"); !st.ok()) return st;
   return im;
 }
 
 namespace {
 
-// Validates a History's observation count and timesteps; `field` names it ("history", "open.history").
-absl::Status CheckHistory(const v1::History& history, int num_hist, const std::string& field) {
+// Validates a History's observation count and timesteps (the same rule for Rank, Plan and Stream: the
+// model's frames are frameskip steps apart); `field` names it ("history", "open.history").
+absl::Status CheckHistory(const v1::History& history, int num_hist, int frameskip, const std::string& field) {
   const int n = history.observations_size();
   if (n < 1 || n > num_hist) {
     return absl::InvalidArgumentError(
@@ -267,8 +304,11 @@ absl::Status CheckHistory(const v1::History& history, int num_hist, const std::s
     if (history.observations(i).timestep() < 0) {
       return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must be >= 0"));
     }
-    if (i > 0 && history.observations(i).timestep() <= history.observations(i - 1).timestep()) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must increase"));
+    if (i > 0 && history.observations(i).timestep() - history.observations(i - 1).timestep() != frameskip) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: ",
+                                                     history.observations(i).timestep(), " after ",
+                                                     history.observations(i - 1).timestep(),
+                                                     ": frames must be frameskip (", frameskip, ") steps apart"));
     }
   }
   return absl::OkStatus();
@@ -286,8 +326,8 @@ absl::StatusOr<ResolvedOneShot> ResolveOneShot(ModelRepository& models, const v1
   if (!hosted.ok()) return hosted.status();
   auto decoded = DecodeSettings(settings);
   if (!decoded.ok()) return decoded.status();
-  const int num_hist = (*hosted)->model->config().predictor.num_hist;
-  if (absl::Status st = CheckHistory(history, num_hist, "history"); !st.ok()) return st;
+  const io::ModelConfig& c = (*hosted)->model->config();
+  if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "history"); !st.ok()) return st;
   return ResolvedOneShot{std::move(*hosted), std::move(*decoded)};
 }
 
@@ -458,13 +498,8 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   const v1::History& history = open.history();
   const int F0 = history.observations_size();
   if (F0 > 0) {
-    if (absl::Status st = CheckHistory(history, c.predictor.num_hist, "open.history"); !st.ok()) return st;
-    for (int i = 1; i < F0; ++i) {
-      if (history.observations(i).timestep() - history.observations(i - 1).timestep() != c.frameskip) {
-        return absl::InvalidArgumentError(absl::StrCat("open.history.observations[", i,
-                                                       "].timestep: frames must be frameskip (", c.frameskip,
-                                                       ") steps apart"));
-      }
+    if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "open.history"); !st.ok()) {
+      return st;
     }
   }
   auto actions = DecodeActions(model, history.executed_actions(), F0 > 0 ? static_cast<int64_t>(F0 - 1) * c.frameskip : 0,

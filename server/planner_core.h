@@ -35,6 +35,10 @@ struct PlannerCoreOptions {
   DecodeLimits limits;
   double default_drop_ratio = 0.5;  // when a request sets neither drop_ratio nor latency_budget_ms
   GoalCacheOptions goal_cache;      // Rank/Plan session_id: cached goal encodings
+  // Per-request work limit: a request whose imagination the model's cost model predicts to take longer
+  // (all its CEM iterations, at the settings it runs with) is refused with RESOURCE_EXHAUSTED naming
+  // the settings, before any of it is queued. <= 0: no limit.
+  double max_request_seconds = 8.0;
 };
 
 // Server-side time accumulated by one request, in seconds.

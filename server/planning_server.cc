@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "nlohmann/json.hpp"
 #include "server/metrics_endpoint.h"
+#include "server/parse_error_interceptor.h"
 
 namespace sparseplan::server {
 namespace {
@@ -124,6 +125,11 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   builder.AddListeningPort(options.listen, creds, &s->port_);
   builder.RegisterService(s->planner_service_.get());
   builder.RegisterService(s->models_service_.get());
+  {
+    std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
+    interceptors.push_back(std::make_unique<ParseErrorInterceptorFactory>());
+    builder.experimental().SetInterceptorCreators(std::move(interceptors));
+  }
   builder.SetMaxReceiveMessageSize(options.max_message_bytes);
   builder.SetMaxSendMessageSize(options.max_message_bytes);
   builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 2);
@@ -145,13 +151,12 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     if (!gateway.ok()) return gateway.status();
     s->gateway_ = std::move(*gateway);
   }
-  s->server_->GetHealthCheckService()->SetServingStatus(true);
-  s->server_->GetHealthCheckService()->SetServingStatus("sparseplan.v1.Planner", true);
   s->housekeeping_ = std::thread([raw = s.get()] {
     // Metrics every 100 ms (batch sizes are interval means: finer is truer), idle sweeps every second.
     for (int tick = 1; !raw->stop_housekeeping_.WaitForNotificationWithTimeout(absl::Milliseconds(100));
          ++tick) {
       raw->SampleEngine();
+      raw->SyncHealth();
       if (tick % 10 == 0) {
         raw->sessions_->SweepIdle(absl::Now());
         raw->core_->goal_cache().SweepIdle(absl::Now());
@@ -159,6 +164,7 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     }
   });
   s->serving_ = true;
+  s->SyncHealth();
   return s;
 }
 
@@ -174,7 +180,7 @@ void PlanningServer::Drain() {
     drained_ = true;
   }
   terminating_ = true;  // /readyz answers 503 from here on
-  if (server_) server_->GetHealthCheckService()->SetServingStatus(false);
+  SyncHealth();
   if (serving_ && options_.drain_delay > absl::ZeroDuration()) absl::SleepFor(options_.drain_delay);
   draining_ = true;
   const absl::Time deadline = absl::Now() + options_.drain_grace;
@@ -200,6 +206,17 @@ absl::Status PlanningServer::Readiness() const {
   if (terminating_) return absl::UnavailableError("draining: shutting down");
   if (!models_->HasModels()) return absl::UnavailableError("no model loaded");
   return absl::OkStatus();
+}
+
+void PlanningServer::SyncHealth() {
+  if (!server_) return;
+  const int serving = Readiness().ok() ? 1 : 0;
+  absl::MutexLock lock(&health_mu_);
+  if (serving == health_serving_) return;
+  health_serving_ = serving;
+  grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
+  health->SetServingStatus(serving == 1);
+  health->SetServingStatus("sparseplan.v1.Planner", serving == 1);
 }
 
 void PlanningServer::SampleEngine() {

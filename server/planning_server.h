@@ -84,6 +84,7 @@ class PlanningServer {
   const ServerMetrics& metrics() const { return *metrics_; }
 
   // OK when serving, not draining and at least one model is loaded; otherwise UNAVAILABLE saying why.
+  // gRPC health reports the same (SERVING only when OK).
   absl::Status Readiness() const;
 
  private:
@@ -94,6 +95,10 @@ class PlanningServer {
   void LogRpc(const RpcRecord& record, const char* transport);
   // Feeds the batcher counters and session count into the metrics.
   void SampleEngine();
+  // gRPC health (overall and sparseplan.v1.Planner) follows Readiness(): SERVING only while ready.
+  // Called at start, by the housekeeping thread (so a model loaded or unloaded shows within 100 ms)
+  // and by Drain.
+  void SyncHealth();
 
   ServerOptions options_;
   std::unique_ptr<ComputePool> pool_;
@@ -112,6 +117,8 @@ class PlanningServer {
   absl::Mutex drain_mu_;
   bool drained_ ABSL_GUARDED_BY(drain_mu_) = false;
   absl::Mutex log_mu_;
+  absl::Mutex health_mu_;
+  int health_serving_ ABSL_GUARDED_BY(health_mu_) = -1;  // last status set: -1 none, 0 NOT_SERVING, 1 SERVING
   std::thread housekeeping_;  // idle-session sweeps and metrics samples
   absl::Notification stop_housekeeping_;
   std::unique_ptr<JsonGateway> gateway_;

@@ -8,7 +8,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "core/model/embedders.h"
+#include "server/error_text.h"
 
 namespace sparseplan::server {
 
@@ -147,6 +149,16 @@ absl::StatusOr<std::vector<float>> DecodeProprio(const WorldModel& model,
   }
   std::vector<float> out(dim);
   NormalizeVectors(model.config().proprio, raw.data(), dim, out.data());
+  // Far outside anything a model was trained on, and the bound that keeps the squared proprio cost
+  // finite in float: a larger value would return costs of inf.
+  const io::VectorInputConfig& n = model.config().proprio;
+  for (int i = 0; i < dim; ++i) {
+    if (!(std::abs(out[i]) <= kMaxNormalizedProprio)) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s[%d]: %g is %.3g standard deviations from the model's mean (%g); at most %g are accepted", field, i,
+          raw[i], std::abs(out[i]), n.mean.empty() ? 0.0f : n.mean[i], kMaxNormalizedProprio));
+    }
+  }
   return out;
 }
 
@@ -265,7 +277,10 @@ absl::StatusOr<DecodedSettings> DecodeSettings(const v1::PlanningSettings& s) {
   }
   if (!s.selector().empty()) {
     auto kind = ParseSelectorKind(s.selector());
-    if (!kind.ok()) return absl::InvalidArgumentError(absl::StrCat("settings.", kind.status().message()));
+    if (!kind.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("settings.selector: unknown ", ErrorValue(s.selector()),
+                                                     " (expected full, random, fixed, lhs or attention)"));
+    }
     d.selector = *kind;
   }
   d.seed = s.seed();

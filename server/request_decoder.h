@@ -20,7 +20,6 @@ struct DecodeLimits {
   int64_t max_image_bytes = 16 << 20;  // encoded or raw
   int max_image_side = 4096;
   int max_candidates = 1024;
-  int max_history = 16;
 };
 
 // An RGB frame at the model's image_size, ready for the encoder.
@@ -38,7 +37,10 @@ bool ReadEncodedImageSize(const std::string& bytes, int* width, int* height);
 absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size, const DecodeLimits& limits,
                                          const std::string& field);
 
-// Raw proprio of the model's dim, finite -> normalized. Empty proprio is allowed only when
+// The largest accepted |normalized proprio| (standard deviations from the model's training mean).
+inline constexpr float kMaxNormalizedProprio = 1e4f;
+
+// Raw proprio of the model's dim, finite and within kMaxNormalizedProprio -> normalized. Empty proprio is allowed only when
 // allow_empty (models with alpha == 0 and no proprio input are not special-cased: zeros are used).
 absl::StatusOr<std::vector<float>> DecodeProprio(const WorldModel& model, const google::protobuf::RepeatedField<float>& raw,
                                                  const std::string& field);

@@ -62,6 +62,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> api_keys, admin_keys;
   bool no_batching = false, no_calibrate = false, quiet = false;
   double idle_timeout_s = 300, drain_grace_s = 10, drain_delay_s = 0;
+  double max_chunk_ms = o.batcher.max_chunk_seconds * 1e3;
   o.metrics_listen = "127.0.0.1:9464";
 
   // A JSON config supplies defaults; flags given on the command line win. The config's keys are the
@@ -103,6 +104,15 @@ int main(int argc, char** argv) {
   app.add_option("--max-queue-delay-us", o.batcher.max_queue_delay_us, "max wait for a batch to fill")
       ->check(CLI::Range(0, 10000000));
   app.add_option("--max-queued-jobs", o.batcher.max_queued_jobs, "admission bound")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--max-chunk-ms", max_chunk_ms,
+                 "jobs predicted longer run as chunks of about this engine time (cancellation and fair "
+                 "sharing act between chunks; 0: never split)")
+      ->check(CLI::Range(0.0, 60000.0))
+      ->capture_default_str();
+  app.add_option("--max-request-seconds", o.planner.max_request_seconds,
+                 "refuse (RESOURCE_EXHAUSTED) a request whose imagination is predicted to take longer (0: no limit)")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
   app.add_option("--session-idle-timeout-s", idle_timeout_s, "free sessions idle this long")->check(CLI::Range(1.0, 86400.0));
   app.add_option("--max-sessions", o.sessions.max_sessions, "most concurrent sessions")->check(CLI::Range(1, 1 << 20));
   app.add_option("--goal-cache-entries", o.planner.goal_cache.max_entries,
@@ -176,6 +186,7 @@ int main(int argc, char** argv) {
   o.models.calibrate = !no_calibrate;
   o.log_requests = !quiet;
   o.sessions.idle_timeout = absl::Seconds(idle_timeout_s);
+  o.batcher.max_chunk_seconds = max_chunk_ms * 1e-3;
   o.drain_grace = absl::Seconds(drain_grace_s);
   o.drain_delay = absl::Seconds(drain_delay_s);
   if (!http_port_file.empty() && o.http_listen.empty()) {

@@ -59,10 +59,12 @@ TEST(ServerMetricsTest, SamplesTurnCounterDeltasIntoSeries) {
   ServerMetrics metrics;
   Batcher::Counters c;
   c.engine_calls = 2;
-  c.jobs_run = 6;
+  c.jobs_run = 5;    // finished jobs: one of the 6 job slices below was a chunk of an unfinished job
+  c.chunks_run = 6;  // job slices in those calls: what batch_jobs counts
   c.rows = 1000;
   c.jobs_expired = 1;
   c.jobs_rejected = 3;
+  c.chunks_dropped = 4;
   metrics.Sample(c, /*queued_jobs=*/4, /*active_sessions=*/2);
   std::string text = metrics.Text();
   EXPECT_EQ(SampleValue(text, "sparseplan_engine_calls_total"), 2) << text;
@@ -70,6 +72,7 @@ TEST(ServerMetricsTest, SamplesTurnCounterDeltasIntoSeries) {
   EXPECT_EQ(SampleValue(text, "sparseplan_jobs_expired_total"), 1);
   EXPECT_EQ(SampleValue(text, "sparseplan_jobs_cancelled_total"), 0);
   EXPECT_EQ(SampleValue(text, "sparseplan_jobs_rejected_total"), 3);
+  EXPECT_EQ(SampleValue(text, "sparseplan_chunks_dropped_total"), 4);
   EXPECT_EQ(SampleValue(text, "sparseplan_queue_depth"), 4);
   EXPECT_EQ(SampleValue(text, "sparseplan_active_sessions"), 2);
   // Two calls with 6 jobs: observed twice at the mean, 3; the sum stays exact.
@@ -86,7 +89,8 @@ TEST(ServerMetricsTest, SamplesTurnCounterDeltasIntoSeries) {
   Batcher::Counters older;
   metrics.Sample(older, 0, 1);
   c.engine_calls = 3;
-  c.jobs_run = 7;
+  c.jobs_run = 6;
+  c.chunks_run = 7;
   c.rows = 1100;
   metrics.Sample(c, 0, 1);
   text = metrics.Text();

@@ -47,6 +47,7 @@ sparseplan_server_test(server_security_test security_test.cc sparseplan_core)
 sparseplan_server_test(server_model_reload_test model_reload_test.cc sparseplan_core)
 sparseplan_server_test(server_drain_test drain_test.cc)
 sparseplan_server_test(server_bad_input_test bad_input_test.cc)
+sparseplan_server_test(server_bounded_work_test bounded_work_test.cc)
 # Rank/Plan session_id goal cache: the real server, plus the GoalCache rules in process.
 sparseplan_server_test(server_goal_cache_test goal_cache_test.cc sparseplan_server_lib sparseplan_core)
 

@@ -5,6 +5,7 @@
 #include <limits>
 #include <set>
 
+#include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
@@ -164,7 +165,45 @@ std::vector<Row> Rows() {
       {"RankHistoryEmpty", Rpc::kRank, [](Inputs& in) { in.rank.clear_history(); }, Code::INVALID_ARGUMENT,
        "history.observations: 0 observations"},
       {"RankHistoryNonIncreasingTimesteps", Rpc::kRank, [](Inputs& in) { Obs(in, 2).set_timestep(5); },
-       Code::INVALID_ARGUMENT, "history.observations[2].timestep: must increase"},
+       Code::INVALID_ARGUMENT, "history.observations[2].timestep: 5 after 5: frames must be frameskip (5) steps apart"},
+      // The same spacing rule as a Stream's open.history: 0, 5, 7 is refused, not planned with.
+      {"RankHistoryNotFrameskipApart", Rpc::kRank, [](Inputs& in) { Obs(in, 2).set_timestep(7); },
+       Code::INVALID_ARGUMENT, "history.observations[2].timestep: 7 after 5: frames must be frameskip (5) steps apart"},
+      {"PlanHistoryNotFrameskipApart", Rpc::kPlan,
+       [](Inputs& in) { in.plan.mutable_history()->mutable_observations(1)->set_timestep(9); },
+       Code::INVALID_ARGUMENT, "history.observations[1].timestep: 9 after 0: frames must be frameskip (5) steps apart"},
+      // ---- values that would overflow the cost ----
+      {"RankGoalProprioHuge", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->mutable_proprio()->Set(0, 1e38f); },
+       Code::INVALID_ARGUMENT, "goal.proprio[0]: 1e+38 is"},
+      {"RankHistoryProprioHuge", Rpc::kRank, [](Inputs& in) { Obs(in, 1).mutable_proprio()->Set(1, -3e30f); },
+       Code::INVALID_ARGUMENT, "history.observations[1].proprio[1]: -3e+30 is"},
+      // ---- echoed values are bounded ----
+      {"RankModelNameTenKilobytes", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_model()->set_name(std::string(10240, 'm')); }, Code::NOT_FOUND,
+       "model.name: no model 'mmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmm'... (10240 bytes) is loaded"},
+      {"RankSelectorTenKilobytes", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_settings()->set_selector(std::string(10240, 's')); }, Code::INVALID_ARGUMENT,
+       "'... (10240 bytes) (expected full, random, fixed, lhs or attention)"},
+      {"StreamOpenModelNameTenKilobytes", Rpc::kStream,
+       [](Inputs& in) { in.open().mutable_model()->set_name(std::string(10240, 'm')); }, Code::NOT_FOUND,
+       "(10240 bytes) is loaded"},
+      // ---- bounded work ----
+      {"PlanWorkOverTheLimit", Rpc::kPlan,
+       [](Inputs& in) {
+         Cem(in).set_samples(4096);
+         Cem(in).set_horizon(64);
+         Cem(in).set_iterations(100);
+       },
+       Code::RESOURCE_EXHAUSTED, "over this server's per-request work limit of 8.0 s (--max-request-seconds)"},
+      {"StreamWorkOverTheLimit", Rpc::kStream,
+       [](Inputs& in) {
+         v1::CemSettings& cem = *in.open().mutable_settings()->mutable_cem();
+         cem.set_samples(4096);
+         cem.set_horizon(64);
+         cem.set_iterations(100);
+         in.open().set_chunk_size(0);
+       },
+       Code::RESOURCE_EXHAUSTED, "4096 candidates x horizon 64 x 100 iterations"},
       {"RankHistoryNegativeTimestep", Rpc::kRank, [](Inputs& in) { Obs(in, 0).set_timestep(-1); },
        Code::INVALID_ARGUMENT, "history.observations[0].timestep: must be >= 0"},
       {"RankExecutedActionsWrongRows", Rpc::kRank,
@@ -257,7 +296,7 @@ std::vector<Row> Rows() {
          *in.open().mutable_history() = MakeHistory(2);
          in.open().mutable_history()->mutable_observations(1)->set_timestep(3);
        },
-       Code::INVALID_ARGUMENT, "open.history.observations[1].timestep: frames must be frameskip (5) steps apart"},
+       Code::INVALID_ARGUMENT, "open.history.observations[1].timestep: 3 after 0: frames must be frameskip (5) steps apart"},
       {"StreamOpenHistoryTooLong", Rpc::kStream, [](Inputs& in) { *in.open().mutable_history() = MakeHistory(4); },
        Code::INVALID_ARGUMENT, "open.history.observations: 4 observations, the model takes 1..3"},
       {"StreamOpenHistoryExecutedActionsWrongRows", Rpc::kStream,
@@ -367,6 +406,52 @@ TEST_P(BadInputTest, IsRefusedWithTheFieldNamed) {
 
 INSTANTIATE_TEST_SUITE_P(Table, BadInputTest, ::testing::ValuesIn(Rows()),
                          [](const ::testing::TestParamInfo<Row>& info) { return std::string(info.param.name); });
+
+// Bytes sent as a unary request without a stub: `method` is "/package.Service/Method".
+grpc::Status CallRaw(const std::shared_ptr<grpc::Channel>& channel, const std::string& method,
+                     const std::string& bytes) {
+  grpc::GenericStub stub(channel);
+  grpc::ClientContext context;
+  SetTimeout(context, 20000);
+  grpc::CompletionQueue cq;
+  grpc::Slice slice(bytes);
+  grpc::ByteBuffer request(&slice, 1), response;
+  auto call = stub.PrepareUnaryCall(&context, method, request, &cq);
+  call->StartCall();
+  grpc::Status status;
+  call->Finish(&response, &status, reinterpret_cast<void*>(1));
+  void* tag = nullptr;
+  bool ok = false;
+  EXPECT_TRUE(cq.Next(&tag, &ok));
+  cq.Shutdown();
+  while (cq.Next(&tag, &ok)) {
+  }
+  return status;
+}
+
+TEST_F(BadInputTest, UndecodableRequestsGetInvalidArgumentWithAMessage) {
+  ASSERT_NE(server_, nullptr);
+  auto channel = Connect(server_->address());
+  // A valid Rank request followed by a second ModelRef (field 1) whose name is not UTF-8: protobuf
+  // merges it and refuses the string.
+  std::string bad_utf8;
+  ASSERT_TRUE(MakeRankRequest(4, 1).SerializeToString(&bad_utf8));
+  bad_utf8 += std::string("\x0a\x07\x0a\x05" "ab\xff" "cd", 9);
+  const std::string garbage = "\xff\xff\xff\xff garbage that is no protobuf";
+  for (const std::string& method : {std::string("/sparseplan.v1.Planner/Rank"), std::string("/sparseplan.v1.Planner/Plan"),
+                                    std::string("/sparseplan.v1.Models/Describe")}) {
+    for (const std::string* bytes : std::vector<const std::string*>{&bad_utf8, &garbage}) {
+      if (bytes == &bad_utf8 && method != "/sparseplan.v1.Planner/Rank") continue;
+      const grpc::Status st = CallRaw(channel, method, *bytes);
+      EXPECT_EQ(st.error_code(), Code::INVALID_ARGUMENT) << method << ": " << st.error_message();
+      EXPECT_NE(st.error_message().find("does not parse as " + method), std::string::npos) << st.error_message();
+    }
+  }
+  // A valid request through the same path still works: the rewrite is for unparsed requests only.
+  std::string valid;
+  ASSERT_TRUE(MakeRankRequest(4, 1).SerializeToString(&valid));
+  EXPECT_TRUE(CallRaw(channel, "/sparseplan.v1.Planner/Rank", valid).ok());
+}
 
 TEST(BadInputTableTest, HasAtLeastThirtyRowsWithDistinctNames) {
   const std::vector<Row> rows = Rows();

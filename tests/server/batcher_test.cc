@@ -1,7 +1,9 @@
-// Batcher admission and expiry in process, on a tiny random model: a full queue refuses new requests
-// with a retry hint but never a continuation of an admitted one; jobs whose deadline passed or whose
-// caller cancelled complete without reaching the engine, and an expired deadline is reported as such
-// even when the transport also calls it cancelled.
+// Batcher admission, expiry, chunking and fairness in process, on a tiny random model: a full queue
+// refuses new requests with a retry hint but never a continuation of an admitted one; jobs whose
+// deadline passed or whose caller cancelled complete without reaching the engine, and an expired
+// deadline is reported as such even when the transport also calls it cancelled; long jobs run as
+// chunks with the costs of one call, stop within a chunk when cancelled, and let a light client in
+// after at most one chunk.
 #include <memory>
 #include <vector>
 
@@ -239,6 +241,149 @@ TEST_F(BatcherTest, ExpiredAndCancelledJobsNeverReachTheEngine) {
   EXPECT_EQ(counters.jobs_cancelled, 1);
   EXPECT_EQ(counters.jobs_run, 1);
   EXPECT_EQ(counters.engine_calls, 1);
+}
+
+// A problem of K candidates (H = 1) with distinct candidates, for the chunking tests.
+struct WideProblem {
+  WideProblem(const WorldModel& model, int K)
+      : base(model), candidates(static_cast<size_t>(K) * model.step_action_dim()), costs(K, -1.0f), K(K) {
+    for (size_t i = 0; i < candidates.size(); ++i) candidates[i] = 0.05f * static_cast<float>(i % 17) - 0.4f;
+  }
+  RolloutProblem Get() {
+    RolloutProblem p = base.Get();
+    p.num_candidates = K;
+    p.candidates = candidates.data();
+    p.costs = costs.data();
+    return p;
+  }
+  Problem base;
+  std::vector<float> candidates, costs;
+  int K;
+};
+
+// A model whose cost model predicts `seconds_per_candidate` for each candidate of an H = 1 job.
+std::shared_ptr<HostedModel> WithPredictedCost(const std::shared_ptr<const HostedModel>& hosted,
+                                               double seconds_per_candidate) {
+  auto copy = std::make_shared<HostedModel>(*hosted);
+  const int P = hosted->model->num_patches();
+  copy->cost = std::make_shared<CostModel>(hosted->model->config().predictor.num_hist, 0.0,
+                                           seconds_per_candidate / P, 0.0);
+  return copy;
+}
+
+TEST_F(BatcherTest, LongJobsRunAsChunksWithTheCostsOfOneCall) {
+  // 0.1 s predicted per candidate and 0.25 s chunks: 16 candidates on 2 threads run as 7 chunks
+  // (ceil(1.6 / 0.25)), each at least 2 candidates; costs equal those of one unsplit call.
+  auto slow = WithPredictedCost(hosted_, 0.1);
+  ComputePool two(2);
+  auto run = [&](double chunk_seconds, int* chunks) {
+    BatcherOptions options{true, 1 << 20, 0, 512};
+    options.max_chunk_seconds = chunk_seconds;
+    Batcher batcher(options, two);
+    WideProblem p(*hosted_->model, 16);
+    RolloutJob job;
+    job.model = slow;
+    job.problem = p.Get();
+    job.client_id = "robot";
+    absl::Status status = absl::UnknownError("pending");
+    job.done = [&](const absl::Status& st, const JobReport& r) {
+      status = st;
+      *chunks = r.chunks;
+    };
+    EXPECT_TRUE(batcher.Schedule(std::move(job)).ok());
+    batcher.Shutdown();
+    EXPECT_TRUE(status.ok()) << status;
+    EXPECT_EQ(batcher.counters().jobs_run, 1);
+    EXPECT_EQ(batcher.counters().engine_calls, *chunks);
+    return p.costs;
+  };
+  int chunked = 0, whole = 0;
+  const std::vector<float> a = run(0.25, &chunked), b = run(0.0, &whole);
+  EXPECT_EQ(chunked, 7);
+  EXPECT_EQ(whole, 1);
+  EXPECT_EQ(a, b);
+  for (float c : a) EXPECT_GE(c, 0.0f);
+}
+
+TEST_F(BatcherTest, ACancelledJobStopsWithinOneChunkAndDropsTheRest) {
+  auto slow = WithPredictedCost(hosted_, 1.0);
+  BatcherOptions options{true, 1 << 20, 0, 512};
+  options.max_chunk_seconds = 1.0;  // one candidate per chunk on one thread: 8 chunks
+  Batcher batcher(options, pool_);
+  WideProblem p(*hosted_->model, 8);
+  RolloutJob job;
+  job.model = slow;
+  job.problem = p.Get();
+  job.client_id = "robot";
+  int polls = 0;
+  job.cancelled = [&polls] { return ++polls > 3; };  // the caller goes away during the 4th chunk's check
+  absl::Status status = absl::UnknownError("pending");
+  int chunks_run = -1;
+  job.done = [&](const absl::Status& st, const JobReport& r) {
+    status = st;
+    chunks_run = r.chunks;
+  };
+  ASSERT_TRUE(batcher.Schedule(std::move(job)).ok());
+  batcher.Shutdown();
+  EXPECT_EQ(status.code(), absl::StatusCode::kCancelled);
+  EXPECT_NE(status.message().find("during imagination"), std::string::npos) << status;
+  EXPECT_EQ(chunks_run, 3);
+  for (int k = 0; k < 8; ++k) EXPECT_EQ(p.costs[k] >= 0.0f, k < 3) << k;  // later candidates never ran
+  const Batcher::Counters c = batcher.counters();
+  EXPECT_EQ(c.chunks_run, 3);
+  EXPECT_EQ(c.chunks_dropped, 4);  // the 4th was taken and refused, 4 more were still queued
+  EXPECT_EQ(c.jobs_cancelled, 1);
+  EXPECT_EQ(c.jobs_run, 0);
+  EXPECT_EQ(batcher.queued_jobs(), 0);
+  EXPECT_NEAR(batcher.queued_seconds(), 0.0, 1e-9);
+}
+
+TEST_F(BatcherTest, ALightClientWaitsAtMostOneChunkOfAHeavyOne) {
+  // The engine thread is held by a first job (its cancellation check blocks) while a heavy client
+  // queues 8 chunks and then a light client one small job. Served by arrival, the light job would run
+  // after all 8; with fair queueing it runs after (or with) the heavy client's first chunk.
+  auto slow = WithPredictedCost(hosted_, 1.0);
+  BatcherOptions options{true, 1 << 20, 0, 512};
+  options.max_chunk_seconds = 1.0;
+  Batcher batcher(options, pool_);
+  absl::Notification gate;
+  Problem blocker_problem(*hosted_->model);
+  RolloutJob blocker = Job(blocker_problem, nullptr);
+  blocker.client_id = "first";
+  absl::Notification blocker_polled;
+  blocker.cancelled = [&] {
+    blocker_polled.Notify();
+    gate.WaitForNotification();
+    return false;
+  };
+  blocker.done = [](const absl::Status&, const JobReport&) {};
+  ASSERT_TRUE(batcher.Schedule(std::move(blocker)).ok());
+  blocker_polled.WaitForNotification();
+
+  WideProblem heavy_problem(*hosted_->model, 8);
+  RolloutJob heavy;
+  heavy.model = slow;
+  heavy.problem = heavy_problem.Get();
+  heavy.client_id = "heavy";
+  int64_t chunks_before_heavy_done = -1, chunks_before_light_done = -1;
+  heavy.done = [&](const absl::Status& st, const JobReport&) {
+    EXPECT_TRUE(st.ok()) << st;
+    chunks_before_heavy_done = batcher.counters().chunks_run;
+  };
+  ASSERT_TRUE(batcher.Schedule(std::move(heavy)).ok());
+  Problem light_problem(*hosted_->model);
+  RolloutJob light = Job(light_problem, nullptr);
+  light.client_id = "light";
+  light.done = [&](const absl::Status& st, const JobReport&) {
+    EXPECT_TRUE(st.ok()) << st;
+    chunks_before_light_done = batcher.counters().chunks_run;
+  };
+  ASSERT_TRUE(batcher.Schedule(std::move(light)).ok());
+  gate.Notify();
+  batcher.Shutdown();
+  // The blocker, at most one heavy chunk, the light job.
+  EXPECT_LE(chunks_before_light_done, 3);
+  EXPECT_EQ(chunks_before_heavy_done, 10);
 }
 
 TEST(CostModelTest, CalibratesOnAClsTokenModel) {

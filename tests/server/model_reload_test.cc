@@ -2,6 +2,7 @@
 // serve fails no request, a failed reload keeps the old version serving, and Unload makes the model
 // NOT_FOUND without pulling it from under an open session.
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <mutex>
 #include <thread>
@@ -199,6 +200,30 @@ TEST_F(ModelReloadTest, UnloadDoesNotPullAModelFromUnderAnOpenSession) {
   stream2->WritesDone();
   EXPECT_FALSE(stream2->Read(&response));
   EXPECT_EQ(stream2->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+// gRPC health says what /readyz says: NOT_SERVING with no model loaded, SERVING again once one is.
+TEST_F(ModelReloadTest, HealthFollowsReadinessAsModelsComeAndGo) {
+  auto health_becomes = [&](const std::string& want) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    std::string got;
+    while (std::chrono::steady_clock::now() < until) {
+      got = HealthCheck(channel_);
+      if (got == want && HealthCheck(channel_, "sparseplan.v1.Planner") == want) return got;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return got;
+  };
+  EXPECT_EQ(health_becomes("SERVING"), "SERVING");
+  grpc::ClientContext context;
+  SetTimeout(context, 10000);
+  v1::ListModelsResponse listed;
+  ASSERT_TRUE(models_->List(&context, v1::ListModelsRequest(), &listed).ok());
+  ASSERT_GT(listed.models_size(), 0);
+  for (const v1::ModelDescription& m : listed.models()) ASSERT_TRUE(Unload(m.name(), m.version()).ok()) << m.name();
+  EXPECT_EQ(health_becomes("NOT_SERVING"), "NOT_SERVING");
+  ASSERT_TRUE(Load("leg", "").ok());
+  EXPECT_EQ(health_becomes("SERVING"), "SERVING");
 }
 
 }  // namespace

@@ -1,0 +1,24 @@
+// ErrorValue: how a client-supplied value appears inside an error message.
+//
+// Error messages name the field and the problem; they echo what the client sent only in a bounded,
+// printable form: a long value would make the message itself the problem (gRPC clients refuse status
+// details over their metadata limit, 8 KB by default, and report RESOURCE_EXHAUSTED instead), and
+// bytes that are not printable UTF-8 would make the message unreadable or invalid.
+#ifndef SPARSEPLAN_SERVER_ERROR_TEXT_H_
+#define SPARSEPLAN_SERVER_ERROR_TEXT_H_
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+
+namespace sparseplan::server {
+
+inline constexpr size_t kMaxEchoedBytes = 64;
+
+// 'value' in single quotes with bytes outside printable ASCII written as \xNN; longer values are cut
+// to their first kMaxEchoedBytes bytes and followed by "... (N bytes)".
+std::string ErrorValue(std::string_view value);
+
+}  // namespace sparseplan::server
+
+#endif  // SPARSEPLAN_SERVER_ERROR_TEXT_H_
