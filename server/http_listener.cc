@@ -1,16 +1,29 @@
 #include "server/http_listener.h"
 
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <openssl/err.h>
 #include <openssl/ssl.h>
+#include <poll.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
+#include <csignal>
+#include <cstring>
+#include <mutex>
+#include <thread>
+#include <tuple>
+#include <vector>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "httplib.h"
+#include "server/http_head.h"
 
 namespace sparseplan::server {
 namespace {
@@ -74,51 +87,450 @@ absl::Status ParseHostPort(const std::string& host_port, const std::string& flag
   return absl::OkStatus();
 }
 
+namespace {
+
+// httplib's request handling (parse, route, answer) on a Stream of ours.
+class RouteServer : public httplib::Server {
+ public:
+  using httplib::Server::process_request;
+};
+
+// One client connection. Owned by the poll thread while it waits for a head, by one worker while a
+// request is handled.
+struct Connection {
+  int fd = -1;
+  SSL* ssl = nullptr;
+  bool handshaken = false;   // TLS: the handshake is done (always true for plaintext)
+  bool want_write = false;   // TLS: the handshake or a read waits for the socket to be writable
+  std::string buf;           // bytes read and not yet consumed by a request
+  bool started = false;      // a head (or the TLS handshake) is under way: header_timeout_s applies
+  absl::Time deadline;
+  std::string peer_ip, local_ip;
+  int peer_port = 0, local_port = 0;
+  int requests = 0;
+
+  ~Connection() {
+    if (ssl != nullptr) {
+      if (handshaken) SSL_shutdown(ssl);  // best effort close_notify; the socket is non-blocking
+      SSL_free(ssl);
+    }
+    if (fd >= 0) close(fd);
+  }
+};
+
+// Reads what is available without blocking into c.buf: > 0 bytes read, 0 when it would block, -1 when
+// the peer closed or the connection failed.
+ssize_t ReadAvailable(Connection& c) {
+  char chunk[16384];
+  ssize_t total = 0;
+  for (;;) {
+    ssize_t n;
+    if (c.ssl != nullptr) {
+      n = SSL_read(c.ssl, chunk, sizeof(chunk));
+      if (n <= 0) {
+        const int err = SSL_get_error(c.ssl, static_cast<int>(n));
+        if (err == SSL_ERROR_WANT_READ) return total;
+        if (err == SSL_ERROR_WANT_WRITE) {
+          c.want_write = true;
+          return total;
+        }
+        return total > 0 ? total : -1;
+      }
+      c.want_write = false;
+    } else {
+      n = recv(c.fd, chunk, sizeof(chunk), 0);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR)) return total;
+      if (n <= 0) return total > 0 ? total : -1;
+    }
+    c.buf.append(chunk, static_cast<size_t>(n));
+    total += n;
+    if (c.ssl == nullptr && static_cast<size_t>(n) < sizeof(chunk)) return total;
+  }
+}
+
+// Waits until c.fd is readable (or writable); false at the deadline or on an error.
+bool WaitFor(const Connection& c, bool write, absl::Time deadline) {
+  for (;;) {
+    const int64_t ms = absl::ToInt64Milliseconds(deadline - absl::Now());
+    if (ms <= 0) return false;
+    pollfd p{c.fd, static_cast<short>(write ? POLLOUT : POLLIN), 0};
+    const int r = poll(&p, 1, static_cast<int>(std::min<int64_t>(ms, 1000)));
+    if (r > 0) return (p.revents & (write ? POLLOUT : POLLIN)) != 0 || (p.revents & POLLHUP) != 0;
+    if (r < 0 && errno != EINTR) return false;
+  }
+}
+
+// Writes all of [data, data + size) with a deadline; false if it could not.
+bool WriteAll(Connection& c, const char* data, size_t size, absl::Time deadline) {
+  size_t done = 0;
+  while (done < size) {
+    if (c.ssl != nullptr) {
+      const int n = SSL_write(c.ssl, data + done, static_cast<int>(std::min<size_t>(size - done, 1 << 20)));
+      if (n > 0) {
+        done += static_cast<size_t>(n);
+        continue;
+      }
+      const int err = SSL_get_error(c.ssl, n);
+      if (err != SSL_ERROR_WANT_WRITE && err != SSL_ERROR_WANT_READ) return false;
+      if (!WaitFor(c, err == SSL_ERROR_WANT_WRITE, deadline)) return false;
+    } else {
+      const ssize_t n = send(c.fd, data + done, size - done, MSG_NOSIGNAL);
+      if (n > 0) {
+        done += static_cast<size_t>(n);
+        continue;
+      }
+      if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) return false;
+      if (!WaitFor(c, true, deadline)) return false;
+    }
+  }
+  return true;
+}
+
+// httplib's view of a connection during one request: reads come from what the poll thread (or an
+// earlier request) left in c.buf, then from the socket until `read_deadline`; what is read past the
+// request stays in c.buf for the next one.
+class ConnectionStream : public httplib::Stream {
+ public:
+  ConnectionStream(Connection& c, absl::Duration write_timeout) : c_(c), write_timeout_(write_timeout) {}
+  void set_read_deadline(absl::Time t) { read_deadline_ = t; }
+
+  bool is_readable() const override {
+    return pos_ < c_.buf.size() || (c_.ssl != nullptr && SSL_pending(c_.ssl) > 0) ||
+           WaitFor(c_, false, read_deadline_);
+  }
+  bool is_writable() const override { return WaitFor(c_, true, absl::Now() + write_timeout_); }
+
+  ssize_t read(char* ptr, size_t size) override {
+    while (pos_ >= c_.buf.size()) {
+      Compact();
+      const ssize_t n = ReadAvailable(c_);
+      if (n < 0) return -1;
+      if (n == 0 && !WaitFor(c_, c_.want_write, read_deadline_)) return -1;
+    }
+    const size_t n = std::min(size, c_.buf.size() - pos_);
+    std::memcpy(ptr, c_.buf.data() + pos_, n);
+    pos_ += n;
+    return static_cast<ssize_t>(n);
+  }
+  ssize_t write(const char* ptr, size_t size) override {
+    return WriteAll(c_, ptr, size, absl::Now() + write_timeout_) ? static_cast<ssize_t>(size) : -1;
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = c_.peer_ip;
+    port = c_.peer_port;
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip = c_.local_ip;
+    port = c_.local_port;
+  }
+  socket_t socket() const override { return c_.fd; }
+
+  // Drops the consumed bytes from c.buf (what remains is the start of the next request).
+  void Compact() {
+    c_.buf.erase(0, pos_);
+    pos_ = 0;
+  }
+
+ private:
+  Connection& c_;
+  absl::Duration write_timeout_;
+  absl::Time read_deadline_ = absl::InfiniteFuture();
+  size_t pos_ = 0;
+};
+
+// The HTTP status of a head that CheckRequestHead refused: 413 for a body over the limit, else 400.
+int HeadRefusalHttp(const absl::Status& st) { return st.code() == absl::StatusCode::kResourceExhausted ? 413 : 400; }
+
+const char* Reason(int http) {
+  switch (http) {
+    case 400: return "Bad Request";
+    case 408: return "Request Timeout";
+    case 413: return "Payload Too Large";
+    case 431: return "Request Header Fields Too Large";
+    case 503: return "Service Unavailable";
+    default: return "Error";
+  }
+}
+
+std::string Address(const sockaddr_storage& a, int* port) {
+  char text[INET6_ADDRSTRLEN] = "";
+  if (a.ss_family == AF_INET6) {
+    const auto* v6 = reinterpret_cast<const sockaddr_in6*>(&a);
+    inet_ntop(AF_INET6, &v6->sin6_addr, text, sizeof(text));
+    *port = ntohs(v6->sin6_port);
+  } else {
+    const auto* v4 = reinterpret_cast<const sockaddr_in*>(&a);
+    inet_ntop(AF_INET, &v4->sin_addr, text, sizeof(text));
+    *port = ntohs(v4->sin_port);
+  }
+  return text;
+}
+
+}  // namespace
+
+struct HttpListener::Impl {
+  HttpListenerOptions options;
+  RouteServer routes;
+  SSL_CTX* ssl_ctx = nullptr;
+  int listen_fd = -1;
+  int wake[2] = {-1, -1};
+  std::atomic<bool> stopping{false};
+  std::atomic<int> open{0};  // connections, wherever they are
+  std::unique_ptr<httplib::ThreadPool> workers;
+  std::thread poller;
+  absl::Mutex mu;
+  std::vector<std::unique_ptr<Connection>> returned ABSL_GUARDED_BY(mu);  // from workers, keep-alive
+
+  ~Impl() {
+    if (listen_fd >= 0) close(listen_fd);
+    for (int fd : wake) {
+      if (fd >= 0) close(fd);
+    }
+    if (ssl_ctx != nullptr) SSL_CTX_free(ssl_ctx);
+  }
+
+  void Wake() {
+    const char b = 1;
+    [[maybe_unused]] ssize_t n = ::write(wake[1], &b, 1);
+  }
+
+  // A connection is gone: its count goes with it.
+  void Drop(std::unique_ptr<Connection> c) {
+    if (c) --open;
+  }
+
+  // Answers `status` from outside httplib (bad head, timeout) and lets the connection go.
+  void Refuse(std::unique_ptr<Connection> c, const absl::Status& status, int http) {
+    std::string type = "text/plain; charset=utf-8", body = std::string(status.message()) + "\n";
+    if (options.error_body) std::tie(type, body) = options.error_body(status);
+    const std::string response = absl::StrCat("HTTP/1.1 ", http, " ", Reason(http), "\r\nContent-Type: ", type,
+                                              "\r\nContent-Length: ", body.size(), "\r\nConnection: close\r\n\r\n",
+                                              body);
+    if (c->handshaken) WriteAll(*c, response.data(), response.size(), absl::Now() + absl::Seconds(1));
+    Drop(std::move(c));
+  }
+
+  // Handshakes and reads what is there; hands a complete, sound head to a worker. False when the
+  // connection was handed off or closed (it has left `c`).
+  bool Progress(std::unique_ptr<Connection>& c) {
+    if (c->ssl != nullptr && !c->handshaken) {
+      const int r = SSL_do_handshake(c->ssl);
+      if (r == 1) {
+        c->handshaken = true;
+        c->want_write = false;
+      } else {
+        const int err = SSL_get_error(c->ssl, r);
+        if (err != SSL_ERROR_WANT_READ && err != SSL_ERROR_WANT_WRITE) {
+          Drop(std::move(c));
+          return false;
+        }
+        c->want_write = err == SSL_ERROR_WANT_WRITE;
+        return true;
+      }
+    }
+    const ssize_t n = ReadAvailable(*c);
+    if (n < 0) {
+      Drop(std::move(c));
+      return false;
+    }
+    if (!c->started && !c->buf.empty()) {
+      c->started = true;
+      c->deadline = absl::Now() + absl::Seconds(options.header_timeout_s);
+    }
+    const size_t head = RequestHeadLength(c->buf);
+    if (head == 0) {
+      if (c->buf.size() > options.max_head_bytes) {
+        Refuse(std::move(c),
+               absl::InvalidArgumentError(absl::StrCat("request head: longer than ", options.max_head_bytes,
+                                                       " bytes")),
+               431);
+        return false;
+      }
+      return true;
+    }
+    if (absl::Status st = CheckRequestHead(std::string_view(c->buf).substr(0, head), options.max_body_bytes);
+        !st.ok()) {
+      Refuse(std::move(c), st, HeadRefusalHttp(st));
+      return false;
+    }
+    auto shared = std::make_shared<std::unique_ptr<Connection>>(std::move(c));
+    workers->enqueue([this, shared] { Serve(std::move(*shared)); });
+    return false;
+  }
+
+  void Poll() {
+    std::vector<std::unique_ptr<Connection>> waiting;
+    std::vector<pollfd> fds;
+    while (!stopping) {
+      std::vector<std::unique_ptr<Connection>> back;
+      {
+        absl::MutexLock lock(&mu);
+        back.swap(returned);
+      }
+      for (auto& c : back) {
+        c->started = !c->buf.empty();
+        c->deadline = absl::Now() + absl::Seconds(c->started ? options.header_timeout_s : options.keep_alive_timeout_s);
+        if (Progress(c)) waiting.push_back(std::move(c));  // a pipelined head may be complete already
+      }
+      fds.assign({{listen_fd, POLLIN, 0}, {wake[0], POLLIN, 0}});
+      for (const auto& c : waiting) fds.push_back({c->fd, static_cast<short>(c->want_write ? POLLOUT : POLLIN), 0});
+      const int ready = poll(fds.data(), fds.size(), 100);
+      if (stopping) break;
+      if (ready < 0 && errno != EINTR) break;
+      if (ready > 0 && (fds[1].revents & POLLIN)) {
+        char drain[64];
+        while (::read(wake[0], drain, sizeof(drain)) > 0) {
+        }
+      }
+      // Existing connections first (their pollfd indexes are fds[2 + i]), then new ones.
+      std::vector<std::unique_ptr<Connection>> still;
+      const absl::Time now = absl::Now();
+      for (size_t i = 0; i < waiting.size(); ++i) {
+        std::unique_ptr<Connection>& c = waiting[i];
+        if (ready > 0 && fds[2 + i].revents != 0) {
+          if (!Progress(c)) continue;
+        }
+        if (now >= c->deadline) {
+          if (c->handshaken && !c->buf.empty()) {
+            Refuse(std::move(c),
+                   absl::DeadlineExceededError(absl::StrCat("request head: not complete within ",
+                                                            options.header_timeout_s, " s")),
+                   408);
+          } else {
+            Drop(std::move(c));  // idle, or a TLS handshake that did not finish
+          }
+          continue;
+        }
+        still.push_back(std::move(c));
+      }
+      waiting.swap(still);
+      if (ready > 0 && (fds[0].revents & POLLIN)) Accept(&waiting);
+    }
+    for (auto& c : waiting) Drop(std::move(c));
+  }
+
+  void Accept(std::vector<std::unique_ptr<Connection>>* waiting) {
+    for (;;) {
+      sockaddr_storage peer{};
+      socklen_t len = sizeof(peer);
+      const int fd = accept4(listen_fd, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      if (fd < 0) return;  // EAGAIN: none left (or a transient error: the next poll retries)
+      if (open >= options.max_connections) {
+        close(fd);
+        continue;
+      }
+      auto c = std::make_unique<Connection>();
+      ++open;
+      c->fd = fd;
+      c->peer_ip = Address(peer, &c->peer_port);
+      sockaddr_storage local{};
+      len = sizeof(local);
+      if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &len) == 0) c->local_ip = Address(local, &c->local_port);
+      const int yes = 1;
+      setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof(yes));
+      if (ssl_ctx != nullptr) {
+        c->ssl = SSL_new(ssl_ctx);
+        if (c->ssl == nullptr || SSL_set_fd(c->ssl, fd) != 1) {
+          Drop(std::move(c));
+          continue;
+        }
+        SSL_set_accept_state(c->ssl);
+      } else {
+        c->handshaken = true;
+      }
+      // A new connection has header_timeout_s for its handshake and first head.
+      c->started = true;
+      c->deadline = absl::Now() + absl::Seconds(options.header_timeout_s);
+      if (Progress(c)) waiting->push_back(std::move(c));
+    }
+  }
+
+  // On a worker: the request whose head is in c->buf, and any pipelined after it.
+  void Serve(std::unique_ptr<Connection> c) {
+    ConnectionStream stream(*c, absl::Seconds(options.read_timeout_s));
+    for (;;) {
+      stream.set_read_deadline(absl::Now() + absl::Seconds(options.read_timeout_s));
+      ++c->requests;
+      const bool close_after =
+          !options.keep_alive || c->requests >= options.max_requests_per_connection || stopping;
+      bool client_closes = false;
+      const bool ok = routes.process_request(stream, close_after, client_closes, nullptr);
+      stream.Compact();
+      if (!ok || close_after || client_closes) break;
+      // TLS may hold decrypted bytes the socket will not signal: take them now.
+      if (c->ssl != nullptr && SSL_pending(c->ssl) > 0 && ReadAvailable(*c) < 0) break;
+      const size_t head = RequestHeadLength(c->buf);
+      if (head == 0) {
+        absl::MutexLock lock(&mu);
+        if (stopping) break;
+        returned.push_back(std::move(c));
+        Wake();
+        return;
+      }
+      if (absl::Status st = CheckRequestHead(std::string_view(c->buf).substr(0, head), options.max_body_bytes);
+          !st.ok()) {
+        Refuse(std::move(c), st, HeadRefusalHttp(st));
+        return;
+      }
+    }
+    Drop(std::move(c));
+  }
+};
+
 absl::StatusOr<std::unique_ptr<HttpListener>> HttpListener::Start(const HttpListenerOptions& options,
                                                                   const RouteInstaller& install) {
+  static std::once_flag sigpipe;
+  std::call_once(sigpipe, [] { signal(SIGPIPE, SIG_IGN); });  // a peer gone mid-write is an error, not a signal
   std::string host;
   int port = 0;
   if (absl::Status st = ParseHostPort(options.listen, options.flag, &host, &port); !st.ok()) return st;
   auto listener = std::unique_ptr<HttpListener>(new HttpListener());
-  if (options.tls.cert_file.empty()) {
-    listener->server_ = std::make_unique<httplib::Server>();
-  } else {
+  listener->impl_ = std::make_unique<Impl>();
+  Impl& impl = *listener->impl_;
+  impl.options = options;
+  if (!options.tls.cert_file.empty()) {
+    impl.ssl_ctx = SSL_CTX_new(TLS_server_method());
     std::string error;
-    auto ssl = std::make_unique<httplib::SSLServer>(
-        [&](SSL_CTX& ctx) { return SetUpTls(options.tls, ctx, &error); });
-    if (!ssl->is_valid()) {
+    if (impl.ssl_ctx == nullptr || !SetUpTls(options.tls, *impl.ssl_ctx, &error)) {
       return absl::InvalidArgumentError(error.empty() ? "tls: cannot create the TLS context" : error);
     }
-    listener->server_ = std::move(ssl);
   }
-  httplib::Server& server = *listener->server_;
-  const size_t threads = static_cast<size_t>(std::max(1, options.threads));
-  server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
-  server.set_payload_max_length(options.max_body_bytes);
-  if (!options.keep_alive) server.set_keep_alive_max_count(1);
-  // httplib's default also sets SO_REUSEPORT, which lets a second process bind the same port and
-  // silently take half of its connections. Only SO_REUSEADDR (quick restarts past TIME_WAIT).
-  server.set_socket_options([](socket_t sock) {
-    const int yes = 1;
-    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
-  });
-  install(server);
+  impl.routes.set_payload_max_length(options.max_body_bytes);
+  install(impl.routes);
 
-  listener->port_ = port == 0 ? server.bind_to_any_port(host) : (server.bind_to_port(host, port) ? port : -1);
-  if (listener->port_ <= 0) {
-    return absl::UnavailableError(absl::StrCat(options.flag, ": cannot bind ", options.listen));
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE | AI_NUMERICSERV;
+  addrinfo* found = nullptr;
+  const std::string service = std::to_string(port);
+  if (getaddrinfo(host.c_str(), service.c_str(), &hints, &found) != 0 || found == nullptr) {
+    return absl::UnavailableError(absl::StrCat(options.flag, ": cannot resolve ", options.listen));
   }
-  auto exited = std::make_shared<std::atomic<bool>>(false);
-  listener->thread_ = std::thread([&server, exited] {
-    server.listen_after_bind();
-    *exited = true;
-  });
-  // cpp-httplib 0.11 has no wait_until_ready(): poll until the accept loop runs.
-  while (!server.is_running() && !*exited) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  if (!server.is_running()) {
-    listener->thread_.join();
-    return absl::UnavailableError(absl::StrCat(options.flag, ": cannot serve on ", options.listen));
+  for (addrinfo* a = found; a != nullptr && impl.listen_fd < 0; a = a->ai_next) {
+    const int fd = socket(a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, a->ai_protocol);
+    if (fd < 0) continue;
+    // SO_REUSEADDR only (quick restarts past TIME_WAIT): SO_REUSEPORT would let a second process bind
+    // the same port and silently take half of its connections.
+    const int yes = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
+    if (bind(fd, a->ai_addr, a->ai_addrlen) == 0 && ::listen(fd, SOMAXCONN) == 0) {
+      impl.listen_fd = fd;
+    } else {
+      close(fd);
+    }
   }
+  freeaddrinfo(found);
+  if (impl.listen_fd < 0) return absl::UnavailableError(absl::StrCat(options.flag, ": cannot bind ", options.listen));
+  sockaddr_storage bound{};
+  socklen_t len = sizeof(bound);
+  getsockname(impl.listen_fd, reinterpret_cast<sockaddr*>(&bound), &len);
+  Address(bound, &listener->port_);
+  if (pipe2(impl.wake, O_NONBLOCK | O_CLOEXEC) != 0) {
+    return absl::UnavailableError(absl::StrCat(options.flag, ": cannot create the listener's wake-up pipe"));
+  }
+  impl.workers = std::make_unique<httplib::ThreadPool>(static_cast<size_t>(std::max(1, options.threads)));
+  impl.poller = std::thread([&impl] { impl.Poll(); });
   return listener;
 }
 
@@ -128,9 +540,14 @@ void HttpListener::Stop() {
   absl::MutexLock lock(&stop_mu_);
   if (stopped_) return;
   stopped_ = true;
-  if (server_) server_->stop();
-  // listen_after_bind returns only after its worker pool has joined, i.e. after running handlers.
-  if (thread_.joinable()) thread_.join();
+  if (!impl_) return;
+  impl_->stopping = true;
+  impl_->Wake();
+  if (impl_->poller.joinable()) impl_->poller.join();
+  // Requests being handled answer (their connections then close); queued ones are served too.
+  if (impl_->workers) impl_->workers->shutdown();
+  absl::MutexLock returned(&impl_->mu);
+  impl_->returned.clear();
 }
 
 }  // namespace sparseplan::server

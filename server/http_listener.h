@@ -1,5 +1,15 @@
-// HttpListener: one cpp-httplib server (plaintext or TLS) bound to host:port and serving on its own
-// thread. The JSON gateway and the metrics endpoint each run one.
+// HttpListener: an HTTP/1.1 listener (plaintext or TLS) bound to host:port, with cpp-httplib's routing
+// and request handling behind its own connection handling. The JSON gateway and the metrics endpoint
+// each run one.
+//
+// Connections are read event-driven until a request head is complete: one thread polls every
+// connection that is handshaking, sending a head or idle between keep-alive requests, under a deadline
+// (header_timeout_s from the first byte, keep_alive_timeout_s while idle), so slow or idle clients
+// hold no worker thread. A complete head is checked (CheckRequestHead: framing, Content-Length against
+// max_body_bytes) and refused from there with 400/413 before a worker or any body byte is spent; a
+// good one goes to a worker, which reads the body (within read_timeout_s), routes and answers, then
+// keeps what it read past the request (a pipelined next request is answered in order) and hands the
+// connection back to the poll thread.
 //
 // httplib.h stays out of this header on purpose: Debian's cpp-httplib is a compiled library built with
 // CPPHTTPLIB_OPENSSL_SUPPORT (and more), and every file that includes httplib.h must see the same
@@ -11,7 +21,7 @@
 #include <functional>
 #include <memory>
 #include <string>
-#include <thread>
+#include <utility>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -28,9 +38,18 @@ struct HttpListenerOptions {
   std::string listen;                // host:port, IPv6 hosts in brackets; port 0 picks a free port
   std::string flag = "listen";       // the option that set `listen`, for error messages
   TlsOptions tls;                    // cert_file empty: plaintext
-  int threads = 8;                   // worker threads; an open keep-alive connection holds one
-  bool keep_alive = true;            // false: one request per connection (no worker waits idle)
-  size_t max_body_bytes = 64 << 20;  // larger request bodies are refused with HTTP 413
+  int threads = 8;                   // worker threads: requests handled at once
+  bool keep_alive = true;            // false: one request per connection
+  size_t max_body_bytes = 64 << 20;  // larger request bodies are refused with HTTP 413, unread
+  double header_timeout_s = 10;      // from a head's first byte (or a TLS connection's start) to its end
+  double keep_alive_timeout_s = 5;   // an idle connection between requests is closed after this
+  double read_timeout_s = 30;        // a request's body must arrive within this after its head
+  int max_connections = 1024;        // open connections; beyond it new ones are closed at once
+  size_t max_head_bytes = 64 << 10;  // a longer request head is refused with HTTP 431
+  int max_requests_per_connection = 1000;
+  // The body of answers the listener writes itself (bad head, over-size body, head timeout), from the
+  // status: {content type, body}. Default: the message as text/plain.
+  std::function<std::pair<std::string, std::string>(const absl::Status&)> error_body;
 };
 
 // Splits "host:port" ("[::1]:80" for IPv6). InvalidArgument naming `flag` when malformed.
@@ -51,15 +70,16 @@ class HttpListener {
 
   // The bound port (the chosen one when the options asked for port 0).
   int port() const { return port_; }
-  // Stops accepting, lets running handlers return (idle keep-alive connections close within the
-  // keep-alive timeout), joins the threads. Blocks; idempotent.
+  // Stops accepting, closes idle and half-read connections, lets running handlers answer (their
+  // connections then close), joins the threads. Blocks; idempotent.
   void Stop();
+
+  struct Impl;  // http_listener.cc
 
  private:
   HttpListener() = default;
 
-  std::unique_ptr<httplib::Server> server_;
-  std::thread thread_;
+  std::unique_ptr<Impl> impl_;
   int port_ = 0;
   absl::Mutex stop_mu_;
   bool stopped_ ABSL_GUARDED_BY(stop_mu_) = false;

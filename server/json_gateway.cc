@@ -145,7 +145,10 @@ absl::StatusOr<std::unique_ptr<JsonGateway>> JsonGateway::Start(const HttpListen
   auto gateway =
       std::unique_ptr<JsonGateway>(new JsonGateway(core, models, auth, draining, std::move(observer)));
   const size_t max_body = options.max_body_bytes;
-  auto listener = HttpListener::Start(options, [raw = gateway.get(), max_body](httplib::Server& server) {
+  HttpListenerOptions listen = options;
+  // What the listener refuses itself (bad framing, over-size body, head timeout) reads like our errors.
+  listen.error_body = [](const absl::Status& st) { return std::make_pair(std::string(kJson), StatusJson(st)); };
+  auto listener = HttpListener::Start(listen, [raw = gateway.get(), max_body](httplib::Server& server) {
     raw->Install(server);
     // Answers httplib produced itself (no route, body over the limit, unparsable request) get the
     // same JSON error shape as ours; bodies a handler already wrote are left alone.

@@ -145,6 +145,10 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     http.flag = "http-listen";
     http.tls = options.tls;
     http.threads = options.http_threads;
+    http.header_timeout_s = options.http_header_timeout_s;
+    http.read_timeout_s = options.http_read_timeout_s;
+    http.keep_alive_timeout_s = options.http_keep_alive_timeout_s;
+    http.max_connections = options.http_max_connections;
     http.max_body_bytes = static_cast<size_t>(options.max_message_bytes);
     auto gateway = JsonGateway::Start(http, *s->core_, *s->models_, s->options_.auth, s->draining_,
                                       [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "http"); });

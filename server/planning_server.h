@@ -45,7 +45,11 @@ struct ServerOptions {
   absl::Duration drain_delay = absl::ZeroDuration();
   bool log_requests = true;                 // one JSON line per RPC on stderr
   std::string http_listen;                  // JSON gateway host:port; "" (default): no gateway
-  int http_threads = 16;                    // gateway workers; an open keep-alive connection holds one
+  int http_threads = 16;                    // gateway workers: HTTP requests handled at once
+  double http_header_timeout_s = 10;        // gateway: a request head must arrive within this
+  double http_read_timeout_s = 30;          // gateway: a request body must arrive within this
+  double http_keep_alive_timeout_s = 5;     // gateway: idle keep-alive connections close after this
+  int http_max_connections = 1024;          // gateway: open connections (more are closed at once)
   // gRPC handler threads kept parked when idle. gRPC's sync server runs each call on its own thread and,
   // by default, ends a thread as soon as more than 2 are idle, so under steady concurrent load it creates
   // and destroys a thread per call; keeping up to this many idle ones removes that churn.

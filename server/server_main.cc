@@ -84,8 +84,25 @@ int main(int argc, char** argv) {
                  "host:port of the JSON gateway (\"\": off; TLS as --tls-cert)")
       ->capture_default_str();
   app.add_option("--http-port-file", http_port_file, "write the bound JSON gateway port to this file");
-  app.add_option("--http-threads", o.http_threads, "JSON gateway worker threads (one per open connection)")
+  app.add_option("--http-threads", o.http_threads,
+                 "JSON gateway worker threads: requests handled at once (idle and slow connections hold none)")
       ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  app.add_option("--http-header-timeout-s", o.http_header_timeout_s,
+                 "JSON gateway: a request head (and a TLS handshake) must arrive within this, else 408")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  app.add_option("--http-read-timeout-s", o.http_read_timeout_s,
+                 "JSON gateway: a request body must arrive within this after its head")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  app.add_option("--http-keep-alive-timeout-s", o.http_keep_alive_timeout_s,
+                 "JSON gateway: idle keep-alive connections are closed after this")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  app.add_option("--http-max-connections", o.http_max_connections,
+                 "JSON gateway: most open connections (further ones are closed at once)")
+      ->check(CLI::Range(1, 1 << 20))
       ->capture_default_str();
   app.add_option("--rpc-idle-threads", o.rpc_idle_threads,
                  "gRPC handler threads kept when idle (fewer: threads are created and ended per call under load)")

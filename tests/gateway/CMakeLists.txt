@@ -16,4 +16,5 @@ endforeach()
 
 # In process: the metrics registry, the JSON forms and the HTTP listener.
 sparseplan_test(gateway_unit_test SOURCES metrics_test.cc json_mapping_test.cc http_listener_test.cc
+  hostile_clients_test.cc
   LIBS sparseplan_server_lib gateway_test_support LABELS "server;gateway")

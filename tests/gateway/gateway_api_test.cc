@@ -266,6 +266,16 @@ TEST_F(TransportParityTest, SameCodeAndMessageOnBothTransports) {
   bad_proprio["goal"]["proprio"] = {1.0, 2.0};
   ExpectSame("rank", bad_proprio, kPlanningKey, 400);
   ExpectSame("rank", RankJson(4, 2, "no-such-model"), kPlanningKey, 404);
+  // Echoed input is bounded on both transports (a 10 KB name is cut to 64 bytes and its size).
+  ExpectSame("rank", RankJson(4, 2, std::string(10240, 'm')), kPlanningKey, 404);
+  json huge_proprio = RankJson();
+  huge_proprio["goal"]["proprio"] = {1e38, 0.0, 0.0, 0.0};
+  ExpectSame("rank", huge_proprio, kPlanningKey, 400);
+  json spaced = RankJson();
+  json second = spaced["history"]["observations"][0];
+  second["timestep"] = "7";
+  spaced["history"]["observations"].push_back(second);
+  ExpectSame("rank", spaced, kPlanningKey, 400);
   ExpectSame("rank", RankJson(), "", 401);
   ExpectSame("load", {{"name", "default"}}, kPlanningKey, 403);
 }
