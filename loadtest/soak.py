@@ -3,12 +3,16 @@
 
 Starts the server binary, then runs until --duration seconds have passed:
   - stream churn: Stream calls opened (goal + one observation answered) and cancelled, back to back;
+  - stream bursts: every --burst-every seconds, --burst-streams Stream calls opened at once (each
+    answered its open), then all cancelled;
   - unary load: Rank calls with a few candidates;
   - bad input mixed in: malformed images, unknown 10 KB model names, undecodable protobuf bytes, a
     Stream whose observation goes backwards in time.
-The server's resident memory (VmRSS of /proc/PID/status) is sampled every second. After the warm-up
-(--warmup-fraction of the run), RSS must stay within --max-growth of its value at the end of the
-warm-up; the script prints the samples' summary as JSON and exits 1 when it grew more (or when a
+The server's resident memory (VmRSS of /proc/PID/status) is sampled every second. Steady samples are
+those taken neither during a burst (300 open streams legitimately hold memory) nor within 3 s after one
+(freed memory is returned to the system by the server's once-a-second trim). After the warm-up
+(--warmup-fraction of the run), steady RSS must stay within --max-growth of the last steady sample of
+the warm-up; the script prints the samples' summary as JSON and exits 1 when it grew more (or when a
 well-formed call failed, or a bad one was not refused with INVALID_ARGUMENT / NOT_FOUND).
 
 Stubs are generated at run time from the project's .proto files with the system protoc and
@@ -16,6 +20,7 @@ grpc_python_plugin, as the interop test does.
 
 Usage: soak.py --server BIN --protoc BIN --grpc-python-plugin BIN --proto-dir DIR
                [--duration 1800] [--warmup-fraction 0.25] [--max-growth 0.10] [--out FILE.json]
+               [--burst-every 60] [--burst-streams 300]
                [--server-arg=--flag ...]
 """
 import argparse
@@ -77,6 +82,8 @@ def main():
     ap.add_argument("--warmup-fraction", type=float, default=0.25)
     ap.add_argument("--max-growth", type=float, default=0.10)
     ap.add_argument("--out", default="")
+    ap.add_argument("--burst-every", type=float, default=60)
+    ap.add_argument("--burst-streams", type=int, default=300)
     ap.add_argument("--server-arg", action="append", default=[], help="extra server flag (repeatable)")
     args = ap.parse_args()
     if not (args.duration > 0 and 0 < args.warmup_fraction < 1 and args.max_growth >= 0):
@@ -149,6 +156,27 @@ def main():
             except grpc.RpcError as e:
                 note("rank", e.code(), set())
 
+    def held_open(seed):
+        open_msg = planner_pb2.OpenSession(goal=goal, settings=types_pb2.PlanningSettings(seed=seed))
+        yield planner_pb2.StreamRequest(open=open_msg)
+        time.sleep(3600)
+
+    busy_until = [0.0]  # samples before this monotonic time are not steady
+
+    def bursts():
+        while not stop.wait(args.burst_every):
+            busy_until[0] = float("inf")
+            calls = [stub.Stream(held_open(i), timeout=60) for i in range(args.burst_streams)]
+            for call in calls:
+                try:
+                    next(call)  # opened
+                    note("burst", grpc.StatusCode.OK, {grpc.StatusCode.OK})
+                except grpc.RpcError as e:
+                    note("burst", e.code(), set())
+            for call in calls:
+                call.cancel()
+            busy_until[0] = time.monotonic() + 3.0
+
     raw_rank = channel.unary_unary("/sparseplan.v1.Planner/Rank")
 
     def bad():
@@ -177,7 +205,7 @@ def main():
                 note("bad", e.code(), {invalid, not_found})
             time.sleep(0.01)
 
-    threads = [threading.Thread(target=f, daemon=True) for f in (churn, churn, unary, bad)]
+    threads = [threading.Thread(target=f, daemon=True) for f in (churn, churn, unary, bad, bursts)]
     start = time.monotonic()
     for t in threads:
         t.start()
@@ -187,8 +215,9 @@ def main():
     while time.monotonic() - start < args.duration:
         time.sleep(1.0)
         now = time.monotonic()
-        samples.append((round(now - start, 1), rss_mb(proc.pid)))
-        if reference is None and now >= warmup_end:
+        steady = now >= busy_until[0]
+        samples.append((round(now - start, 1), rss_mb(proc.pid), steady))
+        if steady and now < warmup_end:
             reference = samples[-1][1]
         if proc.poll() is not None:
             problems.append("the server exited")
@@ -197,9 +226,11 @@ def main():
     for t in threads:
         t.join(timeout=40)
     channel.close()
-    after = [rss for (t, rss) in samples if t >= args.duration * args.warmup_fraction]
+    after = [rss for (t, rss, steady) in samples if steady and t >= args.duration * args.warmup_fraction]
     peak = max(after) if after else 0.0
     growth = (peak / reference - 1.0) if reference else 0.0
+    if reference is None or not after:
+        problems.append("no steady sample in the warm-up or after it (lengthen --duration or --burst-every)")
     proc.send_signal(signal.SIGTERM)
     try:
         exit_code = proc.wait(timeout=60)
@@ -210,7 +241,8 @@ def main():
         problems.append("server exit status %d" % exit_code)
     result = dict(duration_s=args.duration, warmup_s=args.duration * args.warmup_fraction,
                   rss_start_mb=samples[0][1] if samples else 0.0, rss_at_warmup_mb=reference,
-                  rss_peak_after_warmup_mb=peak, rss_end_mb=samples[-1][1] if samples else 0.0,
+                  rss_steady_peak_after_warmup_mb=peak, rss_end_mb=samples[-1][1] if samples else 0.0,
+                  rss_peak_mb=max(r for (_, r, _) in samples) if samples else 0.0,
                   growth=round(growth, 4), max_growth=args.max_growth, calls=dict(codes), problems=problems,
                   samples=samples)
     text = json.dumps(result, indent=1)

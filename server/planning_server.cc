@@ -3,6 +3,8 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <malloc.h>
+
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -164,6 +166,9 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
       if (tick % 10 == 0) {
         raw->sessions_->SweepIdle(absl::Now());
         raw->core_->goal_cache().SweepIdle(absl::Now());
+        // Memory freed by bursts (a thousand streams' call buffers) stays in glibc's free lists, and
+        // resident, until trimmed: give it back to the system.
+        malloc_trim(0);
       }
     }
   });

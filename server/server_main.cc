@@ -1,4 +1,5 @@
 // sparseplan-server: the planning server. Flags override the JSON --config file; see --help.
+#include <malloc.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -232,6 +233,10 @@ int main(int argc, char** argv) {
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
   signal(SIGPIPE, SIG_IGN);
+  // glibc gives each thread that allocates its own arena (up to 8 per core); after a burst of a thousand
+  // streams their free memory stays resident, fragmented over many arenas. Four arenas, trimmed every
+  // second by the server's housekeeping, keep RSS flat across bursts (docs/BENCHMARKS.md, soak).
+  mallopt(M_ARENA_MAX, 4);
 
   auto server = sparseplan::server::PlanningServer::Start(o);
   if (!server.ok()) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -121,12 +122,21 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
       io::ModelConfigToJson(config),
       absl::StrFormat(" mode %s steps %d batch %d lr %g warmup %d wd %g dropout %g val %g seed %d bf16 %d cache %s",
                       AttentionModeName(o.mode), o.steps, o.batch, o.lr, o.warmup, o.weight_decay, o.dropout,
-                      o.val_fraction, o.seed, o.bf16, o.cache_path));
+                      o.val_fraction, o.seed, o.bf16, o.cache_path),
+      o.init_bundle.empty() ? "" : absl::StrCat(" init ", o.init_bundle));
   SeedStep(o.seed, -1);
   InitWorldModelHeads(config, P, &store);
   AdamW optimizer(store, {"predictor.", "action_encoder.", "proprio_encoder."}, {.weight_decay = o.weight_decay});
   const std::string checkpoint = o.out_dir + "/checkpoint.safetensors";
   int64_t step = 0;
+  if (!o.init_bundle.empty() && !std::filesystem::exists(checkpoint)) {
+    std::map<std::string, torch::Tensor> init;
+    const std::string weights = o.init_bundle + "/weights.safetensors";
+    if (auto s = ReadTensors(weights, &init); !s.ok()) return s;
+    for (const char* prefix : {"predictor.", "action_encoder.", "proprio_encoder."}) {
+      if (auto s = store.Assign(init, prefix, weights); !s.ok()) return s;
+    }
+  }
   if (auto s = MaybeResume(checkpoint, config_text, &store, &optimizer, &step); !s.ok()) return s;
 
   Progress progress(absl::StrCat("predictor/", AttentionModeName(o.mode)), o.steps, step, o.out_dir + "/train.log");

@@ -46,6 +46,10 @@ struct PredictorTrainOptions {
   int64_t eval_every = 500;   // held-out loss every this many steps
   bool bf16 = true;
   int64_t stop_after = 0;     // > 0: stop (checkpointed) after this many steps of this invocation
+  // A bundle of the same architecture (and encoder) whose predictor, action and proprio encoders start
+  // this run (continued training: a fresh optimizer and learning-rate schedule); "": random init.
+  // Ignored when resuming from this run's own checkpoint.
+  std::string init_bundle;
 };
 
 absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& options);

@@ -116,6 +116,9 @@ int Run(int argc, char** argv) {
   predictor->add_option("--eval-every", pred.eval_every, "steps between held-out losses")->capture_default_str();
   predictor->add_option("--bf16", pred.bf16, "bfloat16 autocast for matrix products")->capture_default_str();
   predictor->add_option("--stop-after", pred.stop_after, "stop after N steps of this run (checkpointed; rerun resumes)");
+  predictor->add_option("--init", pred.init_bundle,
+                        "bundle folder (same architecture and encoder) whose predictor starts this run (continued "
+                        "training with a fresh optimizer and schedule)");
 
   std::string val_cache, val_out;
   std::vector<std::string> val_bundles;
