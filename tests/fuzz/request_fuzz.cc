@@ -1,7 +1,13 @@
-// libFuzzer target for the request handlers: arbitrary bytes parsed as a RankRequest, PlanRequest or
-// StreamRequest (the first byte selects) go through the decode + validate functions
-// (server/request_decoder.h) and PlannerCore::Rank / Plan / Open / Observe on an in-process core with a
-// tiny random model. Any input must give a Status, never a crash, a sanitizer report or a hang.
+// libFuzzer target for the request handlers, on an in-process core with a tiny random model. The first
+// byte selects what the rest is:
+//   0, 1, 2  a RankRequest, PlanRequest or StreamRequest in protobuf bytes, through the decode + validate
+//            functions (server/request_decoder.h) and PlannerCore::Rank / Plan / Open + Observe;
+//   3        a Stream message sequence: chunks of [2-byte little-endian length][StreamRequest bytes] on one
+//            session, as services.cc drives them (an open, then observations, in order);
+//   4, 5     a JSON body as the gateway receives it (server/json_mapping.h ParseJsonBody) for Rank / Plan,
+//            then the handler;
+//   6        an HTTP request head as the gateway's listener sees it (server/http_head.h).
+// Any input must give a Status, never a crash, a sanitizer report or a hang.
 #include <stdlib.h>
 #include <unistd.h>
 
@@ -14,6 +20,8 @@
 
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
+#include "server/http_head.h"
+#include "server/json_mapping.h"
 #include "server/planner_core.h"
 
 namespace sparseplan::server {
@@ -141,7 +149,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
   Harness& h = Get();
   const sparseplan::WorldModel& model = *h.model->model;
-  const DecodeLimits limits{1 << 16, 64, 8, 16};
+  const DecodeLimits limits{1 << 16, 64, 8};
   CallContext call;
   call.client_id = "fuzz";
   call.deadline = absl::Now() + absl::Seconds(30);
@@ -151,7 +159,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   int width = 0, height = 0;
   (void)ReadEncodedImageSize(bytes, &width, &height);
 
-  switch (data[0] % 3) {
+  switch (data[0] % 7) {
     case 0: {
       sparseplan::v1::RankRequest request;
       if (!request.ParseFromArray(body, body_size)) return 0;
@@ -197,6 +205,60 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       auto reply = h.core->Observe(**session, observation, call);
       if (reply.ok() && reply->observation_timestep() != observation.observation().timestep()) abort();
       h.core->Close(**session);
+      break;
+    }
+    case 3: {
+      // The message sequence of one Stream call: the first must open, the rest observe in order; the
+      // handler's first error ends the stream, as in services.cc.
+      std::shared_ptr<Session> session;
+      size_t at = 0;
+      for (int n = 0; n < 8 && at + 2 <= bytes.size(); ++n) {
+        const size_t len = static_cast<uint8_t>(bytes[at]) | (static_cast<size_t>(static_cast<uint8_t>(bytes[at + 1])) << 8);
+        at += 2;
+        sparseplan::v1::StreamRequest request;
+        if (at + len > bytes.size() || !request.ParseFromArray(bytes.data() + at, static_cast<int>(len))) break;
+        at += len;
+        if (session == nullptr) {
+          if (!request.has_open()) break;
+          OpenSession open = request.open();
+          CapCost(open.mutable_settings());
+          sparseplan::v1::SessionOpened opened;
+          auto opened_session = h.core->Open(open, call, &opened);
+          if (!opened_session.ok()) break;
+          session = *opened_session;
+          continue;
+        }
+        if (!request.has_observation()) break;
+        auto reply = h.core->Observe(*session, request.observation(), call);
+        if (!reply.ok()) break;
+        if (reply->observation_timestep() != request.observation().observation().timestep()) abort();
+      }
+      if (session != nullptr) h.core->Close(*session);
+      break;
+    }
+    case 4: {
+      sparseplan::v1::RankRequest request;
+      if (!ParseJsonBody(bytes, &request).ok()) return 0;
+      CapCost(request.mutable_settings());
+      auto response = h.core->Rank(request, call);
+      if (response.ok() && response->ranked_size() != request.candidates().shape(0)) abort();
+      if (response.ok() && !PrintJson(*response).ok()) abort();
+      break;
+    }
+    case 5: {
+      sparseplan::v1::PlanRequest request;
+      if (!ParseJsonBody(bytes, &request).ok()) return 0;
+      CapCost(request.mutable_settings());
+      auto response = h.core->Plan(request, call);
+      if (response.ok() && !PrintJson(*response).ok()) abort();
+      break;
+    }
+    case 6: {
+      const size_t head = RequestHeadLength(bytes);
+      if (head > bytes.size()) abort();
+      const absl::Status st = CheckRequestHead(bytes.substr(0, head == 0 ? bytes.size() : head), 1 << 20);
+      if (!st.ok() && st.message().empty()) abort();  // every refusal says why
+      (void)StatusJson(st);
       break;
     }
   }

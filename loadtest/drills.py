@@ -1,0 +1,184 @@
+#!/usr/bin/python3
+"""Fault drills against the real sparseplan-server, scripted.
+
+  kill   Robots (sparseplan-robot, PointMaze at 20 Hz, each its own session) stream; the server is killed
+         with SIGKILL mid-episode and restarted on the same port a second later. Every robot must
+         reconnect, re-open its session and finish its episode, and its action log must hold each
+         timestep exactly once: no action executed twice, none skipped.
+  drain  Closed-loop Rank load (sparseplan-loadgen) runs; the server gets SIGTERM mid-run. Every call
+         must end OK or UNAVAILABLE (admitted calls answered, new ones refused), never with another code,
+         and the server must exit 0.
+
+Prints one JSON summary and exits 1 when a check fails.
+
+Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4]
+       drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3]
+"""
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(binary, port, work, name, extra=()):
+    port_file = os.path.join(work, name + ".port")
+    if os.path.exists(port_file):
+        os.remove(port_file)
+    log = open(os.path.join(work, name + ".log"), "ab")
+    proc = subprocess.Popen([binary, "--listen", "127.0.0.1:%d" % port, "--port-file", port_file,
+                             "--metrics-listen", "", "--threads", "2", "--quiet"] + list(extra),
+                            stdout=log, stderr=log, stdin=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if os.path.exists(port_file) and open(port_file).read().endswith("\n"):
+            return proc
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    proc.kill()
+    sys.exit("drills: the server did not start on port %d (see %s)" % (port, log.name))
+
+
+def read_action_log(path):
+    """(episode, timestep) -> how many actions were logged for it."""
+    counts = {}
+    with open(path) as f:
+        for line in f:
+            if line.startswith("#") or not line.strip():
+                continue
+            fields = line.split("\t")
+            key = (int(fields[0]), int(fields[1]))
+            counts[key] = counts.get(key, 0) + 1
+    return counts
+
+
+def drill_kill(args, work):
+    port = free_port()
+    server = start_server(args.server, port, work, "server")
+    robots = []
+    for i in range(args.robots):
+        log = os.path.join(work, "actions-%d.tsv" % i)
+        out = open(os.path.join(work, "robot-%d.json" % i), "wb")
+        err = open(os.path.join(work, "robot-%d.log" % i), "wb")
+        proc = subprocess.Popen([args.robot, "--target", "127.0.0.1:%d" % port, "--episodes", "1",
+                                 "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
+                                 "drill-%d" % i, "--action-log", log, "--json", "--quiet",
+                                 "--reconnect-timeout-s", "30"], stdout=out, stderr=err)
+        robots.append((proc, log, out.name, err.name))
+    time.sleep(args.kill_after_s)
+    server.send_signal(signal.SIGKILL)
+    server.wait()
+    killed_at = time.monotonic()
+    time.sleep(1.0)
+    server = start_server(args.server, port, work, "server")
+    restarted_after = time.monotonic() - killed_at
+    problems, per_robot, held = [], [], 0
+    for i, (proc, log, out, err) in enumerate(robots):
+        try:
+            code = proc.wait(timeout=args.steps / 20.0 + 90)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = -9
+        counts = read_action_log(log)
+        missing = [t for t in range(args.steps) if (0, t) not in counts]
+        twice = sorted(t for (e, t), n in counts.items() if n > 1)
+        try:
+            summary = json.load(open(out)).get("summary", {})
+        except ValueError:
+            summary = {}
+        reconnects = summary.get("reconnects", 0)
+        per_robot.append(dict(robot=i, exit=code, actions=sum(counts.values()), missing=len(missing),
+                              twice=len(twice), reconnects=reconnects, underruns=summary.get("underruns"),
+                              reached=summary.get("reached")))
+        held += summary.get("underruns", 0)
+        if code != 0:
+            problems.append("robot %d exited %d (see %s)" % (i, code, err))
+        if missing or twice:
+            problems.append("robot %d: %d timesteps missing, %d executed twice" % (i, len(missing), len(twice)))
+        if reconnects < 1:
+            problems.append("robot %d did not reconnect" % i)
+    server.send_signal(signal.SIGTERM)
+    exit_code = server.wait(timeout=60)
+    if exit_code != 0:
+        problems.append("restarted server exited %d" % exit_code)
+    # Held steps (underruns: the robot holds still while no chunk is queued) are expected while the
+    # server is down; they are logged as actions of their own, so the log still has every timestep once.
+    return dict(drill="kill", robots=per_robot, restarted_after_s=round(restarted_after, 2),
+                held_steps=held, steps=args.robots * args.steps, problems=problems)
+
+
+def drill_drain(args, work):
+    port = free_port()
+    server = start_server(args.server, port, work, "server", ["--drain-grace-s", "10"])
+    out = os.path.join(work, "loadgen.json")
+    load = subprocess.Popen([args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "rank", "--robots", "8",
+                             "--candidates", "16", "--duration-s", str(args.seconds), "--warmup-s", "0",
+                             "--deadline-ms", "20000", "--json"], stdout=open(out, "wb"),
+                            stderr=open(os.path.join(work, "loadgen.log"), "wb"))
+    time.sleep(args.term_after_s)
+    t0 = time.monotonic()
+    server.send_signal(signal.SIGTERM)
+    try:
+        exit_code = server.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        server.kill()
+        exit_code = -9
+    drain_s = time.monotonic() - t0
+    load.wait(timeout=args.seconds + 60)
+    problems = []
+    try:
+        result = json.load(open(out))
+    except ValueError:
+        result = {}
+        problems.append("the load generator wrote no result")
+    codes = result.get("codes", {})
+    # gRPC codes: 0 OK, 14 UNAVAILABLE.
+    others = {c: n for c, n in codes.items() if c not in ("0", "14")}
+    if others:
+        problems.append("calls ended with codes other than OK / UNAVAILABLE: %s" % others)
+    if codes.get("0", 0) == 0:
+        problems.append("no call succeeded before the drain")
+    if exit_code != 0:
+        problems.append("server exited %d after SIGTERM" % exit_code)
+    return dict(drill="drain", codes=codes, server_exit=exit_code, drain_s=round(drain_s, 2), problems=problems)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("drill", choices=["kill", "drain"])
+    ap.add_argument("--server", required=True)
+    ap.add_argument("--robot")
+    ap.add_argument("--loadgen")
+    ap.add_argument("--robots", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--kill-after-s", type=float, default=4)
+    ap.add_argument("--seconds", type=float, default=8)
+    ap.add_argument("--term-after-s", type=float, default=3)
+    args = ap.parse_args()
+    work = tempfile.mkdtemp(prefix="sparseplan-drill-")
+    if args.drill == "kill":
+        if not args.robot:
+            sys.exit("drills kill: --robot is required")
+        result = drill_kill(args, work)
+    else:
+        if not args.loadgen:
+            sys.exit("drills drain: --loadgen is required")
+        result = drill_drain(args, work)
+    result["work"] = work
+    print(json.dumps(result))
+    return 1 if result["problems"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
