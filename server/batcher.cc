@@ -111,6 +111,27 @@ double Batcher::queued_seconds() const {
   return queued_seconds_;
 }
 
+double Batcher::PredictedCompletionSeconds(const std::string& client_id, double own_seconds) const {
+  absl::MutexLock lock(&mu_);
+  const absl::Time now = absl::Now();
+  double total = own_seconds;
+  for (const auto& [client, c] : by_client_) {
+    double queued = 0;
+    const JobState* gone = nullptr;  // chunks of a job whose caller has gone are dropped, not run
+    for (const Queued& q : c.queue) {
+      const JobState* s = q.state.get();
+      if (s == gone) continue;
+      if (now >= s->job.deadline || (s->job.cancelled && s->job.cancelled())) {
+        gone = s;
+        continue;
+      }
+      queued += q.predicted_seconds;
+    }
+    total += client == client_id ? queued : std::min(queued, own_seconds);
+  }
+  return total;
+}
+
 Batcher::Counters Batcher::counters() const {
   absl::MutexLock lock(&mu_);
   return counters_;

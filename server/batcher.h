@@ -102,6 +102,11 @@ class Batcher {
   int queued_jobs() const;
   // Predicted engine seconds of the queued work (from each model's cost model).
   double queued_seconds() const;
+  // Predicted seconds before a new job of `own_seconds` from `client_id` completes, queueing included:
+  // under fair queueing every other client gets about as much engine time as the job needs before it
+  // is done (or what it has queued, if less), so wait = sum over other clients of min(queued, own),
+  // plus the client's own queued work, plus own_seconds.
+  double PredictedCompletionSeconds(const std::string& client_id, double own_seconds) const;
   const BatcherOptions& options() const { return options_; }
 
   // Lifetime counters for metrics.

@@ -11,6 +11,7 @@
 #include "core/model/embedders.h"
 #include "core/ops/rng.h"
 #include "core/plan/ranking.h"
+#include "server/status_mapping.h"
 
 namespace sparseplan::server {
 namespace {
@@ -91,13 +92,10 @@ absl::Status CheckFinite(const std::vector<float>& costs, const char* what) {
   return absl::OkStatus();
 }
 
-// The per-request work limit (PlannerCoreOptions::max_request_seconds): `jobs` engine jobs (CEM
-// iterations, or 1 for a ranking pass) of K candidates over H steps at S of T tokens.
-absl::Status CheckWork(const HostedModel& hosted, int K, int H, int jobs, int S, int T, int history_frames,
-                       double limit_seconds) {
-  if (limit_seconds <= 0) return absl::OkStatus();
-  const double seconds = jobs * hosted.cost->PredictSeconds({K, H, S, history_frames});
-  if (seconds <= limit_seconds) return absl::OkStatus();
+// The per-request work limit (PlannerCoreOptions::max_request_seconds): `seconds` predicted for `jobs`
+// engine jobs (CEM iterations, or 1 for a ranking pass) of K candidates over H steps at S of T tokens.
+absl::Status CheckWork(double seconds, int K, int H, int jobs, int S, int T, double limit_seconds) {
+  if (limit_seconds <= 0 || seconds <= limit_seconds) return absl::OkStatus();
   return absl::ResourceExhaustedError(absl::StrFormat(
       "settings: the imagination asked for (%d candidates x horizon %d x %d %s, %d of %d tokens) is predicted "
       "to take %.1f s, over this server's per-request work limit of %.1f s (--max-request-seconds); use "
@@ -206,14 +204,16 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     const bool full = settings.selector == SelectorKind::kFull;
     const int jobs = candidates ? 1 : cem.iterations;
     const int k = candidates ? K : cem.samples, h = candidates ? H : cem.horizon;
-    const double queue = batcher_.queued_seconds();
+    // Predicted time to completion: this request's jobs plus the queue's share ahead of them.
     auto seconds = [&](float d, int n) {
-      return queue + n * hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
+      const double own = n * hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
+      return batcher_.PredictedCompletionSeconds(call.client_id, own);
     };
     const double budget = settings.latency_budget_ms * 1e-3;
     // CEM iterations that fit at drop ratio d, from its per-iteration time (unclamped).
     auto iterations_at = [&](float d) {
-      const double per = seconds(d, 1) - queue;
+      const double per = hosted->cost->PredictSeconds({k, h, KeptCount(T, d), context.history_frames});
+      const double queue = seconds(d, jobs) - jobs * per;
       return per > 0 ? static_cast<int>((budget - queue) / per) : jobs;
     };
     bool fits = false;
@@ -243,11 +243,32 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     if (!subset.ok()) return subset.status();
     im.subset = std::move(*subset);
   }
-  if (absl::Status st = CheckWork(*hosted, candidates ? K : cem.samples, candidates ? H : cem.horizon,
-                                  candidates ? 1 : cem.iterations, static_cast<int>(im.subset.size()), T,
-                                  context.history_frames, options_.max_request_seconds);
-      !st.ok()) {
-    return st;
+  {
+    const int k = candidates ? K : cem.samples, h = candidates ? H : cem.horizon, jobs = candidates ? 1 : cem.iterations;
+    const int S = static_cast<int>(im.subset.size());
+    const double own = jobs * hosted->cost->PredictSeconds({k, h, S, context.history_frames});
+    if (absl::Status st = CheckWork(own, k, h, jobs, S, T, options_.max_request_seconds); !st.ok()) return st;
+    // Overload: a request that would complete only after its deadline is refused now, with a retry
+    // hint, rather than queued to expire after the work of others has made it late.
+    if (call.deadline != absl::InfiniteFuture()) {
+      const double done = batcher_.PredictedCompletionSeconds(call.client_id, own);
+      const double left = absl::ToDoubleSeconds(call.deadline - absl::Now());
+      if (own > left) {
+        // Not an overload: alone on the server it would still be late, and a retry would be too.
+        return absl::DeadlineExceededError(absl::StrFormat(
+            "deadline: the imagination asked for is predicted to take %.0f ms, more than the %.0f ms left; "
+            "nothing was run",
+            own * 1e3, std::max(0.0, left) * 1e3));
+      }
+      if (done > left) {
+        absl::Status st = absl::ResourceExhaustedError(absl::StrFormat(
+            "planner overloaded: this request would complete in about %.0f ms (%.0f ms of it queued behind "
+            "others), after its deadline in %.0f ms; retry later or with a later deadline",
+            done * 1e3, (done - own) * 1e3, std::max(0.0, left) * 1e3));
+        SetRetryAfterMs(st, std::clamp<int64_t>(static_cast<int64_t>((done - own) * 1e3), 10, 10000));
+        return st;
+      }
+    }
   }
   context.subset = im.subset.indices;
   context.alpha = settings.alpha;

@@ -7,6 +7,7 @@
 // after it would wait for that iteration (its 10 s deadline would pass).
 #include <chrono>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -54,7 +55,7 @@ class BoundedWorkTest : public ::testing::Test {
   std::unique_ptr<v1::Planner::Stub> stub_;
 };
 
-TEST_F(BoundedWorkTest, AnExpiredRequestStopsWithinAChunk) {
+TEST_F(BoundedWorkTest, ARequestThatCannotMeetItsDeadlineIsRefusedBeforeItRuns) {
   StartServer({"--max-request-seconds", "0"});
   grpc::ClientContext context;
   SetTimeout(context, 400);
@@ -62,14 +63,59 @@ TEST_F(BoundedWorkTest, AnExpiredRequestStopsWithinAChunk) {
   const auto t0 = Clock::now();
   const grpc::Status st = stub_->Plan(&context, HeavyPlan(), &response);
   EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
-  EXPECT_LT(Clock::now() - t0, std::chrono::seconds(5));
+  EXPECT_NE(st.error_message().find("nothing was run"), std::string::npos) << st.error_message();
+  EXPECT_LT(Clock::now() - t0, std::chrono::seconds(2));
   ExpectLightRankServedPromptly();
+}
+
+TEST_F(BoundedWorkTest, OverloadIsRefusedWithARetryHintWhenTheQueueWouldMakeARequestLate) {
+  StartServer({"--max-request-seconds", "0"});
+  v1::PlanRequest medium = MakePlanRequest(256, 4, 5);
+  medium.mutable_settings()->set_drop_ratio(0.5f);
+  // Alone: how long it takes.
+  v1::PlanResponse response;
+  {
+    grpc::ClientContext context;
+    SetTimeout(context, 60000);
+    ASSERT_TRUE(stub_->Plan(&context, medium, &response).ok());
+  }
+  const double alone_ms = response.timings().total_ms();
+  // Four heavy clients (four connections: four peers) keep the engine busy. Under fair queueing the
+  // medium request would get a fifth of the engine: about 5x its time alone, past a deadline of 2.5x.
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<std::thread> heavy;
+  std::vector<std::shared_ptr<grpc::Channel>> channels;
+  for (int i = 0; i < 4; ++i) {
+    contexts.push_back(std::make_unique<grpc::ClientContext>());  // no deadline: predicted far beyond any
+    channels.push_back(grpc::CreateCustomChannel(server_->address(), grpc::InsecureChannelCredentials(),
+                                                 [i] {
+                                                   grpc::ChannelArguments args;
+                                                   args.SetInt("sparseplan.test.channel", i);  // no sharing
+                                                   return args;
+                                                 }()));
+    heavy.emplace_back([&, i, channel = channels.back()] {
+      v1::PlanResponse r;
+      v1::Planner::NewStub(channel)->Plan(contexts[i].get(), HeavyPlan(), &r);
+    });
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  grpc::ClientContext context;
+  SetTimeout(context, static_cast<int64_t>(2.5 * alone_ms) + 20);
+  const auto t0 = Clock::now();
+  const grpc::Status st = stub_->Plan(&context, medium, &response);
+  const double answered_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  for (auto& c : contexts) c->TryCancel();
+  for (auto& t : heavy) t.join();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message() << " (alone "
+                                                                     << alone_ms << " ms)";
+  EXPECT_NE(st.error_message().find("planner overloaded"), std::string::npos) << st.error_message();
+  EXPECT_NE(Trailer(context, "grpc-retry-pushback-ms"), "");
+  EXPECT_LT(answered_ms, alone_ms) << "refused only after waiting";
 }
 
 TEST_F(BoundedWorkTest, ACancelledRequestStopsWithinAChunk) {
   StartServer({"--max-request-seconds", "0"});
-  grpc::ClientContext context;
-  SetTimeout(context, 600000);
+  grpc::ClientContext context;  // no deadline (any would be refused: the search is predicted at minutes)
   v1::PlanResponse response;
   std::thread canceller([&context] {
     std::this_thread::sleep_for(std::chrono::milliseconds(400));
