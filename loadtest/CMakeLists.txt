@@ -1,8 +1,9 @@
 # loadtest/: load generator for the planning server (closed-loop robots or open-loop Poisson arrivals).
 find_package(CLI11 CONFIG REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 add_executable(sparseplan-loadgen loadgen_main.cc)
 target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_proto gRPC::grpc++ CLI11::CLI11 nlohmann_json::nlohmann_json
-  absl::synchronization absl::time)
+  absl::synchronization absl::time absl::str_format opencv_core opencv_imgproc opencv_imgcodecs)
 target_include_directories(sparseplan-loadgen PRIVATE ${PROJECT_SOURCE_DIR})
 
 # In-process: engine time per job vs jobs per RunRollouts call (the ceiling of batching's gain).

@@ -5,6 +5,10 @@
          with SIGKILL mid-episode and restarted on the same port a second later. Every robot must
          reconnect, re-open its session and finish its episode, and its action log must hold each
          timestep exactly once: no action executed twice, none skipped.
+  overload  The knee (closed-loop Rank throughput with 8 robots) is measured, then open-loop Rank arrivals at
+         twice that rate with a deadline: admitted calls must finish within it (p99), the others be refused
+         at once with RESOURCE_EXHAUSTED (a few DEADLINE_EXCEEDED from mispredictions are tolerated, at most 5%
+         of calls), and no other code appear.
   drain  Closed-loop Rank load (sparseplan-loadgen) runs; the server gets SIGTERM mid-run. Every call
          must end OK or UNAVAILABLE (admitted calls answered, new ones refused), never with another code,
          and the server must exit 0.
@@ -13,6 +17,7 @@ Prints one JSON summary and exits 1 when a check fails.
 
 Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4]
        drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3]
+       drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
 """
 import argparse
 import json
@@ -154,9 +159,40 @@ def drill_drain(args, work):
     return dict(drill="drain", codes=codes, server_exit=exit_code, drain_s=round(drain_s, 2), problems=problems)
 
 
+def drill_overload(args, work):
+    port = free_port()
+    server = start_server(args.server, port, work, "server")
+    common = [args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "rank", "--candidates",
+              str(args.candidates), "--json"]
+    # The knee: what 8 closed-loop robots get through with no deadline pressure.
+    knee = json.loads(subprocess.run(common + ["--robots", "8", "--duration-s", str(args.seconds), "--warmup-s", "1"],
+                                     capture_output=True, text=True, timeout=args.seconds + 60).stdout)
+    capacity = knee["throughput_rps"]
+    over = json.loads(subprocess.run(common + ["--deadline-ms", str(args.deadline_ms), "--robots", "128", "--rate",
+                                               str(2 * capacity), "--duration-s", str(args.seconds), "--warmup-s", "1"],
+                                     capture_output=True, text=True, timeout=args.seconds + 120).stdout)
+    server.send_signal(signal.SIGTERM)
+    server.wait(timeout=60)
+    codes = over.get("codes", {})
+    total = sum(codes.values())
+    problems = []
+    # gRPC codes: 0 OK, 4 DEADLINE_EXCEEDED, 8 RESOURCE_EXHAUSTED.
+    others = {c: n for c, n in codes.items() if c not in ("0", "4", "8")}
+    if others:
+        problems.append("codes other than OK / RESOURCE_EXHAUSTED / DEADLINE_EXCEEDED: %s" % others)
+    if codes.get("4", 0) > 0.05 * total:
+        problems.append("%d of %d calls expired instead of being refused" % (codes.get("4", 0), total))
+    if over["ok"] == 0 or over["latency_ms"]["p99"] > args.deadline_ms:
+        problems.append("admitted calls' p99 %.1f ms is over the %d ms deadline" % (over["latency_ms"]["p99"],
+                                                                                  args.deadline_ms))
+    return dict(drill="overload", knee_rps=capacity, knee_p99_ms=knee["latency_ms"]["p99"],
+                offered_rps=2 * capacity, ok_rps=over["throughput_rps"], ok_p50_ms=over["latency_ms"]["p50"],
+                ok_p99_ms=over["latency_ms"]["p99"], deadline_ms=args.deadline_ms, codes=codes, problems=problems)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("drill", choices=["kill", "drain"])
+    ap.add_argument("drill", choices=["kill", "drain", "overload"])
     ap.add_argument("--server", required=True)
     ap.add_argument("--robot")
     ap.add_argument("--loadgen")
@@ -165,6 +201,8 @@ def main():
     ap.add_argument("--kill-after-s", type=float, default=4)
     ap.add_argument("--seconds", type=float, default=8)
     ap.add_argument("--term-after-s", type=float, default=3)
+    ap.add_argument("--deadline-ms", type=int, default=250)
+    ap.add_argument("--candidates", type=int, default=64)
     args = ap.parse_args()
     work = tempfile.mkdtemp(prefix="sparseplan-drill-")
     if args.drill == "kill":
@@ -173,8 +211,8 @@ def main():
         result = drill_kill(args, work)
     else:
         if not args.loadgen:
-            sys.exit("drills drain: --loadgen is required")
-        result = drill_drain(args, work)
+            sys.exit("drills %s: --loadgen is required" % args.drill)
+        result = drill_drain(args, work) if args.drill == "drain" else drill_overload(args, work)
     result["work"] = work
     print(json.dumps(result))
     return 1 if result["problems"] else 0

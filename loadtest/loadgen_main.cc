@@ -30,7 +30,11 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "CLI/CLI.hpp"
+#include "absl/strings/str_format.h"
 #include "absl/synchronization/mutex.h"
 #include "nlohmann/json.hpp"
 #include "sparseplan/v1/models.grpc.pb.h"
@@ -248,76 +252,8 @@ int OneRequest(v1::Planner::Stub& stub, const Flags& f, const ModelShape& m, int
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  // Debian builds Abseil without NDEBUG, which turns on Mutex deadlock detection: every Lock then
-  // updates a process-wide lock graph under a global mutex (measured: ~5% of the gRPC threads' time
-  // under load). Tests keep it on; the binaries turn it off.
-  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
-  Flags f;
-  CLI::App app{"sparseplan-loadgen: many simulated robots against a planning server"};
-  app.add_option("--target", f.target, "server host:port");
-  app.add_option("--mode", f.mode,
-                 "rank (K given candidates), plan (server-side CEM) or stream (one Planner.Stream session per "
-                 "robot ranking K candidates per observation; closed loop only)")
-      ->check(CLI::IsMember({"rank", "plan", "stream"}));
-  app.add_option("--robots", f.robots, "concurrent robots (closed loop) or client threads (open loop)")->check(CLI::Range(1, 4096));
-  app.add_option("--duration-s", f.duration_s, "measured seconds")->check(CLI::Range(0.1, 86400.0));
-  app.add_option("--warmup-s", f.warmup_s, "unmeasured seconds first")->check(CLI::Range(0.0, 3600.0));
-  app.add_option("--rate", f.rate, "open loop: Poisson arrivals per second over all robots (0: closed loop)")->check(CLI::Range(0.0, 1e6));
-  app.add_option("--candidates", f.candidates, "K candidates per Rank")->check(CLI::Range(1, 4096));
-  app.add_option("--horizon", f.horizon, "H planned steps")->check(CLI::Range(1, 64));
-  app.add_option("--drop-ratio", f.drop_ratio, "token drop ratio")->check(CLI::Range(0.0, 0.99));
-  app.add_option("--cem-samples", f.cem_samples, "CEM samples (plan mode)");
-  app.add_option("--cem-topk", f.cem_topk, "CEM elites (plan mode)");
-  app.add_option("--cem-iterations", f.cem_iterations, "CEM iterations (plan mode)");
-  app.add_option("--deadline-ms", f.deadline_ms, "per-request deadline");
-  app.add_option("--model", f.model, "model name (default: the server's default)");
-  app.add_option("--api-key", f.api_key, "x-api-key to send");
-  app.add_option("--tls-ca", f.tls_ca, "PEM CA: connect with TLS");
-  app.add_option("--seed", f.seed, "seed for candidates and planning");
-  app.add_flag("--json", f.json, "print one JSON object");
-  app.add_flag("--no-session-id", f.no_session_id,
-               "send no session_id (the server then re-encodes every robot's goal on every request)");
-  CLI11_PARSE(app, argc, argv);
-  if (f.mode == "stream" && f.rate > 0) {
-    std::cerr << "sparseplan-loadgen: --rate: stream mode is closed loop only (each robot waits for its answer)\n";
-    return 2;
-  }
-
-  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
-  if (!f.tls_ca.empty()) {
-    std::ifstream in(f.tls_ca);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    grpc::SslCredentialsOptions o;
-    o.pem_root_certs = ss.str();
-    creds = grpc::SslCredentials(o);
-  }
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(64 << 20);
-  auto channel = grpc::CreateCustomChannel(f.target, creds, args);
-  if (!channel->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(10))) {
-    std::cerr << "sparseplan-loadgen: cannot connect to " << f.target << "\n";
-    return 1;
-  }
-  ModelShape shape;
-  {
-    auto models = v1::Models::NewStub(channel);
-    grpc::ClientContext ctx;
-    if (!f.api_key.empty()) ctx.AddMetadata("x-api-key", f.api_key);
-    v1::DescribeModelRequest req;
-    req.mutable_model()->set_name(f.model.empty() ? "default" : f.model);
-    v1::ModelDescription d;
-    grpc::Status st = models->Describe(&ctx, req, &d);
-    if (!st.ok()) {
-      std::cerr << "sparseplan-loadgen: Models.Describe: " << st.error_message() << "\n";
-      return 1;
-    }
-    shape = {d.image_size(), d.frameskip(), d.action_dim(), d.proprio_dim(),
-             std::vector<float>(d.action_low().begin(), d.action_low().end()),
-             std::vector<float>(d.action_high().begin(), d.action_high().end())};
-  }
-
+// One measured run at f.rate (0: closed loop) with f.robots robots: the summary JSON.
+nlohmann::json RunLoad(const Flags& f, const std::shared_ptr<grpc::Channel>& channel, const ModelShape& shape) {
   Results results;
   const auto start = Clock::now();
   const auto measure_from = start + std::chrono::microseconds(static_cast<int64_t>(f.warmup_s * 1e6));
@@ -395,7 +331,7 @@ int main(int argc, char** argv) {
       batched.push_back(static_cast<double>(s.batched_with));
     }
   }
-  nlohmann::json out = {{"target", f.target},
+  return nlohmann::json{{"target", f.target},
                         {"mode", f.mode},
                         {"robots", f.robots},
                         {"open_loop_rate", f.rate},
@@ -420,17 +356,186 @@ int main(int argc, char** argv) {
                         {"batched_with_p50", Percentile(batched, 50)},
                         {"session_ids", !f.no_session_id},
                         {"codes", by_code}};
+}
+
+// Open-loop runs at each rate of `rates`, one after another: a JSON array on stdout and, with `plot`, a PNG
+// of p50 / p99 latency (log scale) and the refused share against the offered load.
+int Sweep(Flags f, const std::shared_ptr<grpc::Channel>& channel, const ModelShape& shape,
+          const std::vector<double>& rates, const std::string& plot) {
+  nlohmann::json runs = nlohmann::json::array();
+  for (double rate : rates) {
+    f.rate = rate;
+    runs.push_back(RunLoad(f, channel, shape));
+    const auto& r = runs.back();
+    std::fprintf(stderr, "rate %.2f/s: %.2f ok/s, p50 %.1f ms, p99 %.1f ms, %d of %d not OK\n", rate,
+                 r["throughput_rps"].get<double>(), r["latency_ms"]["p50"].get<double>(),
+                 r["latency_ms"]["p99"].get<double>(), r["requests"].get<int>() - r["ok"].get<int>(),
+                 r["requests"].get<int>());
+  }
+  std::cout << runs.dump(2) << "\n";
+  if (plot.empty()) return 0;
+  // Axes: offered load (x, linear), latency ms (left, log10), refused share (dashed, 0..1 over the height).
+  const int W = 720, H = 420, left = 70, right = 20, top = 30, bottom = 50;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  double max_rate = 0, lo = 1e9, hi = 0;
+  for (const auto& r : runs) {
+    max_rate = std::max(max_rate, r["open_loop_rate"].get<double>());
+    for (const char* q : {"p50", "p99"}) {
+      const double v = r["latency_ms"][q].get<double>();
+      if (v > 0) lo = std::min(lo, v), hi = std::max(hi, v);
+    }
+  }
+  if (hi <= 0) lo = 1, hi = 10;
+  const double llo = std::floor(std::log10(lo)), lhi = std::max(llo + 1, std::ceil(std::log10(hi)));
+  auto X = [&](double rate) { return left + static_cast<int>((W - left - right) * rate / std::max(max_rate, 1e-9)); };
+  auto Y = [&](double ms) {
+    return top + static_cast<int>((H - top - bottom) * (1.0 - (std::log10(std::max(ms, 1e-3)) - llo) / (lhi - llo)));
+  };
+  auto Yshare = [&](double share) { return top + static_cast<int>((H - top - bottom) * (1.0 - share)); };
+  cv::rectangle(img, {left, top}, {W - right, H - bottom}, cv::Scalar(0, 0, 0), 1);
+  for (double e = llo; e <= lhi; e += 1) {
+    cv::line(img, {left, Y(std::pow(10, e))}, {W - right, Y(std::pow(10, e))}, cv::Scalar(220, 220, 220), 1);
+    cv::putText(img, absl::StrFormat("%g ms", std::pow(10, e)), {5, Y(std::pow(10, e)) + 4}, cv::FONT_HERSHEY_SIMPLEX,
+                0.4, cv::Scalar(0, 0, 0), 1);
+  }
+  cv::putText(img, absl::StrFormat("offered load (requests/s, 0..%.1f)", max_rate), {left + 150, H - 15},
+              cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
+  cv::putText(img, absl::StrFormat("%s latency: p50 (blue), p99 (red); not OK share (gray, dashed)", f.mode),
+              {left, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+  struct Series {
+    const char* key;
+    cv::Scalar color;
+  };
+  for (const Series& s : {Series{"p50", cv::Scalar(200, 80, 0)}, Series{"p99", cv::Scalar(0, 0, 200)}}) {
+    cv::Point prev(-1, -1);
+    for (const auto& r : runs) {
+      const cv::Point p(X(r["open_loop_rate"].get<double>()), Y(r["latency_ms"][s.key].get<double>()));
+      cv::circle(img, p, 3, s.color, cv::FILLED);
+      if (prev.x >= 0) cv::line(img, prev, p, s.color, 2);
+      prev = p;
+    }
+  }
+  cv::Point prev(-1, -1);
+  for (const auto& r : runs) {
+    const int n = r["requests"].get<int>();
+    const double share = n > 0 ? 1.0 - static_cast<double>(r["ok"].get<int>()) / n : 0.0;
+    const cv::Point p(X(r["open_loop_rate"].get<double>()), Yshare(share));
+    if (prev.x >= 0) {
+      for (int k = 0; k < 10; k += 2) {
+        cv::line(img, prev + (p - prev) * k / 10, prev + (p - prev) * (k + 1) / 10, cv::Scalar(120, 120, 120), 1);
+      }
+    }
+    prev = p;
+  }
+  if (!cv::imwrite(plot, img)) {
+    std::cerr << "sparseplan-loadgen: --plot: cannot write " << plot << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+int main(int argc, char** argv) {
+  // Debian builds Abseil without NDEBUG, which turns on Mutex deadlock detection: every Lock then
+  // updates a process-wide lock graph under a global mutex (measured: ~5% of the gRPC threads' time
+  // under load). Tests keep it on; the binaries turn it off.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
+  Flags f;
+  CLI::App app{"sparseplan-loadgen: many simulated robots against a planning server"};
+  app.add_option("--target", f.target, "server host:port");
+  app.add_option("--mode", f.mode,
+                 "rank (K given candidates), plan (server-side CEM) or stream (one Planner.Stream session per "
+                 "robot ranking K candidates per observation; closed loop only)")
+      ->check(CLI::IsMember({"rank", "plan", "stream"}));
+  app.add_option("--robots", f.robots, "concurrent robots (closed loop) or client threads (open loop)")->check(CLI::Range(1, 4096));
+  app.add_option("--duration-s", f.duration_s, "measured seconds")->check(CLI::Range(0.1, 86400.0));
+  app.add_option("--warmup-s", f.warmup_s, "unmeasured seconds first")->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--rate", f.rate, "open loop: Poisson arrivals per second over all robots (0: closed loop)")->check(CLI::Range(0.0, 1e6));
+  app.add_option("--candidates", f.candidates, "K candidates per Rank")->check(CLI::Range(1, 4096));
+  app.add_option("--horizon", f.horizon, "H planned steps")->check(CLI::Range(1, 64));
+  app.add_option("--drop-ratio", f.drop_ratio, "token drop ratio")->check(CLI::Range(0.0, 0.99));
+  app.add_option("--cem-samples", f.cem_samples, "CEM samples (plan mode)");
+  app.add_option("--cem-topk", f.cem_topk, "CEM elites (plan mode)");
+  app.add_option("--cem-iterations", f.cem_iterations, "CEM iterations (plan mode)");
+  app.add_option("--deadline-ms", f.deadline_ms, "per-request deadline");
+  app.add_option("--model", f.model, "model name (default: the server's default)");
+  app.add_option("--api-key", f.api_key, "x-api-key to send");
+  app.add_option("--tls-ca", f.tls_ca, "PEM CA: connect with TLS");
+  app.add_option("--seed", f.seed, "seed for candidates and planning");
+  app.add_flag("--json", f.json, "print one JSON object");
+  app.add_flag("--no-session-id", f.no_session_id,
+               "send no session_id (the server then re-encodes every robot's goal on every request)");
+  std::vector<double> sweep;
+  std::string plot;
+  app.add_option("--sweep-rates", sweep,
+                 "open-loop runs at each of these rates (requests/s), one after another: a JSON array of "
+                 "summaries on stdout")
+      ->delimiter(',')
+      ->check(CLI::PositiveNumber);
+  app.add_option("--plot", plot, "with --sweep-rates: write latency (p50, p99) and refusals vs offered load as PNG");
+  CLI11_PARSE(app, argc, argv);
+  if (!plot.empty() && sweep.empty()) {
+    std::cerr << "sparseplan-loadgen: --plot needs --sweep-rates\n";
+    return 2;
+  }
+  if (!sweep.empty() && f.mode == "stream") {
+    std::cerr << "sparseplan-loadgen: --sweep-rates: stream mode is closed loop only\n";
+    return 2;
+  }
+  if (f.mode == "stream" && f.rate > 0) {
+    std::cerr << "sparseplan-loadgen: --rate: stream mode is closed loop only (each robot waits for its answer)\n";
+    return 2;
+  }
+
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (!f.tls_ca.empty()) {
+    std::ifstream in(f.tls_ca);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    grpc::SslCredentialsOptions o;
+    o.pem_root_certs = ss.str();
+    creds = grpc::SslCredentials(o);
+  }
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(64 << 20);
+  auto channel = grpc::CreateCustomChannel(f.target, creds, args);
+  if (!channel->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(10))) {
+    std::cerr << "sparseplan-loadgen: cannot connect to " << f.target << "\n";
+    return 1;
+  }
+  ModelShape shape;
+  {
+    auto models = v1::Models::NewStub(channel);
+    grpc::ClientContext ctx;
+    if (!f.api_key.empty()) ctx.AddMetadata("x-api-key", f.api_key);
+    v1::DescribeModelRequest req;
+    req.mutable_model()->set_name(f.model.empty() ? "default" : f.model);
+    v1::ModelDescription d;
+    grpc::Status st = models->Describe(&ctx, req, &d);
+    if (!st.ok()) {
+      std::cerr << "sparseplan-loadgen: Models.Describe: " << st.error_message() << "\n";
+      return 1;
+    }
+    shape = {d.image_size(), d.frameskip(), d.action_dim(), d.proprio_dim(),
+             std::vector<float>(d.action_low().begin(), d.action_low().end()),
+             std::vector<float>(d.action_high().begin(), d.action_high().end())};
+  }
+
+  if (!sweep.empty()) return Sweep(f, channel, shape, sweep, plot);
+  const nlohmann::json out = RunLoad(f, channel, shape);
+  const std::map<std::string, int> by_code = out["codes"].get<std::map<std::string, int>>();
   if (f.json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::printf("%s x%d robots (%s): %zu ok of %zu in %.1f s = %.2f req/s; latency ms p50 %.1f p90 %.1f p99 %.1f "
+    const auto& l = out["latency_ms"];
+    const auto& m = out["server_ms_p50"];
+    std::printf("%s x%d robots (%s): %d ok of %d in %.1f s = %.2f req/s; latency ms p50 %.1f p90 %.1f p99 %.1f "
                 "p99.9 %.1f; server p50 ms: decode %.2f encode %.2f queue %.2f imagine %.2f total %.2f; "
                 "batched with p50 %.0f\n",
-                f.mode.c_str(), f.robots, f.rate > 0 ? "open loop" : "closed loop", ok_latency.size(),
-                results.samples.size(), wall, ok_latency.size() / std::max(wall, 1e-9), Percentile(ok_latency, 50),
-                Percentile(ok_latency, 90), Percentile(ok_latency, 99), Percentile(ok_latency, 99.9),
-                Percentile(decode_ms, 50), Percentile(encode_ms, 50), Percentile(queue_ms, 50),
-                Percentile(imagine_ms, 50), Percentile(total_ms, 50), Percentile(batched, 50));
+                f.mode.c_str(), f.robots, f.rate > 0 ? "open loop" : "closed loop", out["ok"].get<int>(),
+                out["requests"].get<int>(), out["seconds"].get<double>(), out["throughput_rps"].get<double>(),
+                l["p50"].get<double>(), l["p90"].get<double>(), l["p99"].get<double>(), l["p999"].get<double>(),
+                m["decode"].get<double>(), m["encode"].get<double>(), m["queue"].get<double>(),
+                m["imagine"].get<double>(), m["total"].get<double>(), out["batched_with_p50"].get<double>());
     for (const auto& [code, n] : by_code) std::printf("  code %s: %d\n", code.c_str(), n);
   }
   return 0;

@@ -114,7 +114,7 @@ double Batcher::queued_seconds() const {
 double Batcher::PredictedCompletionSeconds(const std::string& client_id, double own_seconds) const {
   absl::MutexLock lock(&mu_);
   const absl::Time now = absl::Now();
-  double total = own_seconds;
+  double total = own_seconds + std::max(0.0, absl::ToDoubleSeconds(in_flight_end_ - now));
   for (const auto& [client, c] : by_client_) {
     double queued = 0;
     const JobState* gone = nullptr;  // chunks of a job whose caller has gone are dropped, not run
@@ -281,6 +281,12 @@ void Batcher::Loop() {
       rows += q.rows;
     }
     const WorldModel& model = *live.front().state->job.model->model;
+    {
+      double predicted = 0;
+      for (const Queued& q : live) predicted += q.predicted_seconds;
+      absl::MutexLock lock(&mu_);
+      in_flight_end_ = absl::Now() + absl::Seconds(predicted);
+    }
     RolloutStats stats;
     const auto t0 = std::chrono::steady_clock::now();
     // RunRollouts decides how the batch's candidates share the pool (side by side, or operators split).
@@ -303,6 +309,7 @@ void Batcher::Loop() {
     }
     {
       absl::MutexLock lock(&mu_);
+      in_flight_end_ = absl::InfinitePast();
       ++counters_.engine_calls;
       counters_.chunks_run += static_cast<int64_t>(live.size());
       counters_.jobs_run += static_cast<int64_t>(finished.size());

@@ -104,8 +104,8 @@ class Batcher {
   double queued_seconds() const;
   // Predicted seconds before a new job of `own_seconds` from `client_id` completes, queueing included:
   // under fair queueing every other client gets about as much engine time as the job needs before it
-  // is done (or what it has queued, if less), so wait = sum over other clients of min(queued, own),
-  // plus the client's own queued work, plus own_seconds.
+  // is done (or what it has queued, if less), so wait = the rest of the engine call in flight + the sum
+  // over other clients of min(queued, own) + the client's own queued work, plus own_seconds.
   double PredictedCompletionSeconds(const std::string& client_id, double own_seconds) const;
   const BatcherOptions& options() const { return options_; }
 
@@ -163,6 +163,7 @@ class Batcher {
   // does not come back with a clean slate).
   std::map<std::string, ClientQueue> by_client_ ABSL_GUARDED_BY(mu_);
   double virtual_time_ ABSL_GUARDED_BY(mu_) = 0;  // start tag of the last batch's leader
+  absl::Time in_flight_end_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();  // predicted end of the running call
   int queued_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t queued_rows_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t queued_candidates_ ABSL_GUARDED_BY(mu_) = 0;
