@@ -41,7 +41,10 @@ struct GrpcStreamTransport::Call {
 };
 
 GrpcStreamTransport::GrpcStreamTransport(PlannerClient& client, Clock& clock)
-    : client_(client), clock_(clock) {}
+    : GrpcStreamTransport(std::vector<PlannerClient*>{&client}, clock) {}
+
+GrpcStreamTransport::GrpcStreamTransport(std::vector<PlannerClient*> clients, Clock& clock)
+    : clients_(std::move(clients)), clock_(clock) {}
 
 GrpcStreamTransport::~GrpcStreamTransport() {
   if (current_) retired_.push_back(std::move(current_));
@@ -54,7 +57,9 @@ GrpcStreamTransport::~GrpcStreamTransport() {
 void GrpcStreamTransport::Push(uint64_t generation, TransportEvent event) {
   event.received = clock_.Now();
   absl::MutexLock lock(&mu_);
-  if (generation == live_generation_) events_.push_back(std::move(event));
+  if (generation != live_generation_) return;
+  if (event.kind == TransportEvent::Kind::kClosed && !event.status.ok()) failed_ = true;
+  events_.push_back(std::move(event));
 }
 
 void GrpcStreamTransport::Retire(bool graceful) {
@@ -83,6 +88,11 @@ void GrpcStreamTransport::Retire(bool graceful) {
 }
 
 void GrpcStreamTransport::Open(const v1::OpenSession& open) {
+  {
+    absl::MutexLock lock(&mu_);
+    if (failed_) server_ = (server_ + 1) % clients_.size();  // the last call failed: the next server
+    failed_ = false;
+  }
   Retire(/*graceful=*/false);
   const uint64_t generation = ++generation_;
   {
@@ -91,9 +101,10 @@ void GrpcStreamTransport::Open(const v1::OpenSession& open) {
   }
   current_ = std::make_unique<Call>();
   Call* call = current_.get();
-  call->context = client_.MakeStreamContext();
-  call->reader = std::thread([this, call, generation, open] {
-    call->stream = client_.Stream(call->context.get());
+  PlannerClient& client = *clients_[server_];
+  call->context = client.MakeStreamContext();
+  call->reader = std::thread([this, call, generation, open, &client] {
+    call->stream = client.Stream(call->context.get());
     call->writer = std::thread([call] { call->Write(); });
     absl::Status failure;
     v1::StreamRequest request;

@@ -1,6 +1,8 @@
 // GrpcStreamTransport: a ChunkTransport over Planner.Stream. Each Open starts a new call with a reader
 // thread (open, then answers) and a writer thread (observations), so the caller never blocks on the
-// network; abandoned calls are cancelled and reaped in the background.
+// network; abandoned calls are cancelled and reaped in the background. With several servers (replicas
+// serving the same model), an Open after a call that ended in an error goes to the next server in
+// turn: a robot whose server dies re-opens its session (goal and history resent) on another.
 #ifndef SPARSEPLAN_CLIENT_GRPC_STREAM_TRANSPORT_H_
 #define SPARSEPLAN_CLIENT_GRPC_STREAM_TRANSPORT_H_
 
@@ -22,6 +24,10 @@ namespace sparseplan::client {
 class GrpcStreamTransport final : public ChunkTransport {
  public:
   GrpcStreamTransport(PlannerClient& client, Clock& clock);
+  // `clients` (non-empty) in failover order; each must outlive the transport.
+  GrpcStreamTransport(std::vector<PlannerClient*> clients, Clock& clock);
+  // The server the next (or current) call goes to, an index into `clients`.
+  size_t current_server() const { return server_; }
   ~GrpcStreamTransport() override;
 
   void Open(const v1::OpenSession& open) override;
@@ -37,7 +43,8 @@ class GrpcStreamTransport final : public ChunkTransport {
   // Cancels the current call (if any) and moves it to the retired list; joins retired calls that ended.
   void Retire(bool graceful);
 
-  PlannerClient& client_;
+  std::vector<PlannerClient*> clients_;
+  size_t server_ = 0;
   Clock& clock_;
   std::unique_ptr<Call> current_;
   std::vector<std::unique_ptr<Call>> retired_;
@@ -46,6 +53,7 @@ class GrpcStreamTransport final : public ChunkTransport {
   absl::Mutex mu_;
   uint64_t live_generation_ ABSL_GUARDED_BY(mu_) = 0;  // events of other generations are dropped
   std::deque<TransportEvent> events_ ABSL_GUARDED_BY(mu_);
+  bool failed_ ABSL_GUARDED_BY(mu_) = false;  // the live call ended in an error: the next Open fails over
 };
 
 }  // namespace sparseplan::client

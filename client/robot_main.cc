@@ -21,6 +21,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
 #include "client/async_robot.h"
 #include "client/episode_media.h"
@@ -86,8 +87,17 @@ int Fail(const std::string& message, int code = 1) {
 }
 
 int RunRobot(const RobotFlags& f) {
-  auto planner = client::PlannerClient::Create(f.channel);
-  if (!planner.ok()) return Fail(std::string(planner.status().message()), 2);
+  // --target a,b,...: replicas in failover order, each with the same channel options.
+  std::vector<std::unique_ptr<client::PlannerClient>> replicas;
+  for (absl::string_view target : absl::StrSplit(f.channel.target, ',', absl::SkipEmpty())) {
+    client::PlannerClientOptions options = f.channel;
+    options.target = std::string(target);
+    auto replica = client::PlannerClient::Create(options);
+    if (!replica.ok()) return Fail(std::string(replica.status().message()), 2);
+    replicas.push_back(std::move(*replica));
+  }
+  if (replicas.empty()) return Fail("--target: no server given", 2);
+  std::unique_ptr<client::PlannerClient>* planner = &replicas.front();
   v1::ModelRef ref;
   ref.set_name(f.model.empty() ? "default" : f.model);
   ref.set_version(f.model_version);
@@ -197,7 +207,9 @@ int RunRobot(const RobotFlags& f) {
         f.proposals == "none" ? "none (server CEM)" : f.proposals);
   }
   client::SteadyClock clock;
-  client::GrpcStreamTransport transport(**planner, clock);
+  std::vector<client::PlannerClient*> servers;
+  for (auto& r : replicas) servers.push_back(r.get());
+  client::GrpcStreamTransport transport(servers, clock);
   json episodes = json::array();
   std::vector<double> all_latency, all_server, all_overhead;
   int64_t total_steps = 0, total_underruns = 0, total_reconnects = 0;
@@ -331,7 +343,12 @@ int RunRobot(const RobotFlags& f) {
 
 void AddChannelFlags(CLI::App& app, client::PlannerClientOptions* o, const std::string& prefix,
                      const std::string& what) {
-  app.add_option("--" + prefix + "target", o->target, what + " host:port")->capture_default_str();
+  app.add_option("--" + prefix + "target", o->target,
+                 what + " host:port" +
+                     (prefix.empty() ? std::string(" (several, comma-separated: replicas; a broken stream re-opens "
+                                                   "its session on the next)")
+                                     : std::string()))
+      ->capture_default_str();
   app.add_option("--" + prefix + "api-key", o->api_key,
                  prefix.empty() ? "API key sent as x-api-key (default: $SPARSEPLAN_API_KEY)"
                                 : "API key sent as x-api-key");

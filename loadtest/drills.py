@@ -2,8 +2,9 @@
 """Fault drills against the real sparseplan-server, scripted.
 
   kill   Robots (sparseplan-robot, PointMaze at 20 Hz, each its own session) stream; the server is killed
-         with SIGKILL mid-episode and restarted on the same port a second later. Every robot must
-         reconnect, re-open its session and finish its episode, and its action log must hold each
+         with SIGKILL mid-episode and restarted on the same port a second later (with --failover: two
+         servers run, the robots are given both, and the first is killed and not restarted). Every robot
+         must reconnect, re-open its session and finish its episode, and its action log must hold each
          timestep exactly once: no action executed twice, none skipped.
   overload  The knee (closed-loop Rank throughput with 8 robots) is measured, then open-loop Rank arrivals at
          twice that rate with a deadline: admitted calls must finish within it (p99), the others be refused
@@ -15,7 +16,7 @@
 
 Prints one JSON summary and exits 1 when a check fails.
 
-Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4]
+Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4] [--failover]
        drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3]
        drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
 """
@@ -71,12 +72,18 @@ def read_action_log(path):
 def drill_kill(args, work):
     port = free_port()
     server = start_server(args.server, port, work, "server")
+    targets = "127.0.0.1:%d" % port
+    other = None
+    if args.failover:
+        other_port = free_port()
+        other = start_server(args.server, other_port, work, "other")
+        targets += ",127.0.0.1:%d" % other_port
     robots = []
     for i in range(args.robots):
         log = os.path.join(work, "actions-%d.tsv" % i)
         out = open(os.path.join(work, "robot-%d.json" % i), "wb")
         err = open(os.path.join(work, "robot-%d.log" % i), "wb")
-        proc = subprocess.Popen([args.robot, "--target", "127.0.0.1:%d" % port, "--episodes", "1",
+        proc = subprocess.Popen([args.robot, "--target", targets, "--episodes", "1",
                                  "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
                                  "drill-%d" % i, "--action-log", log, "--json", "--quiet",
                                  "--reconnect-timeout-s", "30"], stdout=out, stderr=err)
@@ -85,8 +92,11 @@ def drill_kill(args, work):
     server.send_signal(signal.SIGKILL)
     server.wait()
     killed_at = time.monotonic()
-    time.sleep(1.0)
-    server = start_server(args.server, port, work, "server")
+    if other is None:
+        time.sleep(1.0)
+        server = start_server(args.server, port, work, "server")
+    else:
+        server = other  # no restart: the robots must move to the other server
     restarted_after = time.monotonic() - killed_at
     problems, per_robot, held = [], [], 0
     for i, (proc, log, out, err) in enumerate(robots):
@@ -116,10 +126,11 @@ def drill_kill(args, work):
     server.send_signal(signal.SIGTERM)
     exit_code = server.wait(timeout=60)
     if exit_code != 0:
-        problems.append("restarted server exited %d" % exit_code)
+        problems.append("the surviving server exited %d" % exit_code)
     # Held steps (underruns: the robot holds still while no chunk is queued) are expected while the
     # server is down; they are logged as actions of their own, so the log still has every timestep once.
-    return dict(drill="kill", robots=per_robot, restarted_after_s=round(restarted_after, 2),
+    return dict(drill="kill", failover=bool(args.failover), robots=per_robot,
+                serving_again_after_s=round(restarted_after, 2),
                 held_steps=held, steps=args.robots * args.steps, problems=problems)
 
 
@@ -199,6 +210,7 @@ def main():
     ap.add_argument("--robots", type=int, default=4)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--kill-after-s", type=float, default=4)
+    ap.add_argument("--failover", action="store_true", help="kill: two servers, no restart")
     ap.add_argument("--seconds", type=float, default=8)
     ap.add_argument("--term-after-s", type=float, default=3)
     ap.add_argument("--deadline-ms", type=int, default=250)

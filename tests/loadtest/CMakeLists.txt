@@ -20,14 +20,17 @@ if(GRPC_PYTHON_PLUGIN AND EXISTS /usr/bin/python3)
                        ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 endif()
 
-# Fault drills (loadtest/drills.py): the server killed mid-episode and restarted under 4 streaming robots
-# (each finishes, its action log has every timestep exactly once), and SIGTERM under Rank load (every call
-# OK or UNAVAILABLE, exit 0).
+# Fault drills (loadtest/drills.py): the server killed mid-episode under 4 streaming robots, restarted, or
+# with a second server the robots fail over to (each finishes, its action log has every timestep exactly
+# once), and SIGTERM under Rank load (every call OK or UNAVAILABLE, exit 0).
 add_test(NAME loadtest_drill_kill
   COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py kill --server $<TARGET_FILE:sparseplan-server>
           --robot $<TARGET_FILE:sparseplan-robot> --robots 4 --steps 200)
+add_test(NAME loadtest_drill_failover
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py kill --failover
+          --server $<TARGET_FILE:sparseplan-server> --robot $<TARGET_FILE:sparseplan-robot> --robots 4 --steps 200)
 add_test(NAME loadtest_drill_drain
   COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py drain --server $<TARGET_FILE:sparseplan-server>
           --loadgen $<TARGET_FILE:sparseplan-loadgen>)
-set_tests_properties(loadtest_drill_kill loadtest_drill_drain PROPERTIES TIMEOUT 240 LABELS loadtest
+set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_drain PROPERTIES TIMEOUT 240 LABELS loadtest
                      ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
