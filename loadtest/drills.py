@@ -10,6 +10,11 @@
          twice that rate with a deadline: admitted calls must finish within it (p99), the others be refused
          at once with RESOURCE_EXHAUSTED (a few DEADLINE_EXCEEDED from mispredictions are tolerated, at most 5%
          of calls), and no other code appear.
+  neighbours  8 Stream robots (sparseplan-loadgen --mode stream, ranking 8 candidates per observation) run
+         alone, then beside a slow consumer (a Stream that sends observations and never reads the answers)
+         and a misbehaving client (undecodable requests and invalid Streams, --bad-rate calls per second):
+         the robots' p99 beside them must stay within 10% of their p99 alone. (Every client runs on the
+         server's machine here, so the misbehaving client's own CPU counts against the robots too.)
   drain  Closed-loop Rank load (sparseplan-loadgen) runs; the server gets SIGTERM mid-run. Every call
          must end OK or UNAVAILABLE (admitted calls answered, new ones refused), never with another code,
          and the server must exit 0.
@@ -19,6 +24,8 @@ Prints one JSON summary and exits 1 when a check fails.
 Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4] [--failover]
        drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3]
        drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
+       drills.py neighbours --server BIN --loadgen BIN --protoc BIN --grpc-python-plugin BIN --proto-dir DIR
+                 [--seconds 10] [--bad-rate 200]
 """
 import argparse
 import json
@@ -201,9 +208,92 @@ def drill_overload(args, work):
                 ok_p99_ms=over["latency_ms"]["p99"], deadline_ms=args.deadline_ms, codes=codes, problems=problems)
 
 
+def drill_neighbours(args, work):
+    import threading
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from soak import generate_stubs
+    stub_dir = os.path.join(work, "stubs")
+    os.makedirs(stub_dir)
+    grpc, planner_pb2, planner_pb2_grpc, types_pb2 = generate_stubs(args, stub_dir)
+    port = free_port()
+    server = start_server(args.server, port, work, "server")
+    robots = [args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "stream", "--robots", "8", "--candidates",
+              "8", "--duration-s", str(args.seconds), "--warmup-s", "2", "--json"]
+
+    def run_robots():
+        return json.loads(subprocess.run(robots, capture_output=True, text=True, timeout=args.seconds + 60).stdout)
+
+    alone = run_robots()
+    stop = threading.Event()
+    channel = grpc.insecure_channel("127.0.0.1:%d" % port)
+    stub = planner_pb2_grpc.PlannerStub(channel)
+    image = types_pb2.Image(raw=types_pb2.RawImage(data=bytes(64 * 64 * 3), width=64, height=64, channels=3))
+    goal = types_pb2.Goal(image=image, proprio=[0.0, 0.0, 0.0, 0.0])
+    candidates = types_pb2.FloatArray(shape=[8, 25, 2], values=[0.1] * 400)
+
+    def slow_messages():
+        yield planner_pb2.StreamRequest(open=planner_pb2.OpenSession(goal=goal))
+        for t in range(0, 1000000, 5):
+            if stop.is_set():
+                return
+            obs = types_pb2.Observation(image=image, proprio=[0.0, 0.0, 0.0, 0.0], timestep=t)
+            yield planner_pb2.StreamRequest(observation=planner_pb2.StreamObservation(observation=obs,
+                                                                                    candidates=candidates))
+            time.sleep(0.1)  # about one robot's rate
+
+    slow = stub.Stream(slow_messages())  # the answers are never read
+    raw_rank = channel.unary_unary("/sparseplan.v1.Planner/Rank")
+    bad_count = [0]
+
+    def misbehave():
+        period = 4 * 2.0 / args.bad_rate  # 4 threads, 2 calls per round
+        next_round = time.monotonic()
+        while not stop.is_set():
+            try:
+                raw_rank(b"\xff\xfe garbage", timeout=5)
+            except grpc.RpcError:
+                bad_count[0] += 1
+            try:
+                for _ in stub.Stream(iter([planner_pb2.StreamRequest()]), timeout=5):
+                    pass
+            except grpc.RpcError:
+                bad_count[0] += 1
+            next_round += period
+            time.sleep(max(0.0, next_round - time.monotonic()))
+
+    threads = [threading.Thread(target=misbehave, daemon=True) for _ in range(4)]
+    for t in threads:
+        t.start()
+    time.sleep(1.0)
+    beside = run_robots()
+    stop.set()
+    slow.cancel()
+    for t in threads:
+        t.join(timeout=10)
+    channel.close()
+    server.send_signal(signal.SIGTERM)
+    server.wait(timeout=60)
+    p99_alone, p99_beside = alone["latency_ms"]["p99"], beside["latency_ms"]["p99"]
+    problems = []
+    if p99_beside > 1.1 * p99_alone:
+        problems.append("robots' p99 %.1f ms beside the neighbours is over 1.1 x %.1f ms alone" % (p99_beside,
+                                                                                              p99_alone))
+    if beside["ok"] == 0 or beside["requests"] != beside["ok"]:
+        problems.append("robots' calls failed beside the neighbours: %s" % beside.get("codes"))
+    return dict(drill="neighbours", p50_alone_ms=alone["latency_ms"]["p50"], p99_alone_ms=p99_alone,
+                p50_beside_ms=beside["latency_ms"]["p50"], p99_beside_ms=p99_beside,
+                ratio_p99=round(p99_beside / max(p99_alone, 1e-9), 3), bad_calls=bad_count[0],
+                bad_rate=args.bad_rate,
+                robot_rps_alone=alone["throughput_rps"], robot_rps_beside=beside["throughput_rps"],
+                problems=problems)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("drill", choices=["kill", "drain", "overload"])
+    ap.add_argument("drill", choices=["kill", "drain", "overload", "neighbours"])
+    ap.add_argument("--protoc", default="/usr/bin/protoc")
+    ap.add_argument("--grpc-python-plugin", default="/usr/bin/grpc_python_plugin")
+    ap.add_argument("--proto-dir", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "proto"))
     ap.add_argument("--server", required=True)
     ap.add_argument("--robot")
     ap.add_argument("--loadgen")
@@ -215,6 +305,7 @@ def main():
     ap.add_argument("--term-after-s", type=float, default=3)
     ap.add_argument("--deadline-ms", type=int, default=250)
     ap.add_argument("--candidates", type=int, default=64)
+    ap.add_argument("--bad-rate", type=float, default=200, help="neighbours: malformed calls per second")
     args = ap.parse_args()
     work = tempfile.mkdtemp(prefix="sparseplan-drill-")
     if args.drill == "kill":
@@ -224,7 +315,8 @@ def main():
     else:
         if not args.loadgen:
             sys.exit("drills %s: --loadgen is required" % args.drill)
-        result = drill_drain(args, work) if args.drill == "drain" else drill_overload(args, work)
+        drills = dict(drain=drill_drain, overload=drill_overload, neighbours=drill_neighbours)
+        result = drills[args.drill](args, work)
     result["work"] = work
     print(json.dumps(result))
     return 1 if result["problems"] else 0
