@@ -9,8 +9,11 @@
 #        STEPS_ENCODER, STEPS_PREDICTOR, EPISODES override the sizes below (each model card states the
 #        sizes its model was made with).
 #        MODES="grouped full cls" picks the predictors to train (the grouped model is the default bundle).
+#        CONTINUE_STEPS (default 15000): the grouped predictor then trains this many more steps from its
+#        first run's bundle (fresh AdamW, lr 5e-4 warmup + cosine); 0 ships the first run.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
-# about 3 min per 1000 steps (30 min at the default 10000), the CLS predictor 2 min: ~1 h 25 min per env.
+# about 3 min per 1000 steps (30 min at the default 10000, 45 min more for the continued grouped run), the
+# CLS predictor 2 min: ~2 h 10 min per env.
 set -euo pipefail
 case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
@@ -22,6 +25,7 @@ bin=build/release
 episodes="${EPISODES:-2000}"
 steps_encoder="${STEPS_ENCODER:-2000}"
 steps_predictor="${STEPS_PREDICTOR:-10000}"
+continue_steps="${CONTINUE_STEPS:-15000}"
 modes=(${MODES:-grouped full cls})
 # Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
 # predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
@@ -68,25 +72,36 @@ for env in "${envs[@]}"; do
       --encoder "$w/encoder" --out "$w/pred-$mode" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
       --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000
   done
+  if [[ " ${modes[*]} " == *" grouped "* ]] && [ "$continue_steps" -gt 0 ]; then
+    echo "== $env: predictor grouped, continued ($continue_steps more steps)"
+    timed "predictor-grouped-continued" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
+      --encoder "$w/encoder" --out "$w/pred-grouped-cont" --mode grouped --name "$env" "${predictor_arch[@]}" \
+      --alpha "$alpha" --steps "$continue_steps" --lr 5e-4 --seed "$((seed + 10))" --eval-every 1000 \
+      --init "$w/pred-grouped/bundle"
+  fi
+  # The bundle each mode ships: the grouped model's continued run when there is one.
+  shipped() { if [ "$1" = grouped ] && [ -s "$w/pred-grouped-cont/bundle/model.json" ]; then
+                echo "$w/pred-grouped-cont/bundle"; else echo "$w/pred-$1/bundle"; fi; }
   echo "== $env: validation"
   bundles=()  # every predictor trained so far (this run's or an earlier run's), for the card's comparison
   for mode in grouped full cls; do
-    [ -s "$w/pred-$mode/bundle/model.json" ] && bundles+=(--bundle "$mode=$w/pred-$mode/bundle")
+    [ -s "$(shipped $mode)/model.json" ] && bundles+=(--bundle "$mode=$(shipped $mode)")
   done
   "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" "${bundles[@]}" --out "$w/validation.json" \
     | tee "$w/validation.md"
   echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0 "$w/cem_full.json" 5
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$w/pred-grouped/bundle" 0.5 "$w/cem_half.json" 5
+  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0 "$w/cem_full.json" 5
+  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 "$w/cem_half.json" 5
   for mode in "${modes[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     rm -rf "models/$name"
     mkdir -p "models/$name"
-    cp "$w/pred-$mode/bundle/model.json" "$w/pred-$mode/bundle/weights.safetensors" "models/$name/"
+    cp "$(shipped $mode)/model.json" "$(shipped $mode)/weights.safetensors" "models/$name/"
     echo "== $env: stopping threshold for $name (training frames)"
     "$bin/bench/eval/sparseplan-eval" calibrate --env "$env" --model "models/$name" --data "$w/data"
   done
   /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models models \
-    --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor"
+    --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor" \
+    --continue-steps "$continue_steps"
 done
 du -ch models/*/weights.safetensors | tail -1

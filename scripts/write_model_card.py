@@ -84,6 +84,8 @@ def main():
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--steps-encoder", type=int, required=True)
     ap.add_argument("--steps-predictor", type=int, required=True)
+    ap.add_argument("--continue-steps", type=int, default=0,
+                    help="steps of the grouped predictor's continued run (pred-grouped-cont), 0: none")
     a = ap.parse_args()
 
     w = a.work
@@ -93,7 +95,9 @@ def main():
         path = os.path.join(w, name)
         return json.load(open(path))["mpc_step"] if os.path.exists(path) else None
     cem_full, cem_half = cem("cem_full.json"), cem("cem_half.json")
-    model = json.load(open(os.path.join(w, "pred-grouped", "bundle", "model.json")))
+    continued = a.continue_steps > 0 and os.path.exists(os.path.join(w, "pred-grouped-cont", "bundle", "model.json"))
+    grouped_run = "pred-grouped-cont" if continued else "pred-grouped"
+    model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
     dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
     enc, pred = model["encoder"], model["predictor"]
     trained = [m for m in ("grouped", "full", "cls") if m in validation]
@@ -102,6 +106,7 @@ def main():
     training = {
         "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": 64,
         "encoder_steps": a.steps_encoder, "predictor_steps": a.steps_predictor,
+        "predictor_continued_steps": a.continue_steps if continued else 0,
         "stage_seconds": times, "validation": validation,
         "mpc_cem_step_seconds": ({"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]}
                                  if cem_full and cem_half else None),
@@ -133,7 +138,11 @@ def main():
     stop_path = os.path.join(a.models, a.env, "stop.json")
     if os.path.exists(stop_path):
         stop = json.load(open(stop_path))
-    curve = held_out_curve(os.path.join(w, "pred-grouped", "train.log"))
+    # The first run's curve (when its log is in this work folder), then the continued run's, at total steps.
+    first_log = os.path.join(w, "pred-grouped", "train.log")
+    curve = held_out_curve(first_log) if os.path.exists(first_log) else []
+    if continued:
+        curve += [(a.steps_predictor + s, v) for s, v in held_out_curve(os.path.join(w, "pred-grouped-cont", "train.log"))]
     total = sum(times.values())
     card = f"""# {a.env}: sparse-imagination world model (embedded default)
 
@@ -158,7 +167,8 @@ by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS
   {pred['heads']} heads x {pred['dim_head']}, MLP {pred['mlp_width']}, {pred['pos_embedding']} positional
   embedding, num_hist {pred['num_hist']}, frameskip {model['action']['frameskip']}; trained {a.steps_predictor}
   steps (batch 32, AdamW, lr 1e-3 warmup + cosine, dropout 0.1, bf16 autocast) with randomized grouped
-  attention. Objective alpha {model['objective']['alpha']}.
+  attention""" + (f""", then {a.continue_steps} more steps from that model (`--init`: a fresh AdamW, lr 5e-4
+  warmup + cosine, another batch order)""" if continued else "") + f""". Objective alpha {model['objective']['alpha']}.
 - Weights: {sizes['grouped'] / 1e6:.2f} MB (float32).
 
 ## Training time (this machine: 2 cores, no GPU)
@@ -184,7 +194,9 @@ squared norm: the agent and what it moves), where copying is no longer nearly ri
 |---|---|---|---|---|
 """ + "\n".join(changed_rows) + f"""
 
-Learning curve of this model (held-out teacher-forced loss, full attention mask, from `train.log`):
+Learning curve of this model (held-out teacher-forced loss, full attention mask, from `train.log`)""" + (
+        """; the continued run draws its held-out batches with its own seed, so its values compare with each
+other, not with the first run's (the tables above compare models on the same windows)""" if continued else "") + f""":
 
 | step | held-out loss |
 |---|---|
