@@ -7,7 +7,8 @@
          must reconnect, re-open its session and finish its episode, and its action log must hold each
          timestep exactly once: no action executed twice, none skipped.
   overload  The knee (closed-loop Rank throughput with 8 robots) is measured, then open-loop Rank arrivals at
-         twice that rate with a deadline: admitted calls must finish within it (p99), the others be refused
+         twice that rate with a latency budget (the calls' deadline is 10 ms less): admitted calls must finish
+         within the budget (p99), the others be refused
          at once with RESOURCE_EXHAUSTED (a few DEADLINE_EXCEEDED from mispredictions are tolerated, at most 5%
          of calls), and no other code appear.
   neighbours  8 Stream robots (sparseplan-loadgen --mode stream, ranking 8 candidates per observation) run
@@ -186,7 +187,9 @@ def drill_overload(args, work):
     knee = json.loads(subprocess.run(common + ["--robots", "8", "--duration-s", str(args.seconds), "--warmup-s", "1"],
                                      capture_output=True, text=True, timeout=args.seconds + 60).stdout)
     capacity = knee["throughput_rps"]
-    over = json.loads(subprocess.run(common + ["--deadline-ms", str(args.deadline_ms), "--robots", "128", "--rate",
+    # The calls' gRPC deadline leaves 10 ms of the budget for the client's own lag (latency is measured
+    # from each call's scheduled arrival, so a late send counts against it).
+    over = json.loads(subprocess.run(common + ["--deadline-ms", str(args.deadline_ms - 10), "--robots", "128", "--rate",
                                                str(2 * capacity), "--duration-s", str(args.seconds), "--warmup-s", "1"],
                                      capture_output=True, text=True, timeout=args.seconds + 120).stdout)
     server.send_signal(signal.SIGTERM)
@@ -201,8 +204,8 @@ def drill_overload(args, work):
     if codes.get("4", 0) > 0.05 * total:
         problems.append("%d of %d calls expired instead of being refused" % (codes.get("4", 0), total))
     if over["ok"] == 0 or over["latency_ms"]["p99"] > args.deadline_ms:
-        problems.append("admitted calls' p99 %.1f ms is over the %d ms deadline" % (over["latency_ms"]["p99"],
-                                                                                  args.deadline_ms))
+        problems.append("admitted calls' p99 %.1f ms is over the %d ms budget" % (over["latency_ms"]["p99"],
+                                                                                args.deadline_ms))
     return dict(drill="overload", knee_rps=capacity, knee_p99_ms=knee["latency_ms"]["p99"],
                 offered_rps=2 * capacity, ok_rps=over["throughput_rps"], ok_p50_ms=over["latency_ms"]["p50"],
                 ok_p99_ms=over["latency_ms"]["p99"], deadline_ms=args.deadline_ms, codes=codes, problems=problems)

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 #include "server/status_mapping.h"
@@ -176,18 +177,26 @@ std::vector<Batcher::Queued> Batcher::TakeBatch() {
   auto leader = NextClient([](const std::string&, const Queued&) { return true; });
   if (leader == by_client_.end()) return batch;
   take(leader);
-  // Whole jobs of the same model join, in fair order, while the rows fit. Chunks of other jobs never
-  // join: a chunk is work that has been split so that it does not hold others up.
+  // Whole jobs of the same model join, in fair order, while the rows fit and the call stays within a
+  // chunk's predicted time (or the leader's own, if longer): every job of a call waits for the whole
+  // call, so a call is kept as short as a chunk, and small jobs (which batching speeds up) still share.
+  // Chunks of other jobs never join: a chunk is work that has been split so that it does not hold
+  // others up.
   const HostedModel* model = batch.front().state->job.model.get();
   int64_t rows = batch.front().rows;
-  std::map<std::string, bool> done_clients;  // clients whose head did not fit: FIFO within a client
+  double seconds = batch.front().predicted_seconds;
+  const double longest = options_.max_chunk_seconds > 0 ? std::max(options_.max_chunk_seconds, seconds)
+                                                        : std::numeric_limits<double>::infinity();
+  // Only each client's head is ever considered, so a client whose head does not fit contributes no more
+  // (FIFO within a client).
   while (options_.enabled) {
-    auto next = NextClient([&](const std::string& client, const Queued& q) {
-      return !done_clients.count(client) && q.whole() && q.state->job.model.get() == model &&
-             rows + q.rows <= options_.max_batch_rows;
+    auto next = NextClient([&](const std::string&, const Queued& q) {
+      return q.whole() && q.state->job.model.get() == model && rows + q.rows <= options_.max_batch_rows &&
+             seconds + q.predicted_seconds <= longest;
     });
     if (next == by_client_.end()) break;
     rows += next->second.queue.front().rows;
+    seconds += next->second.queue.front().predicted_seconds;
     take(next);
   }
   // Forget clients with nothing queued whose finish tag the virtual time has passed.

@@ -5,7 +5,8 @@
 // candidates, each one engine call), so that no engine call of one job holds the others for long, and
 // a job whose caller has gone (deadline, cancellation) stops within one chunk: its queued chunks are
 // dropped. Whole jobs (not chunks) of the same model are packed into one RunRollouts call (so
-// candidates of many robots share each predictor batch), up to max_batch_rows, waiting at most
+// candidates of many robots share each predictor batch), up to max_batch_rows and about
+// max_chunk_seconds of predicted time (every job of a call waits for all of it), waiting at most
 // max_queue_delay_us for company.
 //
 // Fairness: clients (session ids, or peers) are served by start-time fair queueing on predicted engine

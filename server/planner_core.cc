@@ -20,6 +20,8 @@ namespace {
 // iterations are cut down to this count before the sparsest ratio (0.9) is tried.
 constexpr int kBudgetMaxDropTenths = 7;
 constexpr int kBudgetMinIterations = 3;
+// A request with a deadline is admitted only if its predicted completion times this is within it.
+constexpr double kAdmissionHeadroom = 1.1;
 
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -260,7 +262,8 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
             "nothing was run",
             own * 1e3, std::max(0.0, left) * 1e3));
       }
-      if (done > left) {
+      // 10% headroom for the cost model's error: a request admitted at the edge would often expire.
+      if (done * kAdmissionHeadroom > left) {
         absl::Status st = absl::ResourceExhaustedError(absl::StrFormat(
             "planner overloaded: this request would complete in about %.0f ms (%.0f ms of it queued behind "
             "others), after its deadline in %.0f ms; retry later or with a later deadline",
