@@ -72,6 +72,14 @@ def rss_mb(pid):
     return 0.0
 
 
+def server_threads(pid):
+    with open("/proc/%d/status" % pid) as f:
+        for line in f:
+            if line.startswith("Threads:"):
+                return int(line.split()[1])
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--server", required=True)
@@ -88,6 +96,9 @@ def main():
     args = ap.parse_args()
     if not (args.duration > 0 and 0 < args.warmup_fraction < 1 and args.max_growth >= 0):
         sys.exit("soak: --duration > 0, --warmup-fraction in (0, 1), --max-growth >= 0")
+    if args.duration * args.warmup_fraction < args.burst_every + 5:
+        sys.exit("soak: the warm-up (%.0f s) must hold a whole burst (--burst-every %.0f s, then 5 s)" % (
+            args.duration * args.warmup_fraction, args.burst_every))
 
     work = tempfile.mkdtemp(prefix="sparseplan-soak-")
     grpc, planner_pb2, planner_pb2_grpc, types_pb2 = generate_stubs(args, work)
@@ -111,7 +122,7 @@ def main():
         return planner_pb2.RankRequest(history=history, goal=goal, candidates=candidates,
                                        settings=types_pb2.PlanningSettings(seed=seed))
 
-    def stream_messages(seed, backwards=False):
+    def stream_messages(seed, done, backwards=False):
         open_msg = planner_pb2.OpenSession(goal=goal, settings=types_pb2.PlanningSettings(
             seed=seed, cem=types_pb2.CemSettings(samples=8, topk=2, iterations=1, horizon=2)))
         yield planner_pb2.StreamRequest(open=open_msg)
@@ -120,7 +131,7 @@ def main():
         if backwards:
             obs = types_pb2.Observation(image=images[1], proprio=[0.1, 0.0, -0.2, 0.3], timestep=4)
             yield planner_pb2.StreamRequest(observation=planner_pb2.StreamObservation(observation=obs))
-        time.sleep(3600)  # held open until the call is cancelled
+        done.wait(120)  # held open until the call is cancelled (then `done` releases this thread)
 
     codes = Counter()
     problems = []
@@ -137,7 +148,8 @@ def main():
         n = 0
         while not stop.is_set():
             n += 1
-            call = stub.Stream(stream_messages(n), timeout=30)
+            done = threading.Event()
+            call = stub.Stream(stream_messages(n, done), timeout=30)
             try:
                 next(call)  # opened
                 next(call)  # the chunk for the observation
@@ -145,6 +157,7 @@ def main():
                 note("stream", grpc.StatusCode.OK, {grpc.StatusCode.OK})
             except grpc.RpcError as e:
                 note("stream", e.code(), {grpc.StatusCode.CANCELLED})
+            done.set()
 
     def unary():
         n = 0
@@ -156,17 +169,18 @@ def main():
             except grpc.RpcError as e:
                 note("rank", e.code(), set())
 
-    def held_open(seed):
+    def held_open(seed, done):
         open_msg = planner_pb2.OpenSession(goal=goal, settings=types_pb2.PlanningSettings(seed=seed))
         yield planner_pb2.StreamRequest(open=open_msg)
-        time.sleep(3600)
+        done.wait(120)
 
     busy_until = [0.0]  # samples before this monotonic time are not steady
 
     def bursts():
         while not stop.wait(args.burst_every):
             busy_until[0] = float("inf")
-            calls = [stub.Stream(held_open(i), timeout=60) for i in range(args.burst_streams)]
+            done = threading.Event()
+            calls = [stub.Stream(held_open(i, done), timeout=60) for i in range(args.burst_streams)]
             for call in calls:
                 try:
                     next(call)  # opened
@@ -175,6 +189,7 @@ def main():
                     note("burst", e.code(), set())
             for call in calls:
                 call.cancel()
+            done.set()  # the request iterators' threads end
             busy_until[0] = time.monotonic() + 3.0
 
     raw_rank = channel.unary_unary("/sparseplan.v1.Planner/Rank")
@@ -197,9 +212,12 @@ def main():
                 elif kind == 2:
                     raw_rank(b"\xff\xff\xff\xff garbage", timeout=30)
                 else:
-                    call = stub.Stream(stream_messages(n, backwards=True), timeout=30)
-                    for _ in call:
-                        pass
+                    done = threading.Event()
+                    try:
+                        for _ in stub.Stream(stream_messages(n, done, backwards=True), timeout=30):
+                            pass
+                    finally:
+                        done.set()
                 note("bad", grpc.StatusCode.OK, set())
             except grpc.RpcError as e:
                 note("bad", e.code(), {invalid, not_found})
@@ -210,6 +228,8 @@ def main():
     for t in threads:
         t.start()
     samples = []
+    client_threads = 0
+    threads_at_warmup = threads_last_steady = 0
     warmup_end = start + args.duration * args.warmup_fraction
     reference = None
     while time.monotonic() - start < args.duration:
@@ -217,8 +237,12 @@ def main():
         now = time.monotonic()
         steady = now >= busy_until[0]
         samples.append((round(now - start, 1), rss_mb(proc.pid), steady))
+        client_threads = threading.active_count()
         if steady and now < warmup_end:
             reference = samples[-1][1]
+            threads_at_warmup = server_threads(proc.pid)
+        if steady:
+            threads_last_steady = server_threads(proc.pid)
         if proc.poll() is not None:
             problems.append("the server exited")
             break
@@ -244,6 +268,8 @@ def main():
                   rss_steady_peak_after_warmup_mb=peak, rss_end_mb=samples[-1][1] if samples else 0.0,
                   rss_peak_mb=max(r for (_, r, _) in samples) if samples else 0.0,
                   growth=round(growth, 4), max_growth=args.max_growth, calls=dict(codes), problems=problems,
+                  client_threads_at_end=client_threads, server_threads_at_warmup=threads_at_warmup,
+                  server_threads_last_steady=threads_last_steady,
                   samples=samples)
     text = json.dumps(result, indent=1)
     if args.out:
