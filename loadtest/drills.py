@@ -38,30 +38,13 @@ import sys
 import tempfile
 import time
 
+from server_process import start_server, stop_server
+
 
 def free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def start_server(binary, port, work, name, extra=()):
-    port_file = os.path.join(work, name + ".port")
-    if os.path.exists(port_file):
-        os.remove(port_file)
-    log = open(os.path.join(work, name + ".log"), "ab")
-    proc = subprocess.Popen([binary, "--listen", "127.0.0.1:%d" % port, "--port-file", port_file,
-                             "--metrics-listen", "", "--threads", "2", "--quiet"] + list(extra),
-                            stdout=log, stderr=log, stdin=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if os.path.exists(port_file) and open(port_file).read().endswith("\n"):
-            return proc
-        if proc.poll() is not None:
-            break
-        time.sleep(0.05)
-    proc.kill()
-    sys.exit("drills: the server did not start on port %d (see %s)" % (port, log.name))
 
 
 def read_action_log(path):
@@ -79,12 +62,12 @@ def read_action_log(path):
 
 def drill_kill(args, work):
     port = free_port()
-    server = start_server(args.server, port, work, "server")
+    server, _ = start_server(args.server, work, "server", port)
     targets = "127.0.0.1:%d" % port
     other = None
     if args.failover:
         other_port = free_port()
-        other = start_server(args.server, other_port, work, "other")
+        other, _ = start_server(args.server, work, "other", other_port)
         targets += ",127.0.0.1:%d" % other_port
     robots = []
     for i in range(args.robots):
@@ -102,7 +85,7 @@ def drill_kill(args, work):
     killed_at = time.monotonic()
     if other is None:
         time.sleep(1.0)
-        server = start_server(args.server, port, work, "server")
+        server, _ = start_server(args.server, work, "server", port)
     else:
         server = other  # no restart: the robots must move to the other server
     restarted_after = time.monotonic() - killed_at
@@ -131,8 +114,7 @@ def drill_kill(args, work):
             problems.append("robot %d: %d timesteps missing, %d executed twice" % (i, len(missing), len(twice)))
         if reconnects < 1:
             problems.append("robot %d did not reconnect" % i)
-    server.send_signal(signal.SIGTERM)
-    exit_code = server.wait(timeout=60)
+    exit_code = stop_server(server)
     if exit_code != 0:
         problems.append("the surviving server exited %d" % exit_code)
     # Held steps (underruns: the robot holds still while no chunk is queued) are expected while the
@@ -144,7 +126,7 @@ def drill_kill(args, work):
 
 def drill_drain(args, work):
     port = free_port()
-    server = start_server(args.server, port, work, "server", ["--drain-grace-s", "10"])
+    server, _ = start_server(args.server, work, "server", port, ["--drain-grace-s", "10"])
     out = os.path.join(work, "loadgen.json")
     load = subprocess.Popen([args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "rank", "--robots", "8",
                              "--candidates", "16", "--duration-s", str(args.seconds), "--warmup-s", "0",
@@ -152,12 +134,7 @@ def drill_drain(args, work):
                             stderr=open(os.path.join(work, "loadgen.log"), "wb"))
     time.sleep(args.term_after_s)
     t0 = time.monotonic()
-    server.send_signal(signal.SIGTERM)
-    try:
-        exit_code = server.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        server.kill()
-        exit_code = -9
+    exit_code = stop_server(server)
     drain_s = time.monotonic() - t0
     load.wait(timeout=args.seconds + 60)
     problems = []
@@ -180,7 +157,7 @@ def drill_drain(args, work):
 
 def drill_overload(args, work):
     port = free_port()
-    server = start_server(args.server, port, work, "server")
+    server, _ = start_server(args.server, work, "server", port)
     common = [args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "rank", "--candidates",
               str(args.candidates), "--json"]
     # The knee: what 8 closed-loop robots get through with no deadline pressure.
@@ -192,8 +169,7 @@ def drill_overload(args, work):
     over = json.loads(subprocess.run(common + ["--deadline-ms", str(args.deadline_ms - 10), "--robots", "128", "--rate",
                                                str(2 * capacity), "--duration-s", str(args.seconds), "--warmup-s", "1"],
                                      capture_output=True, text=True, timeout=args.seconds + 120).stdout)
-    server.send_signal(signal.SIGTERM)
-    server.wait(timeout=60)
+    stop_server(server)
     codes = over.get("codes", {})
     total = sum(codes.values())
     problems = []
@@ -219,7 +195,7 @@ def drill_neighbours(args, work):
     os.makedirs(stub_dir)
     grpc, planner_pb2, planner_pb2_grpc, types_pb2 = generate_stubs(args, stub_dir)
     port = free_port()
-    server = start_server(args.server, port, work, "server")
+    server, _ = start_server(args.server, work, "server", port)
     robots = [args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "stream", "--robots", "8", "--candidates",
               "8", "--duration-s", str(args.seconds), "--warmup-s", "2", "--json"]
 
@@ -274,8 +250,7 @@ def drill_neighbours(args, work):
     for t in threads:
         t.join(timeout=10)
     channel.close()
-    server.send_signal(signal.SIGTERM)
-    server.wait(timeout=60)
+    stop_server(server)
     p99_alone, p99_beside = alone["latency_ms"]["p99"], beside["latency_ms"]["p99"]
     problems = []
     if p99_beside > 1.1 * p99_alone:

@@ -27,13 +27,14 @@ import argparse
 import glob
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
 from collections import Counter
+
+from server_process import start_server, stop_server
 
 
 def generate_stubs(args, out_dir):
@@ -45,23 +46,6 @@ def generate_stubs(args, out_dir):
     import grpc
     from sparseplan.v1 import planner_pb2, planner_pb2_grpc, types_pb2
     return grpc, planner_pb2, planner_pb2_grpc, types_pb2
-
-
-def start_server(args, work):
-    port_file = os.path.join(work, "port")
-    log = open(os.path.join(work, "server.log"), "wb")
-    proc = subprocess.Popen([args.server, "--listen", "127.0.0.1:0", "--port-file", port_file,
-                             "--metrics-listen", "127.0.0.1:0", "--threads", "2", "--quiet", "--no-calibrate"]
-                            + args.server_arg, stdout=log, stderr=log, stdin=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if os.path.exists(port_file) and open(port_file).read().endswith("\n"):
-            return proc, int(open(port_file).read())
-        if proc.poll() is not None:
-            break
-        time.sleep(0.05)
-    proc.kill()
-    sys.exit("soak: the server did not start; see " + log.name)
 
 
 def rss_mb(pid):
@@ -102,7 +86,7 @@ def main():
 
     work = tempfile.mkdtemp(prefix="sparseplan-soak-")
     grpc, planner_pb2, planner_pb2_grpc, types_pb2 = generate_stubs(args, work)
-    proc, port = start_server(args, work)
+    proc, port = start_server(args.server, work, "server", extra=["--no-calibrate"] + args.server_arg)
     channel = grpc.insecure_channel("127.0.0.1:%d" % port)
     grpc.channel_ready_future(channel).result(timeout=30)
     stub = planner_pb2_grpc.PlannerStub(channel)
@@ -255,12 +239,7 @@ def main():
     growth = (peak / reference - 1.0) if reference else 0.0
     if reference is None or not after:
         problems.append("no steady sample in the warm-up or after it (lengthen --duration or --burst-every)")
-    proc.send_signal(signal.SIGTERM)
-    try:
-        exit_code = proc.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        exit_code = -9
+    exit_code = stop_server(proc)
     if exit_code != 0:
         problems.append("server exit status %d" % exit_code)
     result = dict(duration_s=args.duration, warmup_s=args.duration * args.warmup_fraction,

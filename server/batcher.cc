@@ -80,6 +80,8 @@ absl::Status Batcher::Schedule(RolloutJob job) {
       queued_rows_ += q.rows;
       queued_candidates_ += q.count;
       queued_seconds_ += q.predicted_seconds;
+      ++state->queued_chunks;
+      state->queued_seconds += q.predicted_seconds;
       it->second.queue.push_back(std::move(q));
     }
     if (fulfils) --expected_;
@@ -118,15 +120,10 @@ double Batcher::PredictedCompletionSeconds(const std::string& client_id, double 
   double total = own_seconds + std::max(0.0, absl::ToDoubleSeconds(in_flight_end_ - now));
   for (const auto& [client, c] : by_client_) {
     double queued = 0;
-    const JobState* gone = nullptr;  // chunks of a job whose caller has gone are dropped, not run
-    for (const Queued& q : c.queue) {
-      const JobState* s = q.state.get();
-      if (s == gone) continue;
-      if (now >= s->job.deadline || (s->job.cancelled && s->job.cancelled())) {
-        gone = s;
-        continue;
-      }
-      queued += q.predicted_seconds;
+    // A job at a time (its chunks are contiguous); a job whose caller has gone is dropped, not run.
+    for (size_t i = 0; i < c.queue.size(); i += c.queue[i].state->queued_chunks) {
+      const JobState& s = *c.queue[i].state;
+      if (now < s.job.deadline && !(s.job.cancelled && s.job.cancelled())) queued += s.queued_seconds;
     }
     total += client == client_id ? queued : std::min(queued, own_seconds);
   }
@@ -139,6 +136,8 @@ Batcher::Counters Batcher::counters() const {
 }
 
 void Batcher::Unqueue(const Queued& q) {
+  --q.state->queued_chunks;
+  q.state->queued_seconds -= q.predicted_seconds;
   queued_seconds_ -= q.predicted_seconds;
   queued_rows_ -= q.rows;
   queued_candidates_ -= q.count;

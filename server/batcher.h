@@ -125,6 +125,8 @@ class Batcher {
     absl::Time enqueued;
     int chunks = 1;          // total
     int chunks_left = 1;     // not yet run
+    int queued_chunks = 0;   // in its client's queue (contiguous there), with their predicted seconds;
+    double queued_seconds = 0;  // under mu_
     double engine_seconds = 0;
     int max_batch_jobs = 0;
     int64_t max_batch_rows = 0;
