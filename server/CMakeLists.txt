@@ -24,7 +24,7 @@ target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_core sparseplan_pr
 target_sources(sparseplan_server_lib PRIVATE auth.cc services.cc parse_error_interceptor.cc planning_server.cc)
 target_link_libraries(sparseplan_server_lib PUBLIC gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
 # Metrics and the HTTP listeners (JSON gateway, /metrics and probes).
-target_sources(sparseplan_server_lib PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_listener.cc json_mapping.cc
+target_sources(sparseplan_server_lib PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_connection.cc http_listener.cc json_mapping.cc
   json_gateway.cc)
 target_link_libraries(sparseplan_server_lib PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
 

@@ -23,6 +23,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "httplib.h"
+#include "server/http_connection.h"
 #include "server/http_head.h"
 
 namespace sparseplan::server {
@@ -95,149 +96,6 @@ class RouteServer : public httplib::Server {
   using httplib::Server::process_request;
 };
 
-// One client connection. Owned by the poll thread while it waits for a head, by one worker while a
-// request is handled.
-struct Connection {
-  int fd = -1;
-  SSL* ssl = nullptr;
-  bool handshaken = false;   // TLS: the handshake is done (always true for plaintext)
-  bool want_write = false;   // TLS: the handshake or a read waits for the socket to be writable
-  std::string buf;           // bytes read and not yet consumed by a request
-  bool started = false;      // a head (or the TLS handshake) is under way: header_timeout_s applies
-  absl::Time deadline;
-  std::string peer_ip, local_ip;
-  int peer_port = 0, local_port = 0;
-  int requests = 0;
-
-  ~Connection() {
-    if (ssl != nullptr) {
-      if (handshaken) SSL_shutdown(ssl);  // best effort close_notify; the socket is non-blocking
-      SSL_free(ssl);
-    }
-    if (fd >= 0) close(fd);
-  }
-};
-
-// Reads what is available without blocking into c.buf: > 0 bytes read, 0 when it would block, -1 when
-// the peer closed or the connection failed.
-ssize_t ReadAvailable(Connection& c) {
-  char chunk[16384];
-  ssize_t total = 0;
-  for (;;) {
-    ssize_t n;
-    if (c.ssl != nullptr) {
-      n = SSL_read(c.ssl, chunk, sizeof(chunk));
-      if (n <= 0) {
-        const int err = SSL_get_error(c.ssl, static_cast<int>(n));
-        if (err == SSL_ERROR_WANT_READ) return total;
-        if (err == SSL_ERROR_WANT_WRITE) {
-          c.want_write = true;
-          return total;
-        }
-        return total > 0 ? total : -1;
-      }
-      c.want_write = false;
-    } else {
-      n = recv(c.fd, chunk, sizeof(chunk), 0);
-      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR)) return total;
-      if (n <= 0) return total > 0 ? total : -1;
-    }
-    c.buf.append(chunk, static_cast<size_t>(n));
-    total += n;
-    if (c.ssl == nullptr && static_cast<size_t>(n) < sizeof(chunk)) return total;
-  }
-}
-
-// Waits until c.fd is readable (or writable); false at the deadline or on an error.
-bool WaitFor(const Connection& c, bool write, absl::Time deadline) {
-  for (;;) {
-    const int64_t ms = absl::ToInt64Milliseconds(deadline - absl::Now());
-    if (ms <= 0) return false;
-    pollfd p{c.fd, static_cast<short>(write ? POLLOUT : POLLIN), 0};
-    const int r = poll(&p, 1, static_cast<int>(std::min<int64_t>(ms, 1000)));
-    if (r > 0) return (p.revents & (write ? POLLOUT : POLLIN)) != 0 || (p.revents & POLLHUP) != 0;
-    if (r < 0 && errno != EINTR) return false;
-  }
-}
-
-// Writes all of [data, data + size) with a deadline; false if it could not.
-bool WriteAll(Connection& c, const char* data, size_t size, absl::Time deadline) {
-  size_t done = 0;
-  while (done < size) {
-    if (c.ssl != nullptr) {
-      const int n = SSL_write(c.ssl, data + done, static_cast<int>(std::min<size_t>(size - done, 1 << 20)));
-      if (n > 0) {
-        done += static_cast<size_t>(n);
-        continue;
-      }
-      const int err = SSL_get_error(c.ssl, n);
-      if (err != SSL_ERROR_WANT_WRITE && err != SSL_ERROR_WANT_READ) return false;
-      if (!WaitFor(c, err == SSL_ERROR_WANT_WRITE, deadline)) return false;
-    } else {
-      const ssize_t n = send(c.fd, data + done, size - done, MSG_NOSIGNAL);
-      if (n > 0) {
-        done += static_cast<size_t>(n);
-        continue;
-      }
-      if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) return false;
-      if (!WaitFor(c, true, deadline)) return false;
-    }
-  }
-  return true;
-}
-
-// httplib's view of a connection during one request: reads come from what the poll thread (or an
-// earlier request) left in c.buf, then from the socket until `read_deadline`; what is read past the
-// request stays in c.buf for the next one.
-class ConnectionStream : public httplib::Stream {
- public:
-  ConnectionStream(Connection& c, absl::Duration write_timeout) : c_(c), write_timeout_(write_timeout) {}
-  void set_read_deadline(absl::Time t) { read_deadline_ = t; }
-
-  bool is_readable() const override {
-    return pos_ < c_.buf.size() || (c_.ssl != nullptr && SSL_pending(c_.ssl) > 0) ||
-           WaitFor(c_, false, read_deadline_);
-  }
-  bool is_writable() const override { return WaitFor(c_, true, absl::Now() + write_timeout_); }
-
-  ssize_t read(char* ptr, size_t size) override {
-    while (pos_ >= c_.buf.size()) {
-      Compact();
-      const ssize_t n = ReadAvailable(c_);
-      if (n < 0) return -1;
-      if (n == 0 && !WaitFor(c_, c_.want_write, read_deadline_)) return -1;
-    }
-    const size_t n = std::min(size, c_.buf.size() - pos_);
-    std::memcpy(ptr, c_.buf.data() + pos_, n);
-    pos_ += n;
-    return static_cast<ssize_t>(n);
-  }
-  ssize_t write(const char* ptr, size_t size) override {
-    return WriteAll(c_, ptr, size, absl::Now() + write_timeout_) ? static_cast<ssize_t>(size) : -1;
-  }
-  void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    ip = c_.peer_ip;
-    port = c_.peer_port;
-  }
-  void get_local_ip_and_port(std::string& ip, int& port) const override {
-    ip = c_.local_ip;
-    port = c_.local_port;
-  }
-  socket_t socket() const override { return c_.fd; }
-
-  // Drops the consumed bytes from c.buf (what remains is the start of the next request).
-  void Compact() {
-    c_.buf.erase(0, pos_);
-    pos_ = 0;
-  }
-
- private:
-  Connection& c_;
-  absl::Duration write_timeout_;
-  absl::Time read_deadline_ = absl::InfiniteFuture();
-  size_t pos_ = 0;
-};
-
 // The HTTP status of a head that CheckRequestHead refused: 413 for a body over the limit, else 400.
 int HeadRefusalHttp(const absl::Status& st) { return st.code() == absl::StatusCode::kResourceExhausted ? 413 : 400; }
 
@@ -267,6 +125,12 @@ std::string Address(const sockaddr_storage& a, int* port) {
 }
 
 }  // namespace
+
+using http::Connection;
+using http::ConnectionStream;
+using http::ReadAvailable;
+using http::WaitFor;
+using http::WriteAll;
 
 struct HttpListener::Impl {
   HttpListenerOptions options;
