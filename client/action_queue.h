@@ -60,6 +60,9 @@ class ActionQueue {
   int64_t next_timestep() const { return next_; }
   // The queued action for `timestep`, or nullptr.
   const std::vector<float>* Find(int64_t timestep) const;
+  // The queued actions for from, from + 1, ... (at most max_rows), up to the first timestep with none:
+  // (n, action_dim) flattened, the head the robot executes in order (real-time chunking).
+  std::vector<float> Head(int64_t from, int64_t max_rows) const;
   int action_dim() const { return action_dim_; }
   AggregateFn aggregate_fn() const { return fn_; }
 

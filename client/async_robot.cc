@@ -98,6 +98,8 @@ absl::StatusOr<EpisodeReport> AsyncRobot::RunEpisode(const EpisodeSpec& spec) {
   started_ = false;
   must_go_armed_ = true;
   last_chunk_rows_ = 0;
+  arrived_ = false;
+  stop_cost_ = std::max(0.0, options_.stop_cost);
   backoff_ = options_.reconnect_initial_backoff;
   if (proposals_ != nullptr) proposals_->BeginEpisode(spec.open.goal());
 
@@ -142,6 +144,7 @@ absl::StatusOr<EpisodeReport> AsyncRobot::RunEpisode(const EpisodeSpec& spec) {
   spec_ = nullptr;
   if (!failure.ok()) return failure;
   report_.seconds = absl::ToDoubleSeconds(clock_.Now() - start);
+  report_.stop_cost = stop_cost_;
   return report_;
 }
 
@@ -164,6 +167,9 @@ absl::Status AsyncRobot::HandleEvents(absl::Duration now) {
         }
         if (opened.num_hist() > 0) num_hist_ = opened.num_hist();
         if (opened.frameskip() > 0) frameskip_ = opened.frameskip();
+        if (options_.stop_cost < 0 && std::isfinite(opened.stop_cost()) && opened.stop_cost() > 0) {
+          stop_cost_ = opened.stop_cost();
+        }
         if (!opened.session_id().empty()) report_.session_id = opened.session_id();
         if (report_.reconnect_attempts > 0) ++report_.reconnects;
         state_ = StreamState::kOpen;
@@ -211,6 +217,12 @@ absl::Status AsyncRobot::HandleChunk(const TransportEvent& event, absl::Duration
   report_.server_imagine_ms.push_back(reply.timings().imagine_ms());
   report_.drop_ratios.push_back(reply.imagination().drop_ratio());
   report_.candidate_indices.push_back(reply.chunk().candidate_index());
+  report_.observed_costs.push_back(reply.has_observed_cost() ? reply.observed_cost() : -1.0);
+  if (!arrived_ && stop_cost_ > 0 && reply.has_observed_cost() && std::isfinite(reply.observed_cost()) &&
+      reply.observed_cost() < stop_cost_) {
+    arrived_ = true;
+    report_.arrived_step = report_.steps;
+  }
   last_chunk_rows_ = static_cast<int>(rows);
   started_ = true;
   must_go_armed_ = true;
@@ -357,7 +369,7 @@ int AsyncRobot::EffectiveChunkSize() const {
 }
 
 absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
-  if (state_ != StreamState::kOpen || pending_ || t <= last_sent_) return absl::OkStatus();
+  if (arrived_ || state_ != StreamState::kOpen || pending_ || t <= last_sent_) return absl::OkStatus();
   const bool must_go = queue_->empty() && must_go_armed_;
   const int chunk = EffectiveChunkSize();
   const bool below_threshold = chunk <= 0 || queue_->size() <= options_.chunk_size_threshold * chunk;
@@ -386,6 +398,7 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
     const double ms = lasts * absl::ToDoubleMilliseconds(options_.control_period) * options_.latency_budget_fraction;
     message.set_latency_budget_ms(std::clamp(ms, 1.0, 3.6e6));
   }
+  if (options_.queued_actions && proposals_ == nullptr) AttachQueuedActions(t, chunk, &message);
   if (must_go) {
     must_go_armed_ = false;
     ++report_.must_go_sent;
@@ -413,11 +426,32 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
   return absl::OkStatus();
 }
 
+void AsyncRobot::AttachQueuedActions(int64_t t, int chunk, v1::StreamObservation* message) {
+  int64_t rows = chunk > 1 ? chunk - 1 : 0;  // the server plans at least one row itself
+  if (message->has_latency_budget_ms()) {
+    const double periods = message->latency_budget_ms() / absl::ToDoubleMilliseconds(options_.control_period);
+    rows = std::min<int64_t>(rows, static_cast<int64_t>(std::ceil(periods)));
+  }
+  const std::vector<float> head = queue_->Head(t, rows);
+  if (head.empty()) return;
+  const int64_t n = static_cast<int64_t>(head.size()) / options_.action_dim;
+  v1::FloatArray* queued = message->mutable_queued_actions();
+  queued->mutable_values()->Add(head.begin(), head.end());
+  queued->add_shape(n);
+  queued->add_shape(options_.action_dim);
+  report_.queued_actions_sent += n;
+}
+
 absl::Status AsyncRobot::Execute(int64_t t) {
   std::optional<std::vector<float>> action = queue_->PopNext();
   ExecutedAction executed;
   executed.timestep = t;
-  if (action) {
+  if (arrived_) {  // arrived: hold still (not an underrun)
+    executed.held = true;
+    executed.arrived = true;
+    action =
+        options_.safe_action.empty() ? std::vector<float>(options_.action_dim, 0.0f) : options_.safe_action;
+  } else if (action) {
     auto it = origin_.find(t);
     if (it != origin_.end()) executed.chunk_observation = it->second;
   } else {

@@ -55,6 +55,11 @@ struct AsyncRobotOptions {
   // fraction, the rest being left for transport and jitter. The server fits drop ratio and CEM iterations into it, so a plan arrives
   // before the queue runs dry. 0: no budget (the session's drop ratio or budget decides).
   double latency_budget_fraction = 0.7;
+  // Real-time chunking: each observation (without proposals) carries the queued actions the robot will
+  // execute before the reply can arrive (those within the latency budget; the whole queue without a
+  // budget, at most chunk size - 1), and the server plans what follows them, so the reply continues from
+  // where the robot will be instead of from where it was observed.
+  bool queued_actions = true;
   ImageEncoding image_encoding = ImageEncoding::kPng;
   // Send observations only frameskip steps (or multiples) after the previous one, so the server's history
   // window (frames frameskip apart) stays complete; must-go observations ignore it. Off by default: the
@@ -69,13 +74,19 @@ struct AsyncRobotOptions {
   absl::Duration reconnect_max_backoff = absl::Seconds(1);
   absl::Duration reconnect_timeout = absl::Seconds(30);  // disconnected this long: the episode fails
   uint64_t seed = 0;                                     // backoff jitter
+  // Arrival: once a chunk's observed_cost (the model's cost between the observed frame and the goal) is
+  // below this, the robot has arrived: it sends no more observations and holds the safe action for the
+  // rest of the episode. < 0: the threshold the server reports for its model (SessionOpened.stop_cost;
+  // 0 there means none); 0: never stop.
+  double stop_cost = -1;
 };
 
 // One executed action, as reported to the execution callback (for logs).
 struct ExecutedAction {
   int64_t timestep = 0;
   std::vector<float> action;
-  bool held = false;               // the safe action of an underrun
+  bool held = false;               // the safe action: an underrun, or holding after arrival
+  bool arrived = false;            // held because the robot has arrived (not an underrun)
   int64_t chunk_observation = -1;  // observation timestep of the newest chunk that set it
 };
 
@@ -99,6 +110,7 @@ struct EpisodeReport {
   int64_t reconnect_attempts = 0;  // opens tried after a broken stream (successful or not)
   int64_t reply_timeouts = 0;
   int64_t proposals_failed = 0;    // observations sent without candidates because proposing failed
+  int64_t queued_actions_sent = 0;  // rows of queued actions the observations carried (real-time chunking)
   int64_t tick_overruns = 0;       // control periods that started late
   std::vector<double> latency_ms;  // per chunk: capture of its observation -> its arrival
   // Per chunk: latency_ms minus the server's total_ms: what the robot's side and the network add
@@ -109,6 +121,9 @@ struct EpisodeReport {
   std::vector<double> server_imagine_ms;
   std::vector<double> drop_ratios;     // per chunk: the drop ratio the server used
   std::vector<int> candidate_indices;  // per chunk: the winning proposal (-1: CEM)
+  std::vector<double> observed_costs;  // per chunk: the server's observed cost (-1: not reported)
+  int64_t arrived_step = -1;           // steps executed when the robot decided it had arrived (-1: never)
+  double stop_cost = 0;                // the arrival threshold used (0: none)
   std::string last_error;              // the last transient stream error, if any
   std::string last_proposal_error;
   std::string session_id;
@@ -149,6 +164,8 @@ class AsyncRobot {
   absl::Status MaybeReconnect(absl::Duration now);
   void CheckTimeouts(absl::Duration now);
   absl::Status MaybeSend(int64_t t, absl::Duration now);
+  // Real-time chunking: the queued actions from t that the robot executes before the reply (options).
+  void AttachQueuedActions(int64_t t, int chunk, v1::StreamObservation* message);
   absl::Status Execute(int64_t t);
   // OpenSession.history: the last num_hist frames ending at `end`, frameskip apart, with the actions
   // between them.
@@ -185,6 +202,8 @@ class AsyncRobot {
   bool started_ = false;    // a chunk arrived: actions are executed
   bool must_go_armed_ = true;
   int num_hist_ = 3, frameskip_ = 5;  // from SessionOpened
+  double stop_cost_ = 0;              // the arrival threshold in force (options or SessionOpened)
+  bool arrived_ = false;
   int last_chunk_rows_ = 0;
   std::mt19937_64 rng_;
 };

@@ -34,13 +34,16 @@ nlohmann::json EpisodeReportJson(const EpisodeReport& r) {
                       {"reconnect_attempts", r.reconnect_attempts},
                       {"reply_timeouts", r.reply_timeouts},
                       {"proposals_failed", r.proposals_failed},
+                      {"queued_actions_sent", r.queued_actions_sent},
                       {"tick_overruns", r.tick_overruns},
                       {"latency_ms", LatencySummary(r.latency_ms)},
                       {"server_total_ms", LatencySummary(r.server_total_ms)},
                       {"overhead_ms", LatencySummary(r.overhead_ms)},
                       {"server_queue_ms_p50", Percentile(r.server_queue_ms, 50)},
                       {"server_imagine_ms_p50", Percentile(r.server_imagine_ms, 50)},
-                      {"drop_ratio", Mean(r.drop_ratios)}};
+                      {"drop_ratio", Mean(r.drop_ratios)},
+                      {"stop_cost", r.stop_cost},
+                      {"arrived_step", r.arrived_step}};
   if (!r.last_error.empty()) j["last_stream_error"] = r.last_error;
   if (!r.last_proposal_error.empty()) j["last_proposal_error"] = r.last_proposal_error;
   return j;

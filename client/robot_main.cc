@@ -63,12 +63,14 @@ struct RobotFlags {
   std::optional<float> drop_ratio;
   std::optional<double> latency_budget_ms;
   double budget_fraction = 0.7;
+  double stop_cost = -1;
   std::string selector;
   // The async loop.
   double threshold = 0.5;
   std::string aggregate = "weighted_average";
   int chunk_size = 0;
   bool align = false;
+  bool no_queued_actions = false;
   double reply_timeout_s = 10, reconnect_timeout_s = 30;
   // Proposals.
   std::string proposals = "none";
@@ -140,10 +142,12 @@ int RunRobot(const RobotFlags& f) {
   options.control_period = absl::Seconds(1.0 / fps);
   options.chunk_size = f.chunk_size;
   options.align_to_frameskip = f.align;
+  options.queued_actions = !f.no_queued_actions;
   // By default each observation's budget is how long the queue lasts; an explicit drop ratio or fixed
   // budget is the user's choice and is kept.
   options.latency_budget_fraction = f.drop_ratio || f.latency_budget_ms ? 0.0 : f.budget_fraction;
   options.proposal_chunk_length = f.horizon * fs;
+  options.stop_cost = f.stop_cost;
   const sim::ActionBounds bounds = (*env)->action_bounds();
   for (int a = 0; a < options.action_dim; ++a) {
     options.action_low.push_back(static_cast<float>(std::max<double>(bounds.low[a], model->action_low(a))));
@@ -247,9 +251,9 @@ int RunRobot(const RobotFlags& f) {
     // from the env for this report only, like the final success below.
     bool reached = false;
     spec.on_execute = [&action_log, &reached, &env, &goal_state, e](const client::ExecutedAction& x) {
-      if ((*env)->IsSuccess(goal_state)) reached = true;
+      if (!x.arrived && (*env)->IsSuccess(goal_state)) reached = true;  // while acting, not holding
       if (!action_log.is_open()) return;
-      action_log << e << '\t' << x.timestep << '\t' << (x.held ? "hold" : "chunk") << '\t'
+      action_log << e << '\t' << x.timestep << '\t' << (x.arrived ? "arrived" : x.held ? "hold" : "chunk") << '\t'
                  << x.chunk_observation;
       for (float v : x.action) action_log << '\t' << v;
       action_log << std::endl;  // flushed per action: the log is complete even if the robot dies
@@ -295,11 +299,12 @@ int RunRobot(const RobotFlags& f) {
     if (!f.quiet) {
       human << absl::StrFormat(
           "episode %d: %-7s (reached: %s) steps %d  distance %.2f  latency p50 %.1f ms p99 %.1f ms (server p50 "
-          "%.1f ms)  underruns %d  stale %d  drop ratio %.2f  reconnects %d\n",
+          "%.1f ms)  underruns %d  stale %d  drop ratio %.2f  reconnects %d%s\n",
           e, success ? "success" : "fail", reached ? "yes" : "no", report->steps, distance,
           client::Percentile(report->latency_ms, 50), client::Percentile(report->latency_ms, 99),
           client::Percentile(report->server_total_ms, 50), report->underruns, report->actions_stale, drop,
-          report->reconnects);
+          report->reconnects,
+          report->arrived_step >= 0 ? absl::StrCat("  arrived at step ", report->arrived_step).c_str() : "");
     }
   }
   json summary = {{"episodes", ran},
@@ -408,6 +413,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 0.99));
   app.add_option("--latency-budget-ms", f.latency_budget_ms,
                  "let the server pick the drop ratio to fit this budget");
+  app.add_option("--stop-cost", f.stop_cost,
+                 "arrived (stop observing, hold still) once a chunk's observed cost is below this; < 0: the "
+                 "threshold the server reports for its model (its stop.json), 0: never")
+      ->capture_default_str();
   app.add_option("--budget-fraction", f.budget_fraction,
                  "each observation asks for its plan within this fraction of the time its queue lasts "
                  "(the server fits drop ratio and CEM iterations; 0: off; off with --drop-ratio or "
@@ -425,6 +434,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1 << 16));
   app.add_flag("--align-observations", f.align,
                "observe only frameskip steps after the previous observation");
+  app.add_flag("--no-queued-actions", f.no_queued_actions,
+               "do not send the queued actions the robot executes before a reply arrives (real-time chunking "
+               "off: the server plans from the observed frame as if its plan's first rows were executed)");
   app.add_option("--reply-timeout-s", f.reply_timeout_s,
                  "an unanswered observation breaks the stream after this")
       ->check(CLI::Range(0.01, 3600.0))

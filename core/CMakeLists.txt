@@ -27,6 +27,7 @@ add_library(sparseplan_model
   model/embedders.cc
   model/world_model.cc
   model/rollout.cc
+  model/frame_cost.cc
 )
 target_include_directories(sparseplan_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_model PUBLIC sparseplan_io sparseplan_ops)

@@ -10,10 +10,13 @@ Starts the server binary, then runs until --duration seconds have passed:
     Stream whose observation goes backwards in time.
 The server's resident memory (VmRSS of /proc/PID/status) is sampled every second. Steady samples are
 those taken neither during a burst (300 open streams legitimately hold memory) nor within 3 s after one
-(freed memory is returned to the system by the server's once-a-second trim). After the warm-up
-(--warmup-fraction of the run), steady RSS must stay within --max-growth of the last steady sample of
-the warm-up; the script prints the samples' summary as JSON and exits 1 when it grew more (or when a
-well-formed call failed, or a bad one was not refused with INVALID_ARGUMENT / NOT_FOUND).
+(freed memory is returned to the system by the server's once-a-second trim). The time after the
+warm-up (--warmup-fraction of the run, which holds at least one whole burst) is cut in thirds; the
+median steady RSS of the last third must stay within --max-growth of the median of the first third
+(a leak grows the level; single samples swing by several MB with the allocator's free lists, so the
+levels are medians, not a peak against one sample). The script prints the samples' summary as JSON and
+exits 1 when RSS grew more (or when a well-formed call failed, or a bad one was not refused with
+INVALID_ARGUMENT / NOT_FOUND).
 
 Stubs are generated at run time from the project's .proto files with the system protoc and
 grpc_python_plugin, as the interop test does.
@@ -27,6 +30,7 @@ import argparse
 import glob
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -215,7 +219,6 @@ def main():
     client_threads = 0
     threads_at_warmup = threads_last_steady = 0
     warmup_end = start + args.duration * args.warmup_fraction
-    reference = None
     while time.monotonic() - start < args.duration:
         time.sleep(1.0)
         now = time.monotonic()
@@ -223,7 +226,6 @@ def main():
         samples.append((round(now - start, 1), rss_mb(proc.pid), steady))
         client_threads = threading.active_count()
         if steady and now < warmup_end:
-            reference = samples[-1][1]
             threads_at_warmup = server_threads(proc.pid)
         if steady:
             threads_last_steady = server_threads(proc.pid)
@@ -234,17 +236,24 @@ def main():
     for t in threads:
         t.join(timeout=40)
     channel.close()
-    after = [rss for (t, rss, steady) in samples if steady and t >= args.duration * args.warmup_fraction]
+    warmup_s = args.duration * args.warmup_fraction
+    third = (args.duration - warmup_s) / 3.0
+    after = [rss for (t, rss, steady) in samples if steady and t >= warmup_s]
+    early = [rss for (t, rss, steady) in samples if steady and warmup_s <= t < warmup_s + third]
+    late = [rss for (t, rss, steady) in samples if steady and t >= args.duration - third]
     peak = max(after) if after else 0.0
-    growth = (peak / reference - 1.0) if reference else 0.0
-    if reference is None or not after:
-        problems.append("no steady sample in the warm-up or after it (lengthen --duration or --burst-every)")
+    reference = statistics.median(early) if early else None
+    level = statistics.median(late) if late else None
+    growth = (level / reference - 1.0) if (reference and level) else 0.0
+    if reference is None or level is None:
+        problems.append("no steady sample in the first or last third after the warm-up "
+                        "(lengthen --duration or --burst-every)")
     exit_code = stop_server(proc)
     if exit_code != 0:
         problems.append("server exit status %d" % exit_code)
     result = dict(duration_s=args.duration, warmup_s=args.duration * args.warmup_fraction,
-                  rss_start_mb=samples[0][1] if samples else 0.0, rss_at_warmup_mb=reference,
-                  rss_steady_peak_after_warmup_mb=peak, rss_end_mb=samples[-1][1] if samples else 0.0,
+                  rss_start_mb=samples[0][1] if samples else 0.0, rss_first_third_median_mb=reference,
+                  rss_last_third_median_mb=level, rss_steady_peak_after_warmup_mb=peak, rss_end_mb=samples[-1][1] if samples else 0.0,
                   rss_peak_mb=max(r for (_, r, _) in samples) if samples else 0.0,
                   growth=round(growth, 4), max_growth=args.max_growth, calls=dict(codes), problems=problems,
                   client_threads_at_end=client_threads, server_threads_at_warmup=threads_at_warmup,
@@ -257,7 +266,8 @@ def main():
     summary = {k: v for k, v in result.items() if k != "samples"}
     print(json.dumps(summary))
     if growth > args.max_growth:
-        print("soak: RSS grew %.1f%% after warm-up (limit %.0f%%)" % (100 * growth, 100 * args.max_growth))
+        print("soak: steady RSS grew %.1f%% from the first to the last third after warm-up (limit %.0f%%)" % (
+            100 * growth, 100 * args.max_growth))
         return 1
     if problems:
         print("soak: " + "; ".join(problems))

@@ -22,6 +22,13 @@ def limits(env, episodes):
             "are the weakest part of the model.",
             "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
         ],
+        "pusht": [
+            f"Trained on noisy scripted-expert trajectories ({episodes} episodes x 100 steps, action noise 0.3), "
+            "a tenth of the reference's 20000; pushes the expert never makes (other contact faces, large "
+            "rotations) are out of distribution.",
+            "64 px frames and 8 px patches: the T block spans a few patches and its angle, which success "
+            "requires within pi/9, is resolved coarsely (the reference uses 224 px DINO features).",
+        ],
     }.get(env, [])
 
 
@@ -144,14 +151,20 @@ def main():
     if continued:
         curve += [(a.steps_predictor + s, v) for s, v in held_out_curve(os.path.join(w, "pred-grouped-cont", "train.log"))]
     total = sum(times.values())
-    card = f"""# {a.env}: sparse-imagination world model (embedded default)
+    # Siblings that exist but were not trained in this work folder are an earlier generation; missing ones
+    # were never made.
+    old = [m for m in stale if os.path.exists(os.path.join(a.models, a.env + "-" + m, "model.json"))]
+    missing = [m for m in stale if m not in old]
+    role = "the server's embedded default" if a.env == "pointmaze" else "an embedded model"
+    card = f"""# {a.env}: sparse-imagination world model ({role})
 
 Made by `bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
 by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline)""" + (
         ", same encoder and data." if not stale else
-        f"; {' and '.join(a.env + '-' + m for m in stale)} not yet retrained with this encoder: they are the "
-        "previous generation (their own encoder, 600 episodes, 2000 predictor steps) until the script's "
-        "remaining stages run (`MODES=\"" + " ".join(stale) + "\" bash scripts/make_default_models.sh " + a.env + "`).") + f"""
+        (f"; {' and '.join(a.env + '-' + m for m in old)} not yet retrained with this encoder: the previous "
+         "generation (their own encoder, 600 episodes, 2000 predictor steps)" if old else "") +
+        (f"; {' and '.join(a.env + '-' + m for m in missing)} not made yet" if missing else "") +
+        " (`MODES=\"" + " ".join(stale) + "\" bash scripts/make_default_models.sh " + a.env + "` makes them).") + f"""
 
 ## Data
 `sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}`:
@@ -207,10 +220,11 @@ Still falling by {100 * (curve[-2][1] - curve[-1][1]) / curve[-2][1]:.1f}% over 
 a longer run (`STEPS_PREDICTOR`) should lower it further.""" if len(curve) >= 2 and curve[-1][1] < 0.99 * curve[-2][1] else "") + f"""
 
 ## Stopping rule
-`stop.json`: a robot stops on its own once its plan's predicted cost is below {stop.get('threshold', 0):.6g}
-(`sparseplan-eval calibrate`: the cost between encoded training frames, {stop.get('arrived_pairs', 0)} pairs within
-the success radius and {stop.get('away_pairs', 0)} farther apart, allowing {100 * stop.get('max_false_stop', 0):.0f}% false stops; 0 means
-no threshold separates them and the robot acts for its whole budget).
+`stop.json`: a robot stops on its own once the model's cost between its observed frame and the goal is
+below {stop.get('threshold', 0):.6g} (`sparseplan-eval calibrate`: that cost between encoded training frames and goals made of
+other training frames at rest; {stop.get('arrived_pairs', 0)} pairs within the success radius that stay there after
+{stop.get('settle_steps', 0)} idle steps, {stop.get('away_pairs', 0)} others; allowing {100 * stop.get('max_false_stop', 0):.0f}% false stops; 0 means no threshold
+separates them and the robot plans for its whole budget, holding the goal by planning).
 
 ## Planning cost
 """ + (f"""One MPC-CEM step (100 samples, top 10, 10 iterations, horizon 5) with this model took

@@ -17,6 +17,7 @@ add_library(sparseplan_server_lib
   session_store.cc
   goal_cache.cc
   planner_core.cc
+  planner_stream.cc
 )
 target_include_directories(sparseplan_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_core sparseplan_proto absl::synchronization absl::time

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 
 #include "absl/strings/numbers.h"
+#include "nlohmann/json.hpp"
 #include "absl/strings/str_cat.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
@@ -49,6 +51,28 @@ absl::StatusOr<std::unique_ptr<ModelRepository>> ModelRepository::Create(const M
   return repo;
 }
 
+namespace {
+
+// stop.json's threshold in `dir`; 0 when there is none. A file that is there but unusable is an error, so
+// a typo never silently turns a robot's arrival check off.
+absl::StatusOr<float> ReadStopCost(const std::string& dir) {
+  const fs::path path = fs::path(dir) / "stop.json";
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return 0.0f;
+  std::ifstream in(path);
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object() || !j.contains("threshold") || !j["threshold"].is_number()) {
+    return absl::InvalidArgumentError(absl::StrCat(path.string(), ": expected a JSON object with a numeric \"threshold\""));
+  }
+  const double t = j["threshold"].get<double>();
+  if (!(t >= 0 && t < 1e30)) {
+    return absl::InvalidArgumentError(absl::StrCat(path.string(), ": threshold ", t, " must be finite and >= 0"));
+  }
+  return static_cast<float>(t);
+}
+
+}  // namespace
+
 absl::StatusOr<std::shared_ptr<HostedModel>> ModelRepository::MakeHosted(const std::string& name,
                                                                           const std::string& version,
                                                                           const std::string& source,
@@ -57,6 +81,11 @@ absl::StatusOr<std::shared_ptr<HostedModel>> ModelRepository::MakeHosted(const s
   hosted->name = name;
   hosted->version = version;
   hosted->source = source;
+  if (fs::is_directory(source)) {
+    auto stop = ReadStopCost(source);
+    if (!stop.ok()) return stop.status();
+    hosted->stop_cost = *stop;
+  }
   hosted->model = std::move(model);
   if (options_.calibrate) {
     hosted->cost = std::make_shared<CostModel>(CostModel::Calibrate(*hosted->model, pool_));

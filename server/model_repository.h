@@ -26,6 +26,9 @@ struct HostedModel {
   std::string source;  // folder, or "embedded"
   std::shared_ptr<const WorldModel> model;
   std::shared_ptr<CostModel> cost;
+  // The calibrated arrival threshold from the bundle folder's stop.json ("threshold"; made by
+  // `sparseplan-eval calibrate`): a robot has arrived once a reply's observed_cost is below it. 0: none.
+  float stop_cost = 0;
 };
 
 struct ModelRepositoryOptions {

@@ -4,8 +4,8 @@
 // gRPC's generated handlers report such a request as INTERNAL with an empty message (the handler never
 // runs), which reads like a server fault and tells the client nothing. The interceptor sees that the
 // request message is missing after receive and rewrites only that status; every status a handler
-// returns passes unchanged. Streaming calls are not rewritten: there a message that does not parse
-// and a client that half-closes look the same to the server (services.cc ends the stream).
+// returns passes unchanged. Streaming calls are not intercepted: the Stream handler tells a message that
+// does not parse from a half-close itself and ends the stream with INVALID_ARGUMENT (services.cc).
 #ifndef SPARSEPLAN_SERVER_PARSE_ERROR_INTERCEPTOR_H_
 #define SPARSEPLAN_SERVER_PARSE_ERROR_INTERCEPTOR_H_
 

@@ -1,16 +1,17 @@
+// PlannerCore's imagination (drop ratio and CEM fitted to a latency budget, admission, the engine jobs)
+// and the one-shot calls Rank and Plan; the Stream sessions are in planner_stream.cc.
 #include "server/planner_core.h"
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/synchronization/notification.h"
 #include "core/model/embedders.h"
-#include "core/ops/rng.h"
 #include "core/plan/ranking.h"
+#include "server/planner_core_parts.h"
 #include "server/status_mapping.h"
 
 namespace sparseplan::server {
@@ -23,51 +24,7 @@ constexpr int kBudgetMinIterations = 3;
 // A request with a deadline is admitted only if its predicted completion times this is within it.
 constexpr double kAdmissionHeadroom = 1.1;
 
-using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings* out) {
-  out->set_queue_ms(t.queue * 1e3);
-  out->set_decode_ms(t.decode * 1e3);
-  out->set_encode_ms(t.encode * 1e3);
-  out->set_imagine_ms(t.imagine * 1e3);
-  out->set_total_ms(Since(start) * 1e3);
-}
-
-// tokens_total is T, the model's tokens per frame (P patches, or 1 for a CLS-token model); the selector
-// is the one that chose the subset ("full" on a CLS-token model, whatever the request asked for).
-void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out) {
-  out->set_drop_ratio(im.subset.drop_ratio());
-  out->set_tokens_kept(im.subset.size());
-  out->set_tokens_total(T);
-  out->set_selector(SelectorKindName(im.single_token ? SelectorKind::kFull : s.selector));
-  out->set_chosen_by_budget(im.chosen_by_budget);
-  out->set_predictor_calls(im.predictor_calls);
-  out->set_batched_with(im.batched_with);
-  out->set_cem_iterations(im.cem_iterations);
-}
-
-void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c) {
-  c->set_start_timestep(start);
-  c->mutable_actions()->add_shape(rows);
-  c->mutable_actions()->add_shape(A);
-  c->mutable_actions()->mutable_values()->Add(raw, raw + rows * A);
-  c->set_cost(cost);
-  c->set_candidate_index(index);
-}
-
-
-void AppendFrame(const EncodedFrame& f, ContextBuffers* h) {
-  h->visual.insert(h->visual.end(), f.visual.begin(), f.visual.end());
-  h->proprio.insert(h->proprio.end(), f.proprio.begin(), f.proprio.end());
-  ++h->frames;
-}
-
-std::string NewSessionId() {
-  static std::atomic<uint64_t> counter{0};
-  Rng rng(static_cast<uint64_t>(Clock::now().time_since_epoch().count()) ^ (counter.fetch_add(1) << 32));
-  return absl::StrCat("s-", absl::Hex(rng.Next(), absl::kZeroPad16));
-}
 
 // Work for a caller that has gone (deadline passed, call cancelled) is not started: `stage` says
 // which compute was skipped.
@@ -105,11 +62,65 @@ absl::Status CheckWork(double seconds, int K, int H, int jobs, int S, int T, dou
       K, H, jobs, jobs == 1 ? "pass" : "iterations", S, T, seconds, limit_seconds));
 }
 
+}  // namespace
+
+void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings* out) {
+  out->set_queue_ms(t.queue * 1e3);
+  out->set_decode_ms(t.decode * 1e3);
+  out->set_encode_ms(t.encode * 1e3);
+  out->set_imagine_ms(t.imagine * 1e3);
+  out->set_total_ms(Since(start) * 1e3);
+}
+
+void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out) {
+  out->set_drop_ratio(im.subset.drop_ratio());
+  out->set_tokens_kept(im.subset.size());
+  out->set_tokens_total(T);
+  out->set_selector(SelectorKindName(im.single_token ? SelectorKind::kFull : s.selector));
+  out->set_chosen_by_budget(im.chosen_by_budget);
+  out->set_predictor_calls(im.predictor_calls);
+  out->set_batched_with(im.batched_with);
+  out->set_cem_iterations(im.cem_iterations);
+}
+
+void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c) {
+  c->set_start_timestep(start);
+  c->mutable_actions()->add_shape(rows);
+  c->mutable_actions()->add_shape(A);
+  c->mutable_actions()->mutable_values()->Add(raw, raw + rows * A);
+  c->set_cost(cost);
+  c->set_candidate_index(index);
+}
+
+void AppendFrame(const EncodedFrame& f, ContextBuffers* h) {
+  h->visual.insert(h->visual.end(), f.visual.begin(), f.visual.end());
+  h->proprio.insert(h->proprio.end(), f.proprio.begin(), f.proprio.end());
+  ++h->frames;
+}
+
 absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref) {
   return models.Get(ref.name().empty() ? "default" : ref.name(), ref.version());
 }
 
-}  // namespace
+absl::Status CheckHistory(const v1::History& history, int num_hist, int frameskip, const std::string& field) {
+  const int n = history.observations_size();
+  if (n < 1 || n > num_hist) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ".observations: ", n, " observations, the model takes 1..", num_hist));
+  }
+  for (int i = 0; i < n; ++i) {
+    if (history.observations(i).timestep() < 0) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must be >= 0"));
+    }
+    if (i > 0 && history.observations(i).timestep() - history.observations(i - 1).timestep() != frameskip) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: ",
+                                                     history.observations(i).timestep(), " after ",
+                                                     history.observations(i - 1).timestep(),
+                                                     ": frames must be frameskip (", frameskip, ") steps apart"));
+    }
+  }
+  return absl::OkStatus();
+}
 
 absl::StatusOr<std::vector<EncodedFrame>> PlannerCore::EncodeImages(
     const WorldModel& model, const std::vector<const v1::Image*>& images,
@@ -186,7 +197,8 @@ absl::Status PlannerCore::RunJob(const std::shared_ptr<const HostedModel>& hoste
 absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const HostedModel>& hosted, RolloutContext context,
                                               const DecodedSettings& settings, TokenSelector& selector,
                                               std::span<const float> cls_attention, const float* candidates, int K,
-                                              int H, std::span<const float> warm_start, const CallContext& call,
+                                              int H, std::span<const float> warm_start,
+                                              std::span<const float> pinned, const CallContext& call,
                                               TimingsAcc* timings, ExpectedJob* expected) {
   const WorldModel& model = *hosted->model;
   const int T = model.predictor_tokens();  // tokens per frame: subsets and the budget's kept counts are of T
@@ -290,7 +302,7 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     return im;
   }
   CemSearch search(cem, model.step_action_dim(), model.normalized_action_low(), model.normalized_action_high(),
-                   warm_start);
+                   warm_start, pinned);
   std::vector<float> costs(cem.samples);
   while (!search.done()) {
     RolloutProblem problem{context, cem.samples, cem.horizon, search.candidates().data(), costs.data(), nullptr};
@@ -315,28 +327,6 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
 }
 
 namespace {
-
-// Validates a History's observation count and timesteps (the same rule for Rank, Plan and Stream: the
-// model's frames are frameskip steps apart); `field` names it ("history", "open.history").
-absl::Status CheckHistory(const v1::History& history, int num_hist, int frameskip, const std::string& field) {
-  const int n = history.observations_size();
-  if (n < 1 || n > num_hist) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(field, ".observations: ", n, " observations, the model takes 1..", num_hist));
-  }
-  for (int i = 0; i < n; ++i) {
-    if (history.observations(i).timestep() < 0) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must be >= 0"));
-    }
-    if (i > 0 && history.observations(i).timestep() - history.observations(i - 1).timestep() != frameskip) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: ",
-                                                     history.observations(i).timestep(), " after ",
-                                                     history.observations(i - 1).timestep(),
-                                                     ": frames must be frameskip (", frameskip, ") steps apart"));
-    }
-  }
-  return absl::OkStatus();
-}
 
 // The model, settings and history check shared by the one-shot calls (Rank, Plan), in that order.
 struct ResolvedOneShot {
@@ -443,7 +433,7 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
     return st;
   }
   TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
-  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, candidates->data(), K, H, {}, call,
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, candidates->data(), K, H, {}, {}, call,
                     &timings, &expected);
   if (!im.ok()) return im.status();
 
@@ -482,7 +472,7 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
     return st;
   }
   TokenSelector selector(settings->selector, c.encoder.grid(), settings->seed);
-  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, nullptr, 0, 0, {}, call, &timings, &expected);
+  auto im = Imagine(*hosted, h.Context(), *settings, selector, h.last_cls_attention, nullptr, 0, 0, {}, {}, call, &timings, &expected);
   if (!im.ok()) return im.status();
 
   v1::PlanResponse response;
@@ -497,217 +487,6 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
   response.set_model_version((*hosted)->version);
   FillTimings(timings, start, response.mutable_timings());
   return response;
-}
-
-absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession& open, const CallContext& call,
-                                                           v1::SessionOpened* opened) {
-  auto hosted = GetModel(models_, open.model());
-  if (!hosted.ok()) return hosted.status();
-  const WorldModel& model = *(*hosted)->model;
-  const io::ModelConfig& c = model.config();
-  auto settings = DecodeSettings(open.settings());
-  if (!settings.ok()) return settings.status();
-  if (open.session_id().size() > 128) return absl::InvalidArgumentError("open.session_id: longer than 128 bytes");
-  const int max_chunk = settings->cem.horizon * c.frameskip;
-  if (open.chunk_size() < 0 || open.chunk_size() > max_chunk) {
-    return absl::InvalidArgumentError(absl::StrCat("open.chunk_size: ", open.chunk_size(), " outside 0..", max_chunk));
-  }
-  auto session = std::make_shared<Session>();
-  session->id = open.session_id().empty() ? NewSessionId() : open.session_id();
-  session->model = *hosted;
-  session->settings = *settings;
-  session->chunk_size = open.chunk_size() == 0 ? max_chunk : open.chunk_size();
-
-  // Goal and optional resumption history, encoded together.
-  const v1::History& history = open.history();
-  const int F0 = history.observations_size();
-  if (F0 > 0) {
-    if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "open.history"); !st.ok()) {
-      return st;
-    }
-  }
-  auto actions = DecodeActions(model, history.executed_actions(), F0 > 0 ? static_cast<int64_t>(F0 - 1) * c.frameskip : 0,
-                               "open.history.executed_actions");
-  if (!actions.ok()) return actions.status();
-  std::vector<const v1::Image*> images{&open.goal().image()};
-  std::vector<const google::protobuf::RepeatedField<float>*> proprio{&open.goal().proprio()};
-  std::vector<std::string> fields{"open.goal"};
-  for (int i = 0; i < F0; ++i) {
-    images.push_back(&history.observations(i).image());
-    proprio.push_back(&history.observations(i).proprio());
-    fields.push_back(absl::StrCat("open.history.observations[", i, "]"));
-  }
-  TimingsAcc timings;
-  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
-  if (!frames.ok()) return frames.status();
-  {
-    absl::MutexLock lock(&session->mu);
-    session->goal = std::move((*frames)[0]);
-    for (int i = 0; i < F0; ++i) {
-      EncodedFrame f = std::move((*frames)[i + 1]);
-      f.timestep = history.observations(i).timestep();
-      session->last_timestep = f.timestep;
-      session->frames[f.timestep] = std::move(f);
-    }
-    // Raw executed actions between the resent frames, by timestep.
-    const int A = c.action.dim;
-    const v1::FloatArray& raw = history.executed_actions();
-    for (int64_t r = 0; F0 > 1 && r < static_cast<int64_t>(F0 - 1) * c.frameskip; ++r) {
-      session->actions[history.observations(0).timestep() + r] =
-          std::vector<float>(raw.values().begin() + r * A, raw.values().begin() + (r + 1) * A);
-    }
-    session->selector = std::make_unique<TokenSelector>(settings->selector, c.encoder.grid(), settings->seed);
-    session->last_used = absl::Now();
-  }
-  if (absl::Status st = sessions_.Add(session); !st.ok()) return st;
-  opened->set_session_id(session->id);
-  opened->set_model_version((*hosted)->version);
-  opened->set_num_hist(c.predictor.num_hist);
-  opened->set_frameskip(c.frameskip);
-  opened->set_action_dim(c.action.dim);
-  opened->set_proprio_dim(c.proprio.dim);
-  opened->set_image_size(c.encoder.image_size);
-  return session;
-}
-
-absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, const v1::StreamObservation& request,
-                                                          const CallContext& call) {
-  const auto start = Clock::now();
-  ExpectedJob expected(batcher_);
-  TimingsAcc timings;
-  const std::shared_ptr<const HostedModel> hosted = session.model;
-  const WorldModel& model = *hosted->model;
-  const io::ModelConfig& c = model.config();
-  const int A = c.action.dim, fs = c.frameskip, num_hist = c.predictor.num_hist;
-  const v1::Observation& obs = request.observation();
-  if (request.has_latency_budget_ms() &&
-      !(request.latency_budget_ms() > 0 && request.latency_budget_ms() <= 3.6e6)) {
-    return absl::InvalidArgumentError(absl::StrCat("observation.latency_budget_ms: ", request.latency_budget_ms(),
-                                                   " outside (0, 3600000]"));
-  }
-  absl::MutexLock lock(&session.mu);
-  session.last_used = absl::Now();
-  const int64_t t = obs.timestep();
-  if (t < 0) return absl::InvalidArgumentError("observation.timestep: must be >= 0");
-  if (t <= session.last_timestep) {
-    return absl::InvalidArgumentError(absl::StrCat("observation.timestep: ", t,
-                                                   " is not after the session's last observation (",
-                                                   session.last_timestep, ")"));
-  }
-  if (t - std::max<int64_t>(session.last_timestep, 0) > (int64_t{1} << 40)) {
-    return absl::InvalidArgumentError("observation.timestep: implausible jump");
-  }
-  // Executed actions end at t: row i was executed at timestep t - n + i.
-  int64_t n = 0;
-  if (request.executed_actions().values_size() > 0 || request.executed_actions().shape_size() > 0) {
-    auto decoded = DecodeActions(model, request.executed_actions(), -1, "observation.executed_actions");
-    if (!decoded.ok()) return decoded.status();
-    n = request.executed_actions().shape(0);
-    if (session.last_timestep >= 0 && n > t - session.last_timestep) {
-      return absl::InvalidArgumentError(absl::StrCat("observation.executed_actions: ", n,
-                                                     " actions but only ", t - session.last_timestep,
-                                                     " timesteps passed since the last observation"));
-    }
-    if (n > t) return absl::InvalidArgumentError("observation.executed_actions: more actions than timesteps");
-  }
-  int K = 0, H = 0;
-  std::vector<float> candidates;
-  if (request.has_candidates()) {
-    auto decoded = DecodeCandidates(model, request.candidates(), options_.limits, &K, &H);
-    if (!decoded.ok()) return decoded.status();
-    candidates = std::move(*decoded);
-  }
-  std::vector<const v1::Image*> images{&obs.image()};
-  std::vector<const google::protobuf::RepeatedField<float>*> proprio{&obs.proprio()};
-  auto frames = EncodeImages(model, images, proprio, {"observation"}, call, &timings);
-  if (!frames.ok()) return frames.status();
-  // Only now, with everything validated, does the session change. The new entries are all after the
-  // previous observation, so a failed imagination (overload, deadline) can take them out again and
-  // the client may resend the same observation.
-  // Only the actions a window can still use are kept (a long gap may carry many).
-  const int64_t oldest_useful = t - static_cast<int64_t>(num_hist) * fs;
-  for (int64_t i = std::max<int64_t>(0, oldest_useful - (t - n)); i < n; ++i) {
-    const float* row = request.executed_actions().values().data() + i * A;
-    session.actions[t - n + i] = std::vector<float>(row, row + A);
-  }
-  EncodedFrame frame = std::move((*frames)[0]);
-  frame.timestep = t;
-  session.frames[t] = std::move(frame);
-  const int64_t previous_timestep = session.last_timestep;
-  session.last_timestep = t;
-  auto undo = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(session.mu) {
-    for (int64_t i = std::max<int64_t>(0, oldest_useful - (t - n)); i < n; ++i) session.actions.erase(t - n + i);
-    session.frames.erase(t);
-    session.last_timestep = previous_timestep;
-  };
-
-  // History: frames at t, t - fs, ... while the frame and every action in between are known.
-  std::vector<const EncodedFrame*> window{&session.frames[t]};
-  while (static_cast<int>(window.size()) < num_hist) {
-    const int64_t prev = window.back()->timestep - fs;
-    auto it = session.frames.find(prev);
-    if (it == session.frames.end()) break;
-    bool complete = true;
-    for (int64_t s = prev; s < prev + fs; ++s) complete = complete && session.actions.count(s);
-    if (!complete) break;
-    window.push_back(&it->second);
-  }
-  std::reverse(window.begin(), window.end());
-  ContextBuffers h;
-  for (const EncodedFrame* f : window) AppendFrame(*f, &h);
-  for (size_t i = 0; i + 1 < window.size(); ++i) {
-    for (int64_t s = window[i]->timestep; s < window[i]->timestep + fs; ++s) {
-      std::vector<float> norm(A);
-      NormalizeVectors(c.action, session.actions[s].data(), A, norm.data());
-      h.actions.insert(h.actions.end(), norm.begin(), norm.end());
-    }
-  }
-  h.goal_visual = session.goal.visual;
-  h.goal_proprio = session.goal.proprio;
-
-  std::vector<float> warm;
-  DecodedSettings s = session.settings;
-  if (request.has_latency_budget_ms()) {  // this observation's deadline replaces the session's choice
-    s.has_drop_ratio = false;
-    s.has_budget = true;
-    s.latency_budget_ms = request.latency_budget_ms();
-  }
-  if (candidates.empty() && s.warm_start && !session.warm_plan.empty() && (t - session.warm_plan_timestep) % fs == 0) {
-    const int64_t shift = (t - session.warm_plan_timestep) / fs;
-    const int Da = model.step_action_dim();
-    if (shift > 0 && shift < s.cem.horizon) {
-      warm.assign(static_cast<size_t>(s.cem.horizon) * Da, 0.0f);
-      std::copy(session.warm_plan.begin() + shift * Da, session.warm_plan.end(), warm.begin());
-    }
-  }
-  auto im = Imagine(hosted, h.Context(), s, *session.selector, window.back()->cls_attention,
-                    candidates.empty() ? nullptr : candidates.data(), K, H, warm, call, &timings, &expected);
-  if (!im.ok()) {
-    undo();
-    return im.status();
-  }
-  // Forget what no window can use any more.
-  session.frames.erase(session.frames.begin(), session.frames.lower_bound(oldest_useful));
-  session.actions.erase(session.actions.begin(), session.actions.lower_bound(oldest_useful));
-
-  v1::ActionChunkReply reply;
-  reply.set_observation_timestep(t);
-  if (!candidates.empty()) {
-    const std::vector<int> order = StableArgsort(im->costs);
-    const int64_t rows = std::min<int64_t>(static_cast<int64_t>(H) * fs, session.chunk_size);
-    const float* best = request.candidates().values().data() + static_cast<int64_t>(order[0]) * H * fs * A;
-    SetChunk(t, best, rows, A, im->costs[order[0]], order[0], reply.mutable_chunk());
-  } else {
-    session.warm_plan = im->plan;
-    session.warm_plan_timestep = t;
-    const int64_t rows = session.chunk_size;
-    std::vector<float> raw(rows * A);
-    DenormalizeVectors(c.action, im->plan.data(), static_cast<int64_t>(raw.size()), raw.data());
-    SetChunk(t, raw.data(), rows, A, im->best_costs.back(), -1, reply.mutable_chunk());
-  }
-  FillReport(*im, s, model.predictor_tokens(), reply.mutable_imagination());
-  FillTimings(timings, start, reply.mutable_timings());
-  return reply;
 }
 
 }  // namespace sparseplan::server

@@ -108,8 +108,8 @@ class PlannerCore {
  private:
   absl::StatusOr<Imagined> Imagine(const std::shared_ptr<const HostedModel>& hosted, RolloutContext context, const DecodedSettings& settings, TokenSelector& selector,
                                    std::span<const float> cls_attention, const float* candidates, int K, int H,
-                                   std::span<const float> warm_start, const CallContext& call, TimingsAcc* timings,
-                                   ExpectedJob* expected);
+                                   std::span<const float> warm_start, std::span<const float> pinned,
+                                   const CallContext& call, TimingsAcc* timings, ExpectedJob* expected);
   // Decodes, validates and encodes images with their proprio (one encoder call for all). A caller that
   // is gone by then (deadline, cancellation) gets its status and the encoder is not run.
   absl::StatusOr<std::vector<EncodedFrame>> EncodeImages(const WorldModel& model,

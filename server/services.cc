@@ -1,7 +1,10 @@
 #include "server/services.h"
 
 #include <chrono>
+#include <cstdint>
+#include <limits>
 
+#include "absl/strings/str_cat.h"
 #include "server/status_mapping.h"
 
 namespace sparseplan::server {
@@ -29,6 +32,28 @@ grpc::Status Finish(grpc::ServerContext* context, const absl::Status& status) {
   const int64_t retry = RetryAfterMs(status);
   if (retry >= 0) context->AddTrailingMetadata("grpc-retry-pushback-ms", std::to_string(retry));
   return ToGrpcStatus(status);
+}
+
+enum class StreamRead { kMessage, kEnd, kUnparsable };
+
+// ServerReaderWriter::Read is false both when the client half-closes (or cancels) and when a message
+// arrives whose bytes do not parse. Protobuf clears a message before parsing into it, so a marker set
+// before the read survives only when no message came: that tells the two apart.
+StreamRead ReadRequest(grpc::ServerReaderWriter<v1::StreamResponse, v1::StreamRequest>* stream,
+                       v1::StreamRequest* request) {
+  constexpr int64_t kUnreadMarker = std::numeric_limits<int64_t>::min();
+  request->Clear();
+  request->mutable_observation()->mutable_observation()->set_timestep(kUnreadMarker);
+  if (stream->Read(request)) return StreamRead::kMessage;
+  const bool untouched =
+      request->has_observation() && request->observation().observation().timestep() == kUnreadMarker;
+  return untouched ? StreamRead::kEnd : StreamRead::kUnparsable;
+}
+
+absl::Status Unparsable(const char* which) {
+  return absl::InvalidArgumentError(absl::StrCat(
+      "stream: ", which, " does not parse as sparseplan.v1.StreamRequest (malformed or truncated protobuf "
+      "bytes, or a string field that is not valid UTF-8)"));
 }
 
 }  // namespace
@@ -92,7 +117,14 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
   if (draining_) return done(absl::UnavailableError("server is draining; reconnect to another replica"));
 
   v1::StreamRequest request;
-  if (!stream->Read(&request)) return done(absl::InvalidArgumentError("stream: closed before the open message"));
+  switch (ReadRequest(stream, &request)) {
+    case StreamRead::kMessage:
+      break;
+    case StreamRead::kEnd:
+      return done(absl::InvalidArgumentError("stream: closed before the open message"));
+    case StreamRead::kUnparsable:
+      return done(Unparsable("the first message"));
+  }
   if (!request.has_open()) return done(absl::InvalidArgumentError("stream: the first message must be open"));
   CallContext call = MakeCall(context);
   v1::StreamResponse response;
@@ -111,7 +143,12 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
       final_status = absl::UnavailableError("server is draining; reconnect and resend goal and history");
       break;
     }
-    if (!stream->Read(&request)) break;  // client half-closed or cancelled
+    const StreamRead read = ReadRequest(stream, &request);
+    if (read == StreamRead::kUnparsable) {
+      final_status = Unparsable("a message");
+      break;
+    }
+    if (read == StreamRead::kEnd) break;  // client half-closed or cancelled
     if (!request.has_observation()) {
       final_status = absl::InvalidArgumentError("stream: only observation messages may follow open");
       break;

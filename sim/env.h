@@ -73,6 +73,9 @@ class Env {
   virtual absl::Status SetState(std::span<const double> state) = 0;
   virtual std::vector<double> Proprio() const = 0;
 
+  // `state` with every velocity zero (goal states are at rest: SampleGoalState draws them so). Leaves the
+  // env in that state. InvalidArgument for a wrong size.
+  virtual absl::StatusOr<std::vector<double>> RestingState(std::span<const double> state) = 0;
   // Draws a goal state from `seed` (deterministic given the seed and the current episode: Wall's goals lie
   // in the room the agent is not in, behind the current door).
   virtual std::vector<double> SampleGoalState(uint64_t seed) const = 0;

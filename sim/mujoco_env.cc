@@ -93,6 +93,13 @@ absl::Status MujocoEnv::Render(std::span<uint8_t> rgb) {
   return renderer_->Render(data_.get(), rgb);
 }
 
+absl::StatusOr<std::vector<double>> MujocoEnv::RestingState(std::span<const double> state) {
+  if (absl::Status s = SetState(state); !s.ok()) return s;
+  for (int i = 0; i < model_->nv; ++i) data_->qvel[i] = 0;
+  if (absl::Status s = AfterStateChange(); !s.ok()) return s;
+  return State();
+}
+
 absl::Status MujocoEnv::AfterStateChange() {
   absl::Status s = ForwardPhysics(model_.get(), data_.get(), name_.c_str());
   ready_ = s.ok();

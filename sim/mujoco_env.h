@@ -33,6 +33,7 @@ class MujocoEnv : public Env {
   absl::StatusOr<Observation> Reset(uint64_t seed) override;
   absl::StatusOr<Observation> Step(std::span<const double> action) override;
   absl::Status Render(std::span<uint8_t> rgb) override;
+  absl::StatusOr<std::vector<double>> RestingState(std::span<const double> state) override;
 
   const mjModel* model() const { return model_.get(); }
   const mjData* data() const { return data_.get(); }

@@ -60,23 +60,35 @@ std::string CheckOptions(const PredictorTrainOptions& o) {
   if (!(o.val_fraction > 0 && o.val_fraction < 1)) problems.push_back("--val-fraction: must be in (0, 1)");
   if (!(o.dropout >= 0 && o.dropout < 1)) problems.push_back("--dropout: must be in [0, 1)");
   if (o.frameskip < 0) problems.push_back("--frameskip: must be >= 0");
+  if (o.rollout < 1 || o.rollout > 16) problems.push_back("--rollout: must be in [1, 16]");
   return absl::StrJoin(problems, "; ");
 }
 
-// One teacher-forced loss: tokens of frames 0..F-2 predict frames 1..F-1 (visual + proprio slices).
-torch::Tensor WindowLoss(const ParamStore& s, const io::ModelConfig& c, int P, const WindowBatch& w,
-                         const torch::Tensor& allowed, double dropout, bool training) {
-  const int nh = c.predictor.num_hist;
-  const int64_t B = w.visual.size(0), S = w.visual.size(2), keep = c.encoder.width + c.proprio.emb_dim;
-  torch::Tensor tokens = MakeTokens(s, w.visual, w.proprio, w.actions);  // (B, nh + 1, S, D)
-  torch::Tensor in = tokens.slice(1, 0, nh).reshape({B, nh * S, -1});
-  torch::Tensor target = tokens.slice(1, 1).reshape({B, nh * S, -1}).slice(-1, 0, keep).detach();
-  torch::Tensor index = torch::arange(S, torch::kLong);
-  torch::Tensor out = PredictorForward(s, c, P, in, nh, index, allowed, dropout, training);
-  return torch::mse_loss(out.slice(-1, 0, keep).to(torch::kFloat32), target.to(torch::kFloat32));
-}
 
 }  // namespace
+
+torch::Tensor PredictorLoss(const ParamStore& s, const io::ModelConfig& c, int P, const WindowBatch& w,
+                         const torch::Tensor& allowed, double dropout, bool training, int rollout) {
+  const int nh = c.predictor.num_hist;
+  const int64_t B = w.visual.size(0), S = w.visual.size(2), keep = c.encoder.width + c.proprio.emb_dim;
+  torch::Tensor tokens = MakeTokens(s, w.visual, w.proprio, w.actions);  // (B, nh + rollout, S, D)
+  torch::Tensor window = tokens.slice(1, 0, nh);
+  torch::Tensor target = tokens.slice(1, 1, nh + 1).reshape({B, nh * S, -1}).slice(-1, 0, keep).detach();
+  torch::Tensor index = torch::arange(S, torch::kLong);
+  torch::Tensor out = PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
+  torch::Tensor loss = torch::mse_loss(out.slice(-1, 0, keep).to(torch::kFloat32), target.to(torch::kFloat32));
+  for (int r = 1; r < rollout; ++r) {
+    const int64_t f = nh + r - 1;  // the frame just predicted
+    torch::Tensor predicted = out.view({B, nh, S, -1}).select(1, nh - 1).slice(-1, 0, keep);
+    torch::Tensor next = torch::cat({predicted.to(tokens.scalar_type()), tokens.select(1, f).slice(-1, keep)}, -1);
+    window = torch::cat({window.slice(1, 1), next.unsqueeze(1)}, 1);
+    out = PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
+    torch::Tensor last = out.view({B, nh, S, -1}).select(1, nh - 1).slice(-1, 0, keep);
+    loss = loss + torch::mse_loss(last.to(torch::kFloat32),
+                                  tokens.select(1, f + 1).slice(-1, 0, keep).detach().to(torch::kFloat32));
+  }
+  return loss / rollout;
+}
 
 absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
   if (std::string p = CheckOptions(o); !p.empty()) return absl::InvalidArgumentError(p);
@@ -111,10 +123,12 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
 
   const int64_t episodes = static_cast<int64_t>(cache->lengths.size());
   const int64_t first_val = FirstValidationEpisode(episodes, o.val_fraction);
-  const WindowIndex train_windows = MakeWindowIndex(cache->lengths, nh, fs, 0, first_val);
+  const int R = o.rollout, span = nh + R - 1;  // windows of span + 1 frames
+  const WindowIndex train_windows = MakeWindowIndex(cache->lengths, span, fs, 0, first_val);
   const WindowIndex val_windows = MakeWindowIndex(cache->lengths, nh, fs, first_val, episodes);
-  if (train_windows.starts.empty() || val_windows.starts.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(o.cache_path, ": episodes too short for windows of ", nh + 1,
+  const WindowIndex val_rollout_windows = MakeWindowIndex(cache->lengths, span, fs, first_val, episodes);
+  if (train_windows.starts.empty() || val_rollout_windows.starts.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(o.cache_path, ": episodes too short for windows of ", span + 1,
                                                    " frames every ", fs, " steps (or too few episodes to hold out)"));
   }
   std::filesystem::create_directories(o.out_dir);
@@ -123,7 +137,7 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
       absl::StrFormat(" mode %s steps %d batch %d lr %g warmup %d wd %g dropout %g val %g seed %d bf16 %d cache %s",
                       AttentionModeName(o.mode), o.steps, o.batch, o.lr, o.warmup, o.weight_decay, o.dropout,
                       o.val_fraction, o.seed, o.bf16, o.cache_path),
-      o.init_bundle.empty() ? "" : absl::StrCat(" init ", o.init_bundle));
+      o.init_bundle.empty() ? "" : absl::StrCat(" init ", o.init_bundle), R == 1 ? "" : absl::StrCat(" rollout ", R));
   SeedStep(o.seed, -1);
   InitWorldModelHeads(config, P, &store);
   AdamW optimizer(store, {"predictor.", "action_encoder.", "proprio_encoder."}, {.weight_decay = o.weight_decay});
@@ -147,16 +161,17 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
                                     store.NumElements("proprio_encoder."),
                                 step));
   const torch::Tensor full_mask = AttentionMask(nh, P);
-  auto held_out_loss = [&]() {
+  // Held-out loss over `rollout` terms (1: teacher-forced, comparable across runs), full attention mask.
+  auto held_out_loss = [&](const WindowIndex& windows, int rollout) {
     torch::NoGradGuard no_grad;
     std::mt19937_64 rng(o.seed ^ 0x5eed);
     double sum = 0;
     const int batches = 8;
     for (int b = 0; b < batches; ++b) {
       std::vector<int64_t> rows(o.batch);
-      for (auto& r : rows) r = val_windows.starts[rng() % val_windows.starts.size()];
-      sum += WindowLoss(store, config, P, GatherWindows(*cache, config, rows, nh, fs, cls), full_mask, 0, false)
-                 .item<double>();
+      for (auto& r : rows) r = windows.starts[rng() % windows.starts.size()];
+      const WindowBatch w = GatherWindows(*cache, config, rows, nh + rollout - 1, fs, cls);
+      sum += PredictorLoss(store, config, P, w, full_mask, 0, false, rollout).item<double>();
     }
     return sum / batches;
   };
@@ -167,13 +182,13 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
   while (step < end) {
     std::mt19937_64 rng(SeedStep(o.seed, step));
     for (auto& r : rows) r = train_windows.starts[rng() % train_windows.starts.size()];
-    const WindowBatch batch = GatherWindows(*cache, config, rows, nh, fs, cls);
+    const WindowBatch batch = GatherWindows(*cache, config, rows, span, fs, cls);
     const torch::Tensor mask =
         o.mode == AttentionMode::kGrouped ? AttentionMask(nh, P, SampleTwoGroups(P, rng())) : full_mask;
     torch::Tensor loss;
     {
       Bf16Autocast autocast(o.bf16);
-      loss = WindowLoss(store, config, P, batch, mask, o.dropout, true);
+      loss = PredictorLoss(store, config, P, batch, mask, o.dropout, true, R);
     }
     optimizer.ZeroGrad();
     loss.backward();
@@ -186,11 +201,13 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
     progress.Update(step, value, static_cast<int64_t>(o.batch) * nh * P);
     track.Add(step, value);
     if (step % o.eval_every == 0 || step == o.steps) {
-      const double held = held_out_loss();
+      const double held = held_out_loss(val_windows, 1);
       if (summary.held_out_first < 0) summary.held_out_first = held;
       summary.held_out_last = held;
-      progress.Note(absl::StrFormat("predictor/%s step %d: train loss %.6f, held-out loss %.6f (full attention)",
-                                    AttentionModeName(o.mode), step, value, held));
+      const std::string rolled =
+          R == 1 ? "" : absl::StrFormat(", held-out %d-step rollout loss %.6f", R, held_out_loss(val_rollout_windows, R));
+      progress.Note(absl::StrFormat("predictor/%s step %d: train loss %.6f, held-out loss %.6f (full attention)%s",
+                                    AttentionModeName(o.mode), step, value, held, rolled));
     }
     if (step % o.checkpoint_every == 0 || step == end) {
       if (auto s = SaveCheckpoint(checkpoint, store, optimizer, step, {{"config", config_text}}); !s.ok()) return s;

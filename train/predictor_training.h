@@ -1,5 +1,6 @@
 // TrainPredictor: the world model's predictor (and action / proprio encoders) on a feature cache,
-// teacher-forced next-frame MSE on the visual + proprio slices, AdamW, as DINO-WM / Sparse Imagination.
+// teacher-forced next-frame MSE on the visual + proprio slices, AdamW, as DINO-WM / Sparse Imagination;
+// optionally plus a multi-step rollout loss (PredictorTrainOptions::rollout).
 //
 // Attention modes: kGrouped (randomized grouped attention: per batch a random 1..P/2 patch positions, the
 // same in every frame, form a second group; attention stays inside groups and frame-causal; every token
@@ -16,7 +17,11 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include <torch/torch.h>
+
 #include "core/io/model_config.h"
+#include "train/feature_cache.h"
+#include "train/param_store.h"
 #include "train/training_common.h"
 
 namespace sparseplan::train {
@@ -34,6 +39,9 @@ struct PredictorTrainOptions {
   io::PredictorConfig predictor;  // depth, heads, dim_head, mlp_width, pos_embedding, num_hist
   int frameskip = 0;              // 0: the dataset's
   float alpha = 1.0f;             // the bundle's objective weight of the proprio term
+  // Loss terms per window: 1 is DINO-WM's teacher-forced next-frame loss; R > 1 adds R - 1 steps of the
+  // predictor fed its own last prediction (as planning rolls it out), on windows of num_hist + R frames.
+  int rollout = 1;
   int64_t steps = 3000;
   int batch = 32;
   double lr = 5e-4;
@@ -53,6 +61,18 @@ struct PredictorTrainOptions {
 };
 
 absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& options);
+
+// The training loss over windows of num_hist + rollout frames: the teacher-forced next-frame MSE of frames
+// 0..nh-1 predicting 1..nh (visual + proprio slices), then rollout - 1 steps of the engine's own
+// autoregression (core/model/rollout.h, `Rollout` in predictor_model.h): the last predicted frame, its action
+// slot set to the action really taken there, replaces the oldest frame of the window, and the predictor's
+// next last frame is scored against the real one. Gradients flow through the fed-back predictions, so the
+// model learns to correct the drift of its own predictions that planning at horizon H > 1 compounds. The
+// result is the mean over the rollout terms (rollout 1: the teacher-forced loss alone).
+// `w` holds windows of num_hist + rollout frames (GatherWindows with num_hist + rollout - 1), `allowed`
+// the attention mask of num_hist frames (grouped or full), P the predictor's tokens per frame.
+torch::Tensor PredictorLoss(const ParamStore& store, const io::ModelConfig& config, int P, const WindowBatch& w,
+                            const torch::Tensor& allowed, double dropout, bool training, int rollout);
 
 // The first held-out episode for a dataset of `episodes` episodes (the split every stage shares).
 int64_t FirstValidationEpisode(int64_t episodes, double val_fraction);

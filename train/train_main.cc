@@ -14,10 +14,12 @@
 
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "CLI/CLI.hpp"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "nlohmann/json.hpp"
 #include "train/encoder_training.h"
@@ -104,6 +106,9 @@ int Run(int argc, char** argv) {
   predictor->add_option("--num-hist", pred.predictor.num_hist, "history frames")->capture_default_str();
   predictor->add_option("--frameskip", pred.frameskip, "env steps per frame (0: the dataset's)")->capture_default_str();
   predictor->add_option("--alpha", pred.alpha, "proprio weight in the bundle's objective")->capture_default_str();
+  predictor->add_option("--rollout", pred.rollout,
+                        "loss terms per window: 1 teacher-forced; R > 1 adds R - 1 steps fed the model's own "
+                        "predictions, as planning rolls out")->capture_default_str();
   predictor->add_option("--steps", pred.steps, "optimizer steps")->capture_default_str();
   predictor->add_option("--batch", pred.batch, "windows per step")->capture_default_str();
   predictor->add_option("--lr", pred.lr, "peak learning rate (warmup + cosine)")->capture_default_str();
@@ -129,6 +134,8 @@ int Run(int argc, char** argv) {
   validate->add_option("--windows", val.windows, "held-out windows per ratio")->capture_default_str();
   validate->add_option("--val-fraction", val.val_fraction, "held-out fraction (as in training)")->capture_default_str();
   validate->add_option("--seed", val.seed, "subset seed")->capture_default_str();
+  validate->add_option("--rollout-steps", val.rollout_steps,
+                       "open-loop horizon of the second error table (0: teacher-forced only)")->capture_default_str();
   validate->add_option("--out", val_out, "also write the report as JSON here");
 
   CLI11_PARSE(app, argc, argv);
@@ -170,43 +177,56 @@ int Run(int argc, char** argv) {
     if (!rows.ok()) return Fail(rows.status());
     results.emplace_back(spec.substr(0, eq), *rows);
   }
-  std::printf("| drop ratio | kept |");
-  for (auto& [name, rows] : results) std::printf(" %s |", name.c_str());
-  std::printf(" copy-last-frame |\n|---|---|");
-  for (size_t i = 0; i <= results.size(); ++i) std::printf("---|");
-  std::printf("\n");
-  for (size_t r = 0; r < results.front().second.size(); ++r) {
-    const ValidationRow& first = results.front().second[r];
-    std::printf("| %.1f | %d |", first.drop_ratio, first.kept);
+  // One Markdown table: per bundle, `header(name)` column titles and `cells(row)` (or a dash each).
+  auto table = [&](const std::function<std::vector<std::string>(const std::string&)>& header,
+                   const std::function<std::vector<std::string>(const ValidationRow&)>& cells,
+                   const std::string& tail_header = "", bool tail_copy = false) {
+    std::string head = "| drop ratio | kept |", rule = "|---|---|";
     for (auto& [name, rows] : results) {
-      const ValidationRow* match = RowAt(rows, first.drop_ratio);
-      if (match != nullptr) {
-        std::printf(" %.4f |", match->error);
-      } else {
-        std::printf(" - |");
+      for (const std::string& h : header(name)) {
+        absl::StrAppend(&head, " ", h, " |");
+        absl::StrAppend(&rule, "---|");
       }
     }
-    std::printf(" %.4f |\n", first.copy);
-  }
+    if (!tail_header.empty()) {
+      absl::StrAppend(&head, " ", tail_header, " |");
+      absl::StrAppend(&rule, "---|");
+    }
+    std::printf("%s\n%s\n", head.c_str(), rule.c_str());
+    for (size_t r = 0; r < results.front().second.size(); ++r) {
+      const ValidationRow& first = results.front().second[r];
+      std::string line = absl::StrFormat("| %.1f | %d |", first.drop_ratio, first.kept);
+      for (auto& [name, rows] : results) {
+        const ValidationRow* match = RowAt(rows, first.drop_ratio);
+        const size_t n = header(name).size();
+        for (size_t c = 0; c < n; ++c) absl::StrAppend(&line, " ", match ? cells(*match)[c] : "-", " |");
+      }
+      if (tail_copy) absl::StrAppend(&line, absl::StrFormat(" %.4f |", first.copy));
+      std::printf("%s\n", line.c_str());
+    }
+  };
+  auto f4 = [](double v) { return absl::StrFormat("%.4f", v); };
+  table([](const std::string& name) { return std::vector<std::string>{name}; },
+        [&](const ValidationRow& m) { return std::vector<std::string>{f4(m.error)}; }, "copy-last-frame", true);
   // The same on the tokens that change between frames (the agent, moved objects), against copying.
-  std::printf("\nChanged tokens only (normalized L2 error; copy = predict no change):\n\n| drop ratio | kept |");
-  for (auto& [name, rows] : results) std::printf(" %s | %s copy | %s changed share |", name.c_str(), name.c_str(),
-                                                 name.c_str());
-  std::printf("\n|---|---|");
-  for (size_t i = 0; i < results.size(); ++i) std::printf("---|---|---|");
-  std::printf("\n");
-  for (size_t r = 0; r < results.front().second.size(); ++r) {
-    const ValidationRow& first = results.front().second[r];
-    std::printf("| %.1f | %d |", first.drop_ratio, first.kept);
-    for (auto& [name, rows] : results) {
-      const ValidationRow* match = RowAt(rows, first.drop_ratio);
-      if (match != nullptr) {
-        std::printf(" %.4f | %.4f | %.3f |", match->changed_error, match->changed_copy, match->changed_fraction);
-      } else {
-        std::printf(" - | - | - |");
-      }
-    }
-    std::printf("\n");
+  std::printf("\nChanged tokens only (normalized L2 error; copy = predict no change):\n\n");
+  table([](const std::string& name) { return std::vector<std::string>{name, name + " copy", name + " changed share"}; },
+        [&](const ValidationRow& m) {
+          return std::vector<std::string>{f4(m.changed_error), f4(m.changed_copy),
+                                          absl::StrFormat("%.3f", m.changed_fraction)};
+        });
+  if (val.rollout_steps > 0) {
+    std::printf("\nOpen loop, %d steps fed the model's own predictions (the H-th frame; copy = the last observed "
+                "frame):\n\n", val.rollout_steps);
+    table([](const std::string& name) {
+            return std::vector<std::string>{name, "copy", name + " changed", "changed copy", name + " proprio",
+                                            "proprio copy"};
+          },
+          [&](const ValidationRow& m) {
+            return std::vector<std::string>{f4(m.rollout_error),         f4(m.rollout_copy),
+                                            f4(m.rollout_changed_error), f4(m.rollout_changed_copy),
+                                            f4(m.rollout_proprio_error), f4(m.rollout_proprio_copy)};
+          });
   }
   for (auto& [name, rows] : results) {
     nlohmann::json list = nlohmann::json::array();
@@ -214,6 +234,15 @@ int Run(int argc, char** argv) {
       list.push_back({{"drop_ratio", row.drop_ratio}, {"kept", row.kept}, {"error", row.error}, {"copy", row.copy},
                       {"changed_error", row.changed_error}, {"changed_copy", row.changed_copy},
                       {"changed_fraction", row.changed_fraction}});
+      if (val.rollout_steps > 0) {
+        list.back()["rollout_steps"] = val.rollout_steps;
+        list.back()["rollout_error"] = row.rollout_error;
+        list.back()["rollout_copy"] = row.rollout_copy;
+        list.back()["rollout_changed_error"] = row.rollout_changed_error;
+        list.back()["rollout_changed_copy"] = row.rollout_changed_copy;
+        list.back()["rollout_proprio_error"] = row.rollout_proprio_error;
+        list.back()["rollout_proprio_copy"] = row.rollout_proprio_copy;
+      }
     }
     report[name] = list;
   }

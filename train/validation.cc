@@ -11,6 +11,19 @@
 #include "train/predictor_training.h"
 
 namespace sparseplan::train {
+namespace {
+
+// `kept` of P patch indices drawn at random, ascending (the same subset in every frame of a batch).
+torch::Tensor RandomSubset(int P, int kept, std::mt19937_64& rng) {
+  std::vector<int64_t> perm(P);
+  for (int i = 0; i < P; ++i) perm[i] = i;
+  std::shuffle(perm.begin(), perm.end(), rng);
+  std::vector<int64_t> subset(perm.begin(), perm.begin() + kept);
+  std::sort(subset.begin(), subset.end());
+  return torch::tensor(subset, torch::kLong);
+}
+
+}  // namespace
 
 absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bundle_dir, const FeatureCache& cache,
                                                           const ValidationOptions& o) {
@@ -28,6 +41,13 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
   const WindowIndex val = MakeWindowIndex(cache.lengths, nh, fs, FirstValidationEpisode(episodes, o.val_fraction),
                                           episodes);
   if (val.starts.empty()) return absl::InvalidArgumentError("validation: no held-out windows");
+  const int H = std::max(0, o.rollout_steps);
+  const WindowIndex val_open = MakeWindowIndex(cache.lengths, nh + std::max(H, 1) - 1, fs,
+                                               FirstValidationEpisode(episodes, o.val_fraction), episodes);
+  if (H > 0 && val_open.starts.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("validation: no held-out windows of ", nh + H, " frames"));
+  }
+  const int64_t keep = E + config.proprio.emb_dim;
   torch::NoGradGuard no_grad;
   std::vector<ValidationRow> rows;
   for (double ratio : o.drop_ratios) {
@@ -39,12 +59,7 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
       const int64_t B = std::min<int64_t>(o.batch, o.windows - done);
       std::vector<int64_t> starts(B);
       for (auto& s : starts) s = val.starts[rng() % val.starts.size()];
-      std::vector<int64_t> perm(P);
-      for (int i = 0; i < P; ++i) perm[i] = i;
-      std::shuffle(perm.begin(), perm.end(), rng);
-      std::vector<int64_t> subset(perm.begin(), perm.begin() + kept);
-      std::sort(subset.begin(), subset.end());
-      torch::Tensor index = torch::tensor(subset, torch::kLong);
+      torch::Tensor index = RandomSubset(P, kept, rng);
       WindowBatch w = GatherWindows(cache, config, starts, nh, fs, cls);
       torch::Tensor visual = w.visual.index_select(2, index);  // (B, nh + 1, S, E)
       torch::Tensor tokens = MakeTokens(store, visual, w.proprio, w.actions);
@@ -65,8 +80,55 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
       ch_count += changed.sum().item<double>();
       count += static_cast<double>(changed.numel());
     }
-    rows.push_back({ratio, kept, err / norm, copy / norm, ch_norm > 0 ? ch_err / ch_norm : 0.0,
-                    ch_norm > 0 ? ch_copy / ch_norm : 0.0, count > 0 ? ch_count / count : 0.0});
+    ValidationRow row{ratio, kept, err / norm, copy / norm, ch_norm > 0 ? ch_err / ch_norm : 0.0,
+                      ch_norm > 0 ? ch_copy / ch_norm : 0.0, count > 0 ? ch_count / count : 0.0};
+    if (H > 0) {
+      std::mt19937_64 open_rng(o.seed + 1);
+      double o_err = 0, o_copy = 0, o_norm = 0, oc_err = 0, oc_copy = 0, oc_norm = 0, p_err = 0, p_copy = 0, p_norm = 0;
+      for (int64_t done = 0; done < o.windows; done += o.batch) {
+        const int64_t B = std::min<int64_t>(o.batch, o.windows - done);
+        std::vector<int64_t> starts(B);
+        for (auto& s : starts) s = val_open.starts[open_rng() % val_open.starts.size()];
+        torch::Tensor index = RandomSubset(P, kept, open_rng);
+        WindowBatch w = GatherWindows(cache, config, starts, nh + H - 1, fs, cls);
+        torch::Tensor visual = w.visual.index_select(2, index);  // (B, nh + H, S, E)
+        torch::Tensor tokens = MakeTokens(store, visual, w.proprio, w.actions);
+        torch::Tensor window = tokens.slice(1, 0, nh);
+        const torch::Tensor mask = AttentionMask(nh, kept);
+        torch::Tensor last;
+        for (int t = 0; t < H; ++t) {
+          torch::Tensor out = PredictorForward(store, config, P, window.reshape({B, nh * kept, -1}), nh, index, mask);
+          last = out.view({B, nh, kept, -1}).select(1, nh - 1);
+          if (t + 1 < H) {
+            torch::Tensor next = torch::cat({last.slice(-1, 0, keep), tokens.select(1, nh + t).slice(-1, keep)}, -1);
+            window = torch::cat({window.slice(1, 1), next.unsqueeze(1)}, 1);
+          }
+        }
+        torch::Tensor target = visual.select(1, nh + H - 1);
+        torch::Tensor pred_sq = (last.slice(-1, 0, E) - target).pow(2).sum(-1);  // (B, S)
+        torch::Tensor copy_sq = (visual.select(1, nh - 1) - target).pow(2).sum(-1);
+        torch::Tensor target_sq = target.pow(2).sum(-1);
+        torch::Tensor changed = (copy_sq > 0.01 * target_sq).to(torch::kFloat32);
+        o_err += pred_sq.sum().item<double>();
+        o_copy += copy_sq.sum().item<double>();
+        o_norm += target_sq.sum().item<double>();
+        oc_err += (pred_sq * changed).sum().item<double>();
+        oc_copy += (copy_sq * changed).sum().item<double>();
+        oc_norm += (target_sq * changed).sum().item<double>();
+        // The proprio embedding (what the objective's alpha term compares; first kept token, as the cost).
+        torch::Tensor real_pe = tokens.select(1, nh + H - 1).select(1, 0).slice(-1, E, keep);
+        p_err += (last.select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
+        p_copy += (tokens.select(1, nh - 1).select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
+        p_norm += real_pe.pow(2).sum().item<double>();
+      }
+      row.rollout_error = o_err / o_norm;
+      row.rollout_copy = o_copy / o_norm;
+      row.rollout_changed_error = oc_norm > 0 ? oc_err / oc_norm : 0.0;
+      row.rollout_changed_copy = oc_norm > 0 ? oc_copy / oc_norm : 0.0;
+      row.rollout_proprio_error = p_norm > 0 ? p_err / p_norm : 0.0;
+      row.rollout_proprio_copy = p_norm > 0 ? p_copy / p_norm : 0.0;
+    }
+    rows.push_back(row);
   }
   return rows;
 }

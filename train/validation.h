@@ -6,6 +6,11 @@
 // same subset in every frame, frame-causal attention over the kept tokens only, as at planning time).
 // "copy" is the same error for predicting that nothing changes (target = previous frame), a floor any
 // useful model must beat.
+//
+// Open loop (rollout_steps H > 0): from num_hist real frames, the predictor rolls out H frames fed its own
+// predictions (the real actions in each action slot), as planning does; the error of the H-th predicted
+// frame against the real one, all tokens and changing tokens, against copying the last observed frame.
+// Planning scores exactly that frame, so this is the figure a planner's success follows.
 #ifndef SPARSEPLAN_TRAIN_VALIDATION_H_
 #define SPARSEPLAN_TRAIN_VALIDATION_H_
 
@@ -24,6 +29,7 @@ struct ValidationOptions {
   int batch = 64;              // windows per subset draw
   double val_fraction = 0.1;   // must match training's split
   uint64_t seed = 7;
+  int rollout_steps = 5;       // open-loop horizon; 0: teacher-forced errors only
 };
 
 struct ValidationRow {
@@ -36,6 +42,15 @@ struct ValidationRow {
   double changed_error = 0;
   double changed_copy = 0;
   double changed_fraction = 0;  // share of kept tokens that change
+  // Open loop at rollout_steps (0 when not measured): the H-th predicted frame against the real one, and
+  // copying the last observed frame; all kept tokens, then the tokens that change over those H frames.
+  double rollout_error = 0;
+  double rollout_copy = 0;
+  double rollout_changed_error = 0;
+  double rollout_changed_copy = 0;
+  // The same for the proprio embedding of the H-th frame (the objective's alpha term), normalized likewise.
+  double rollout_proprio_error = 0;
+  double rollout_proprio_copy = 0;
 };
 
 // Evaluates the bundle in `bundle_dir` on `cache` (which must come from the bundle's encoder). CLS-token

@@ -3,7 +3,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 # planners that imagine in copies of the simulator. Evaluation only: nothing here links into server/.
 add_library(sparseplan_eval
-  wilson.cc stopping_rule.cc model_planner.cc sim_planner.cc episode.cc report.cc calibration.cc objective.cc)
+  wilson.cc stopping_rule.cc model_planner.cc sim_planner.cc episode.cc report.cc calibration.cc objective.cc
+  goal_source.cc)
 target_include_directories(sparseplan_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_eval PUBLIC sparseplan_core sparseplan_sim sparseplan_sim_data sparseplan_action_queue absl::status absl::statusor
   absl::strings absl::str_format nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)

@@ -18,6 +18,9 @@ namespace sparseplan::eval {
 using nlohmann::json;
 
 absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
+  if (f.settle_steps < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("--settle-steps: ", f.settle_steps, " must be >= 0"));
+  }
   auto model = WorldModel::Load(f.model);
   if (!model.ok()) return absl::InvalidArgumentError(absl::StrCat("--model: ", model.status().message()));
   sim::DatasetReaderOptions ro;
@@ -60,8 +63,19 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     y.proprio.assign(w2.proprio.begin() + last * pd, w2.proprio.begin() + (last + 1) * pd);
     std::vector<double> sx(a.states.begin(), a.states.begin() + sd);
     std::vector<double> sy(w2.states.begin() + last * sd, w2.states.begin() + (last + 1) * sd);
+    // The goal as evaluation goals are: the same frame (velocities do not show), the state at rest, its
+    // proprio accordingly (a robot is asked to arrive and stay, not to pass through at speed).
+    auto goal = (*env)->RestingState(sy);
+    if (!goal.ok()) return goal.status();
+    const std::vector<double> goal_proprio = (*env)->Proprio();
+    y.proprio.assign(goal_proprio.begin(), goal_proprio.end());
     if (absl::Status st = (*env)->SetState(sx); !st.ok()) return st;
-    const bool within = (*env)->IsSuccess(sy);
+    bool within = (*env)->IsSuccess(*goal);
+    const std::vector<double> idle((*env)->action_dim(), 0.0);
+    for (int s = 0; within && s < f.settle_steps; ++s) {
+      if (auto obs = (*env)->Step(idle); !obs.ok()) return obs.status();
+    }
+    within = within && (*env)->IsSuccess(*goal);
     auto cost = (*planner)->FrameCost(x, y);
     if (!cost.ok()) return cost.status();
     (within ? arrived : away).push_back(*cost);
@@ -77,9 +91,12 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   };
   json out = {{"threshold", threshold}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
               {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
-              {"max_false_stop", f.max_false_stop}, {"data", f.data}, {"pairs_seed", f.seed},
-              {"rule", "stop once the plan's predicted cost is below threshold; calibrated on training frame pairs "
-                       "(cost between encoded frames, split by the env's success test on their recorded states)"}};
+              {"max_false_stop", f.max_false_stop}, {"settle_steps", f.settle_steps}, {"data", f.data},
+              {"pairs_seed", f.seed},
+              {"rule", "stop once the cost between the newest observed frame and the goal is below threshold; calibrated on "
+                       "training frame pairs "
+                       "(cost between an encoded frame and a goal made of another frame's image with its state at rest, split by "
+                       "the env's success test on their recorded states, still met after settle_steps idle steps)"}};
   return out;
 }
 

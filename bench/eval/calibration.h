@@ -19,11 +19,15 @@ struct CalibrationOptions {
   uint64_t seed = 7;
   float alpha = -1.0f;  // proprio weight; < 0: the model's
   double max_false_stop = 0.02;
+  // A pair counts as "arrived" only if the first frame's state, left to the physics with zero actions
+  // for this many env steps, is still within the success radius: a robot that stops acting must stay
+  // there (a point mass at speed coasts away). 0: within the radius now is enough.
+  int settle_steps = 125;
 };
 
 // Scores pairs of training frames with the model's objective: half 15 env steps apart in one episode
 // (often within the success radius), half from two random windows (mostly far apart), split by the env's
-// own success test on their recorded states; then CalibrateStopThreshold. Returns {"threshold", pair
+// own success test on their recorded states (after settle_steps idle steps); then CalibrateStopThreshold. Returns {"threshold", pair
 // counts, cost quantiles of both sets, the settings}. Errors name the option ("--data: ...").
 absl::StatusOr<nlohmann::json> CalibrateStopRule(const CalibrationOptions& options);
 

@@ -69,6 +69,14 @@ class Episode {
     if (absl::Status st = Start(); !st.ok()) return st;
     absl::Status st = spec_.clock == Clock::kLockstep ? Lockstep() : Realtime();
     if (!st.ok()) return st;
+    if (r_.stopped) {
+      // A robot that stopped commands nothing for the rest of the budget while the physics runs on (a
+      // moving agent coasts): "final" is judged where it then is.
+      const std::vector<double> idle(env_.action_dim(), 0.0);
+      while (r_.env_steps < BudgetSteps()) {
+        if (absl::Status s = Act(idle, false); !s.ok()) return s;
+      }
+    }
     r_.final_distance = env_.DistanceToGoal(goal_.state);
     r_.final_success = env_.IsSuccess(goal_.state);
     r_.min_distance = std::min(r_.min_distance, r_.final_distance);
@@ -76,10 +84,18 @@ class Episode {
   }
 
  private:
+  // The episode's env steps: max_mpc_steps full chunks.
+  int64_t BudgetSteps() const {
+    return static_cast<int64_t>(spec_.max_mpc_steps) * spec_.horizon * spec_.frameskip;
+  }
+
   absl::Status Start() {
     auto initial = env_.Reset(spec_.reset_seed);
     if (!initial.ok()) return initial.status();
-    goal_.state = env_.SampleGoalState(sim::MixSeed(spec_.goal_seed, 0));
+    auto goal = MakeGoalState(env_, spec_.goal, sim::MixSeed(spec_.goal_seed, 0));
+    if (!goal.ok()) return goal.status();
+    goal_.state = *std::move(goal);
+    r_.goal_state = goal_.state;
     const std::vector<double> start = env_.State();
     goal_.rgb.resize(rgb_.size());
     if (absl::Status st = env_.SetState(goal_.state); !st.ok()) return st;
@@ -110,15 +126,16 @@ class Episode {
     return Observe(observe_every_step || r_.env_steps % spec_.frameskip == 0);
   }
 
-  absl::StatusOr<PlanResult> PlanNow() {
+  absl::StatusOr<PlanResult> PlanNow(std::span<const double> queued = {}) {
     const std::vector<ObservedFrame> history = log_.History(planner_.history_frames());
     std::vector<const ObservedFrame*> ptrs;
     for (const auto& f : history) ptrs.push_back(&f);
-    auto plan = planner_.Plan(ptrs, env_.State());
+    auto plan = planner_.Plan(ptrs, env_.State(), queued);
     if (!plan.ok()) return plan.status();
     ++r_.mpc_steps;
     r_.plan_seconds.push_back(plan->seconds);
     r_.predicted_costs.push_back(plan->predicted_cost);
+    r_.observed_costs.push_back(plan->observed_cost);
     r_.kept_tokens = plan->kept_tokens;
     return plan;
   }
@@ -128,15 +145,15 @@ class Episode {
     for (int step = 0; step < spec_.max_mpc_steps; ++step) {
       auto plan = PlanNow();
       if (!plan.ok()) return plan.status();
+      if (spec_.stop.ShouldStop(plan->observed_cost)) {  // arrived: stop acting
+        r_.stopped = true;
+        break;
+      }
       const size_t n = plan->actions.size() / A;
       for (size_t i = 0; i < n; ++i) {
         if (absl::Status st = Act(std::span<const double>(plan->actions.data() + i * A, A), false); !st.ok()) return st;
       }
       if (env_.IsSuccess(goal_.state)) r_.reached = true;  // judged here; the planner never sees it
-      if (spec_.stop.ShouldStop(plan->predicted_cost)) {
-        r_.stopped = true;
-        break;
-      }
     }
     return absl::OkStatus();
   }
@@ -144,15 +161,22 @@ class Episode {
   absl::Status Realtime() {
     const int A = env_.action_dim();
     const int chunk = spec_.horizon * spec_.frameskip;
-    const int64_t budget = static_cast<int64_t>(spec_.max_mpc_steps) * chunk;
+    const int64_t budget = BudgetSteps();
     const double hz = 1.0 / env_.control_dt();
     client::ActionQueue queue(A, client::AggregateFn::kWeightedAverage);
     std::vector<double> action(A);
     while (r_.env_steps < budget) {
-      if (!stop_after_queue_ && queue.size() <= spec_.queue_threshold * chunk) {
+      if (queue.size() <= spec_.queue_threshold * chunk) {
         const int64_t observed_at = r_.env_steps;
-        auto plan = PlanNow();
+        // Real-time chunking: the queue's head, which the robot executes while the planner works, is held
+        // as the plan's first rows (at most chunk - 1; the whole contiguous head, there being no budget).
+        const std::vector<float> head = spec_.queued_actions ? queue.Head(observed_at, chunk - 1) : std::vector<float>{};
+        auto plan = PlanNow(std::vector<double>(head.begin(), head.end()));
         if (!plan.ok()) return plan.status();
+        if (spec_.stop.ShouldStop(plan->observed_cost)) {  // arrived when it observed: stop acting
+          r_.stopped = true;
+          break;
+        }
         // While the planner works, the robot keeps executing its queue at the control rate.
         const int64_t ticks = static_cast<int64_t>(std::ceil(plan->seconds * hz));
         for (int64_t k = 0; k < ticks && r_.env_steps < budget; ++k) {
@@ -160,13 +184,7 @@ class Episode {
         }
         std::vector<float> rows(plan->actions.begin(), plan->actions.end());
         r_.stale_rows += queue.Merge(observed_at, rows).stale;
-        // "Arrived": finish the queued actions, then stop planning and acting.
-        if (spec_.stop.ShouldStop(plan->predicted_cost)) stop_after_queue_ = true;
         if (r_.env_steps >= budget) break;
-      }
-      if (stop_after_queue_ && queue.empty()) {
-        r_.stopped = true;
-        break;
       }
       if (absl::Status st = Tick(queue, action); !st.ok()) return st;
     }
@@ -194,7 +212,6 @@ class Episode {
   std::vector<uint8_t> rgb_;
   EpisodeGoal goal_;
   EpisodeResult r_;
-  bool stop_after_queue_ = false;
 };
 
 }  // namespace

@@ -35,6 +35,8 @@ struct EpisodeGoal {
 struct PlanResult {
   std::vector<double> actions;  // (H * fs, A) raw actions of the whole plan, in execution order
   double predicted_cost = 0;    // the plan's cost under the planner's own objective (final CEM mean)
+  double observed_cost = -1;    // the objective between the newest observed frame and the goal (what the
+                                // stopping rule reads); < 0 when the planner has no learned objective
   double seconds = 0;           // wall time of the planning call
   int kept_tokens = 0;          // tokens imagined per frame (0 for planners without a model)
 };
@@ -54,8 +56,10 @@ class EpisodePlanner {
 
   // Plans from `history` (oldest first, at most history_frames(); every frame but the last has its
   // actions_after). `sim_state` is the simulator's current state, for diagnostic planners only.
+  // `queued`: (q, A) raw actions the robot executes from the newest frame on before the plan can reach it
+  // (real time; empty in lockstep): the plan holds them as its first q rows (real-time chunking).
   virtual absl::StatusOr<PlanResult> Plan(std::span<const ObservedFrame* const> history,
-                                          std::span<const double> sim_state) = 0;
+                                          std::span<const double> sim_state, std::span<const double> queued) = 0;
 };
 
 }  // namespace sparseplan::eval

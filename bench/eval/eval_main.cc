@@ -7,7 +7,9 @@
 // `run` evaluates every (model, planner, drop ratio) cell on the same start/goal pairs, episodes side by
 // side on the cores, and writes results.json, results.md, success.png and time.png. The protocol defaults
 // are the paper's (MPC-CEM, horizon 5, 100 samples, top 10, 10 iterations, all planned steps executed, at
-// most 15 MPC steps for PointMaze and PushT, 10 for Wall and Block Pushing). `calibrate` derives the
+// most 15 MPC steps for PointMaze and PushT, 10 for Wall and Block Pushing); goals are random states for
+// PointMaze and Wall and the ends of 25-step segments of the dataset policy (the noisy scripted expert)
+// for PushT and Block Pushing, as the reference code draws them (--goal-source). `calibrate` derives the
 // stopping rule's threshold from training data and writes it to MODEL/stop.json.
 #include <algorithm>
 #include <atomic>
@@ -54,6 +56,9 @@ struct RunFlags {
   int horizon = 5, samples = 100, topk = 10, iterations = 10;
   float init_sigma = 1.0f;
   int max_mpc_steps = 0;  // 0: the env's default
+  std::string goal_source = "auto";
+  bool no_queued_actions = false;
+  int goal_segment_steps = 25;
   float alpha = -1.0f;
   double stop_cost = -1;  // < 0: MODEL/stop.json when present; 0: no stopping
   int workers = 0, threads = 0;
@@ -123,6 +128,13 @@ int Run(const RunFlags& f) {
   CemOptions cem{f.horizon, f.samples, f.topk, f.iterations, f.init_sigma, f.seed};
   if (absl::Status st = ValidateCemOptions(cem); !st.ok()) return Fail(std::string(st.message()));
   const int max_mpc = f.max_mpc_steps > 0 ? f.max_mpc_steps : DefaultMaxMpcSteps(f.env);
+  GoalSpec goal_spec;
+  goal_spec.segment_steps = f.goal_segment_steps;
+  if (auto source = ParseGoalSource(f.goal_source, f.env); source.ok()) {
+    goal_spec.source = *source;
+  } else {
+    return Fail(std::string(source.status().message()));
+  }
   const int cores = ComputePool::DefaultThreads();
   const int workers = f.workers > 0 ? f.workers : (clock == Clock::kLockstep ? cores : 1);
   const int threads = f.threads > 0 ? f.threads : std::max(1, cores / workers);
@@ -236,6 +248,8 @@ int Run(const RunFlags& f) {
       es.goal_seed = sim::MixSeed(f.seed, 2 * static_cast<uint64_t>(e) + 1);
       es.frameskip = model.config().frameskip;
       es.max_mpc_steps = max_mpc;
+      es.goal = goal_spec;
+      es.queued_actions = !f.no_queued_actions;
       es.horizon = f.horizon;
       es.clock = clock;
       es.stop = StoppingRule(spec.cell.planner == "sim-state" ? 0.0 : spec.cell.stop_cost);
@@ -249,9 +263,7 @@ int Run(const RunFlags& f) {
       if (es.record_frames) {
         // The goal frame, rendered again from the same seeds (the episode does not return it).
         std::vector<uint8_t> goal(static_cast<size_t>(env_options.image_size) * env_options.image_size * 3);
-        (void)(*env)->Reset(es.reset_seed);
-        const auto g = (*env)->SampleGoalState(sim::MixSeed(es.goal_seed, 0));
-        if ((*env)->SetState(g).ok() && (*env)->Render(goal).ok()) {
+        if ((*env)->SetState(r->goal_state).ok() && (*env)->Render(goal).ok()) {
           std::string name = spec.cell.label();
           for (char& ch : name) if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
           (void)WriteContactSheet(absl::StrCat(f.out, "/episode-", name, "-", e, ".png"), goal, r->frames,
@@ -287,11 +299,15 @@ int Run(const RunFlags& f) {
     cells_json.push_back(CellJson(cells[c].cell, summaries.back(), records[c]));
   }
   const std::string table = MarkdownTable(cell_list, summaries, clock == Clock::kRealtime);
+  const std::string goal_text =
+      goal_spec.source == GoalSource::kSegment
+          ? absl::StrCat("from ", goal_spec.segment_steps, "-step segments of the dataset policy")
+          : std::string("random states");
   const std::string settings = absl::StrFormat(
       "env %s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
-      "most %d MPC steps; selector %s; %d episodes per cell (reset seed MixSeed(%llu, 2e), goal seed "
+      "most %d MPC steps; selector %s; goals %s; %d episodes per cell (reset seed MixSeed(%llu, 2e), goal seed "
       "MixSeed(%llu, 2e+1), e = 0..%d); %d worker(s) x %d thread(s); CPU flags: %s",
-      f.env, f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector, f.episodes,
+      f.env, f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector, goal_text, f.episodes,
       static_cast<unsigned long long>(f.seed), static_cast<unsigned long long>(f.seed), f.episodes - 1, workers,
       threads, CpuFlags());
   std::printf("\n%s\n%s", settings.c_str(), table.c_str());
@@ -299,7 +315,10 @@ int Run(const RunFlags& f) {
     json out = {{"env", f.env},
                 {"settings",
                  {{"clock", f.clock}, {"horizon", f.horizon}, {"samples", f.samples}, {"topk", f.topk},
-                  {"iterations", f.iterations}, {"init_sigma", f.init_sigma}, {"max_mpc_steps", max_mpc}, {"selector", f.selector},
+                  {"iterations", f.iterations}, {"init_sigma", f.init_sigma}, {"max_mpc_steps", max_mpc},
+                  {"goal_source", GoalSourceName(goal_spec.source)},
+                  {"goal_segment_steps", goal_spec.source == GoalSource::kSegment ? goal_spec.segment_steps : 0},
+                  {"selector", f.selector},
                   {"episodes", f.episodes}, {"seed", f.seed}, {"alpha", f.alpha}, {"workers", workers},
                   {"threads", threads}, {"cpu_flags", CpuFlags()}, {"models", f.models}}},
                 {"cells", cells_json}};
@@ -347,10 +366,20 @@ int main(int argc, char** argv) {
   run->add_option("--topk", r.topk, "CEM elites")->capture_default_str();
   run->add_option("--iterations", r.iterations, "CEM iterations")->capture_default_str();
   run->add_option("--init-sigma", r.init_sigma, "CEM's initial std in normalized action units")->capture_default_str();
+  run->add_flag("--no-queued-actions", r.no_queued_actions,
+               "realtime clock: plan from the observed frame as if the plan's first rows ran, instead of holding the "
+               "queued actions the robot executes meanwhile as the plan's first rows (real-time chunking)");
+  run->add_option("--goal-source", r.goal_source,
+                  "goals: random (a random state), segment (where the env's dataset policy takes the start in "
+                  "--goal-segment-steps steps) or auto (segment for pusht/blockpush, random otherwise)")
+      ->capture_default_str();
+  run->add_option("--goal-segment-steps", r.goal_segment_steps, "env steps of a segment goal")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   run->add_option("--max-mpc-steps", r.max_mpc_steps, "planning calls per episode (0: 15, or 10 for wall/blockpush)")
       ->capture_default_str();
   run->add_option("--alpha", r.alpha, "proprio weight of the objective (< 0: the model's)")->capture_default_str();
-  run->add_option("--stop-cost", r.stop_cost, "stopping threshold on predicted cost (< 0: MODEL/stop.json; 0: off)")
+  run->add_option("--stop-cost", r.stop_cost, "stopping threshold on the observed frame's cost to the goal (< 0: MODEL/stop.json; 0: off)")
       ->capture_default_str();
   run->add_option("--workers", r.workers, "episodes side by side (0: one per core in lockstep, 1 in realtime)")
       ->capture_default_str();
@@ -366,6 +395,9 @@ int main(int argc, char** argv) {
   cal->add_option("--data", c.data, "training dataset folder (sparseplan-datagen)")->required();
   cal->add_option("--pairs", c.pairs, "frame pairs to score")->capture_default_str();
   cal->add_option("--alpha", c.alpha, "proprio weight (< 0: the model's)")->capture_default_str();
+  cal->add_option("--settle-steps", c.settle_steps,
+                  "an arrived pair's state must still meet the goal after this many idle env steps")
+      ->capture_default_str();
   cal->add_option("--max-false-stop", c.max_false_stop, "allowed fraction of far pairs below the threshold")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);

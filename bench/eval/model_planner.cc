@@ -56,10 +56,7 @@ absl::StatusOr<const ModelPlanner::Encoded*> ModelPlanner::EncodeCached(const Ob
 }
 
 std::vector<float> ModelPlanner::NormalizedProprio(const std::vector<double>& raw) const {
-  const auto& cfg = model_.config().proprio;
-  std::vector<float> in(raw.begin(), raw.end()), out(raw.size());
-  NormalizeVectors(cfg, in.data(), 1, out.data());
-  return out;
+  return NormalizeRaw(model_.config().proprio, raw);
 }
 
 absl::Status ModelPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal& goal) {
@@ -77,19 +74,21 @@ absl::Status ModelPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal
   if (!g.ok()) return g.status();
   goal_ = *std::move(g);
   goal_proprio_ = NormalizedProprio(goal.proprio);
+  goal_proprio_emb_ = EmbedRawProprio(model_, goal.proprio);
   cache_.clear();
   return absl::OkStatus();
 }
 
 absl::StatusOr<PlanResult> ModelPlanner::Plan(std::span<const ObservedFrame* const> history,
-                                              std::span<const double> /*sim_state: never read*/) {
+                                              std::span<const double> /*sim_state: never read*/,
+                                              std::span<const double> queued) {
   if (!mpc_) return absl::FailedPreconditionError("Plan before StartEpisode");
   const auto t0 = std::chrono::steady_clock::now();
   const int F0 = static_cast<int>(std::min<size_t>(history.size(), history_frames()));
   if (F0 < 1) return absl::InvalidArgumentError("history: no frames");
   history = history.subspan(history.size() - F0);
   const int T = model_.predictor_tokens(), E = model_.visual_width(), Pd = model_.proprio_dim();
-  const int A = model_.config().action.dim, fsA = model_.step_action_dim();
+  const int fsA = model_.step_action_dim();
   std::vector<float> visual(static_cast<size_t>(F0) * T * E), proprio(static_cast<size_t>(F0) * Pd);
   std::vector<float> actions(static_cast<size_t>(std::max(F0 - 1, 0)) * fsA);
   const Encoded* last = nullptr;
@@ -106,8 +105,8 @@ absl::StatusOr<PlanResult> ModelPlanner::Plan(std::span<const ObservedFrame* con
         return absl::InvalidArgumentError(absl::StrCat("history[", f, "].actions_after: ", raw.size(),
                                                        " values, expected ", fsA));
       }
-      std::vector<float> in(raw.begin(), raw.end());
-      NormalizeVectors(model_.config().action, in.data(), fsA / A, actions.data() + static_cast<size_t>(f) * fsA);
+      const std::vector<float> norm = NormalizeRaw(model_.config().action, raw);
+      std::copy(norm.begin(), norm.end(), actions.begin() + static_cast<size_t>(f) * fsA);
     }
   }
   RolloutContext ctx;
@@ -118,16 +117,15 @@ absl::StatusOr<PlanResult> ModelPlanner::Plan(std::span<const ObservedFrame* con
   ctx.goal_visual = goal_.visual.data();
   ctx.goal_proprio = goal_proprio_.data();
   ctx.alpha = alpha_;
-  auto step = mpc_->Step(ctx, last->attention, scratch_, pool_);
+  const std::vector<float> pinned = NormalizeRaw(model_.config().action, queued);
+  auto step = mpc_->Step(ctx, last->attention, scratch_, pool_, pinned);
   if (!step.ok()) return step.status();
   // The whole plan (H steps), denormalized; MpcPlanner returns only the executed part.
   PlanResult r;
-  r.actions.resize(step->plan.size());
-  std::vector<float> raw(step->plan.size());
-  DenormalizeVectors(model_.config().action, step->plan.data(), static_cast<int64_t>(step->plan.size()) / A,
-                     raw.data());
-  std::copy(raw.begin(), raw.end(), r.actions.begin());
+  r.actions = DenormalizeToRaw(model_.config().action, step->plan);
   r.predicted_cost = step->best_cost;
+  r.observed_cost = sparseplan::FrameCost(model_, last->visual.data(), goal_.visual.data(), {},
+                                  EmbedRawProprio(model_, history.back()->proprio), goal_proprio_emb_, alpha_);
   r.kept_tokens = step->subset.size();
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
@@ -138,7 +136,7 @@ absl::StatusOr<double> ModelPlanner::FrameCost(const ObservedFrame& a, const Obs
   if (!ea.ok()) return ea.status();
   auto eb = Encode(b.rgb);
   if (!eb.ok()) return eb.status();
-  return ObjectiveCost(model_, ea->visual.data(), eb->visual.data(), {}, EmbedRawProprio(model_, a.proprio),
+  return sparseplan::FrameCost(model_, ea->visual.data(), eb->visual.data(), {}, EmbedRawProprio(model_, a.proprio),
                        EmbedRawProprio(model_, b.proprio), alpha_);
 }
 

@@ -27,7 +27,7 @@ class ModelPlanner : public EpisodePlanner {
   int history_frames() const override;
   absl::Status StartEpisode(uint64_t episode_seed, const EpisodeGoal& goal) override;
   absl::StatusOr<PlanResult> Plan(std::span<const ObservedFrame* const> history,
-                                  std::span<const double> sim_state) override;
+                                  std::span<const double> sim_state, std::span<const double> queued) override;
 
   // The objective's cost between two encoded frames (visual over all T tokens + alpha * proprio), as the
   // planner would score a prediction equal to `a` against goal `b`: used to calibrate the stopping rule.
@@ -53,6 +53,7 @@ class ModelPlanner : public EpisodePlanner {
   RolloutScratch scratch_;
   Encoded goal_;
   std::vector<float> goal_proprio_;
+  std::vector<float> goal_proprio_emb_;  // for the observed cost
   std::map<int64_t, Encoded> cache_;  // frame id -> encoding, the last few frames of this episode
 };
 

@@ -64,7 +64,7 @@ nlohmann::json CellJson(const Cell& cell, const CellSummary& s, const std::vecto
                    {"initial_distance", r.initial_distance}, {"final_distance", r.final_distance},
                    {"min_distance", r.min_distance}, {"mpc_steps", r.mpc_steps}, {"env_steps", r.env_steps},
                    {"underruns", r.underruns}, {"stale_rows", r.stale_rows}, {"plan_seconds", r.plan_seconds},
-                   {"predicted_costs", r.predicted_costs}});
+                   {"predicted_costs", r.predicted_costs}, {"observed_costs", r.observed_costs}});
   }
   auto rate = [](const RateInterval& r) { return nlohmann::json{{"rate", r.rate}, {"low", r.low}, {"high", r.high}}; };
   return {{"model", cell.model}, {"planner", cell.planner}, {"drop_ratio", cell.drop_ratio}, {"cls", cell.cls},

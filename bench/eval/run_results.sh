@@ -10,7 +10,7 @@
 # Time on the 2-core machine (AVX-512): about 65 min for the PointMaze diagnosis at 50 episodes and about
 # 90 min for its table at 20 episodes; Wall is shorter (10 MPC steps). Expect ~5 h for both envs.
 #
-# Usage: bash bench/eval/run_results.sh OUT [ENV ...]      (default envs: pointmaze wall)
+# Usage: bash bench/eval/run_results.sh OUT [ENV ...]      (default envs: pointmaze wall; pusht too)
 #        BUILD=build/release DIAG_EPISODES=50 TABLE_EPISODES=20 PARTS="diagnosis table"
 set -euo pipefail
 case "${1:-}" in -h|--help|"") sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; [ -n "${1:-}" ]; exit ;; esac
@@ -30,8 +30,12 @@ for env in "${envs[@]}"; do
   if [[ " $parts " == *" table "* ]]; then
     "$bin" run --env "$env" --model "models/$env" --planner model --drop-ratios 0,0.1,0.2,0.3,0.5,0.7,0.9 \
       --episodes "${TABLE_EPISODES:-20}" --out "$out/$env-table-grouped" --quiet
-    "$bin" run --env "$env" --model "models/$env-full" --model "models/$env-cls" --planner model \
-      --drop-ratios 0,0.5,0.7 --episodes "${TABLE_EPISODES:-20}" --out "$out/$env-table-baselines" --quiet
+    siblings=()  # the baselines that exist (PushT ships only the grouped model so far)
+    for m in "models/$env-full" "models/$env-cls"; do [ -s "$m/model.json" ] && siblings+=(--model "$m"); done
+    if [ ${#siblings[@]} -gt 0 ]; then
+      "$bin" run --env "$env" "${siblings[@]}" --planner model \
+        --drop-ratios 0,0.5,0.7 --episodes "${TABLE_EPISODES:-20}" --out "$out/$env-table-baselines" --quiet
+    fi
   fi
   echo "run_results: $env took $(( ($(date +%s) - start) / 60 )) min"
 done

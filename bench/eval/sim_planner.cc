@@ -28,16 +28,23 @@ absl::Status SimPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal& 
                                               sim::MixSeed(options_.cem.seed ^ 0x5e1ec7, episode_seed));
   if (options_.cost == SimCost::kLatent) {
     if (model_.cls_tokens()) return absl::InvalidArgumentError("sim-latent: needs a patch-token model");
-    const int side = sim_->image_size();
-    ImageView view{goal.rgb.data(), side, side, 3, 0};
-    EncoderOutput out;
-    if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out); !st.ok())
-      return st;
-    const float* v = model_.PredictorVisual(out, 0);
-    goal_visual_.assign(v, v + static_cast<size_t>(model_.predictor_tokens()) * model_.visual_width());
+    auto visual = EncodeOne(goal.rgb);
+    if (!visual.ok()) return visual.status();
+    goal_visual_ = *std::move(visual);
     goal_proprio_emb_ = EmbedRawProprio(model_, goal.proprio);
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<float>> SimPlanner::EncodeOne(const std::vector<uint8_t>& rgb) {
+  const int side = sim_->image_size();
+  ImageView view{rgb.data(), side, side, 3, 0};
+  EncoderOutput out;
+  if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out); !st.ok()) {
+    return st;
+  }
+  const float* v = model_.PredictorVisual(out, 0);
+  return std::vector<float>(v, v + static_cast<size_t>(model_.predictor_tokens()) * model_.visual_width());
 }
 
 absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<const double> sim_state,
@@ -47,7 +54,7 @@ absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<c
   const int N = static_cast<int>(candidates.size() / (static_cast<size_t>(H) * fsA));
   const int side = sim_->image_size();
   costs->assign(N, 0.0f);
-  std::vector<float> raw(static_cast<size_t>(H) * fsA);
+  std::vector<double> raw;
   std::vector<double> action(A);
   std::vector<std::vector<uint8_t>> frames;
   std::vector<std::vector<double>> proprios;
@@ -57,8 +64,8 @@ absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<c
   }
   for (int n = 0; n < N; ++n) {
     if (absl::Status st = sim_->SetState(sim_state); !st.ok()) return st;
-    DenormalizeVectors(ac, candidates.data() + static_cast<size_t>(n) * H * fsA, static_cast<int64_t>(H) * fsA / A,
-                       raw.data());
+    raw = DenormalizeToRaw(ac, std::span<const float>(candidates).subspan(static_cast<size_t>(n) * H * fsA,
+                                                                             static_cast<size_t>(H) * fsA));
     bool unstable = false;
     for (int i = 0; i < H * fsA / A && !unstable; ++i) {
       for (int d = 0; d < A; ++d) action[d] = raw[static_cast<size_t>(i) * A + d];
@@ -84,18 +91,18 @@ absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<c
   if (absl::Status st = model_.encoder().Encode(views, pool_, &out); !st.ok()) return st;
   for (int n = 0; n < N; ++n) {
     if ((*costs)[n] == std::numeric_limits<float>::max()) continue;
-    (*costs)[n] = static_cast<float>(ObjectiveCost(model_, model_.PredictorVisual(out, n), goal_visual_.data(), subset,
+    (*costs)[n] = static_cast<float>(sparseplan::FrameCost(model_, model_.PredictorVisual(out, n), goal_visual_.data(), subset,
                                                    EmbedRawProprio(model_, proprios[n]), goal_proprio_emb_,
                                                    options_.alpha));
   }
   return absl::OkStatus();
 }
 
-absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const> /*history*/,
-                                            std::span<const double> sim_state) {
+absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const> history,
+                                            std::span<const double> sim_state, std::span<const double> queued) {
   if (!selector_) return absl::FailedPreconditionError("Plan before StartEpisode");
   const auto t0 = std::chrono::steady_clock::now();
-  const int fsA = model_.step_action_dim(), A = model_.config().action.dim;
+  const int fsA = model_.step_action_dim();
   std::vector<int32_t> subset;
   int kept = 0;
   if (options_.cost == SimCost::kLatent) {
@@ -107,7 +114,12 @@ absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const
   CemOptions cem = options_.cem;
   cem.seed = sim::MixSeed(options_.cem.seed, episode_seed_) + 0x9E3779B97F4A7C15ull * (step_count_ + 1);
   // Every planned step is executed, so a warm start would be all zeros: each search starts at the prior.
-  CemSearch search(cem, fsA, model_.normalized_action_low(), model_.normalized_action_high());
+  const std::vector<float> pinned = NormalizeRaw(model_.config().action, queued);
+  if (pinned.size() > static_cast<size_t>(cem.horizon) * fsA) {
+    return absl::InvalidArgumentError(absl::StrCat("queued: ", pinned.size() / model_.config().action.dim,
+                                                   " actions, the plan has ", cem.horizon * fsA / model_.config().action.dim));
+  }
+  CemSearch search(cem, fsA, model_.normalized_action_low(), model_.normalized_action_high(), {}, pinned);
   std::vector<float> costs;
   while (!search.done()) {
     if (absl::Status st = Score(search.candidates(), sim_state, subset, &costs); !st.ok()) return st;
@@ -115,11 +127,16 @@ absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const
   }
   ++step_count_;
   PlanResult r;
-  std::vector<float> raw(search.mean().size());
-  DenormalizeVectors(model_.config().action, search.mean().data(), static_cast<int64_t>(raw.size()) / A, raw.data());
-  r.actions.assign(raw.begin(), raw.end());
+  r.actions = DenormalizeToRaw(model_.config().action, search.mean());
   r.predicted_cost = search.best_costs().back();
   r.kept_tokens = kept;
+  if (options_.cost == SimCost::kLatent && !history.empty()) {  // the stopping rule's observed cost
+    auto visual = EncodeOne(history.back()->rgb);
+    if (!visual.ok()) return visual.status();
+    r.observed_cost = sparseplan::FrameCost(model_, visual->data(), goal_visual_.data(), {},
+                                    EmbedRawProprio(model_, history.back()->proprio), goal_proprio_emb_,
+                                    options_.alpha);
+  }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -44,10 +44,12 @@ class SimPlanner : public EpisodePlanner {
   int history_frames() const override { return 1; }
   absl::Status StartEpisode(uint64_t episode_seed, const EpisodeGoal& goal) override;
   absl::StatusOr<PlanResult> Plan(std::span<const ObservedFrame* const> history,
-                                  std::span<const double> sim_state) override;
+                                  std::span<const double> sim_state, std::span<const double> queued) override;
 
  private:
   // Costs (N) of the CEM's current candidates (N, H, fs*A) normalized.
+  // The predictor-facing visual tokens (T, E) of one rendered frame.
+  absl::StatusOr<std::vector<float>> EncodeOne(const std::vector<uint8_t>& rgb);
   absl::Status Score(const std::vector<float>& candidates, std::span<const double> sim_state,
                      const std::vector<int32_t>& subset, std::vector<float>* costs);
 

@@ -6,8 +6,8 @@
 
 namespace sparseplan::eval {
 
-bool StoppingRule::ShouldStop(double predicted_cost) const {
-  return enabled() && std::isfinite(predicted_cost) && predicted_cost < threshold_;
+bool StoppingRule::ShouldStop(double observed_cost) const {
+  return enabled() && std::isfinite(observed_cost) && observed_cost >= 0 && observed_cost < threshold_;
 }
 
 double CalibrateStopThreshold(std::span<const double> arrived_costs, std::span<const double> away_costs,

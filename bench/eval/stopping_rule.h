@@ -1,6 +1,12 @@
 // StoppingRule: how a robot decides on its own that it has arrived, without the simulator's success
-// signal: it stops once the planner's predicted cost of its plan falls below a threshold that was
-// calibrated on training data (CalibrateStopThreshold), never on evaluation episodes.
+// signal: it stops once the model's objective between its newest observed frame and the goal (the cost at
+// horizon 0: the encoder on the real camera frame and the measured proprio, no prediction) falls below a
+// threshold calibrated on training data (CalibrateStopThreshold), never on evaluation episodes.
+//
+// Why the observed and not the plan's predicted cost: the calibration measures costs between real
+// encoded frames, and that is what the observed cost is; a plan's predicted cost adds the predictor's
+// optimism (CEM picks the candidate whose imagined end is best), so it falls below any real-frame
+// threshold while the robot is still far away (docs/RESULTS.md "Stopping").
 #ifndef SPARSEPLAN_BENCH_EVAL_STOPPING_RULE_H_
 #define SPARSEPLAN_BENCH_EVAL_STOPPING_RULE_H_
 
@@ -15,8 +21,9 @@ class StoppingRule {
 
   bool enabled() const { return threshold_ > 0; }
   double threshold() const { return threshold_; }
-  // Whether a plan whose predicted cost is `predicted_cost` means "arrived". Non-finite costs never stop.
-  bool ShouldStop(double predicted_cost) const;
+  // Whether an observed cost of `observed_cost` means "arrived". Negative (not measured by this planner)
+  // and non-finite costs never stop.
+  bool ShouldStop(double observed_cost) const;
 
  private:
   double threshold_;

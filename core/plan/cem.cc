@@ -24,13 +24,16 @@ absl::Status ValidateCemOptions(const CemOptions& o) {
 }
 
 CemSearch::CemSearch(const CemOptions& options, int step_dim, std::span<const float> low,
-                     std::span<const float> high, std::span<const float> init_mean)
+                     std::span<const float> high, std::span<const float> init_mean, std::span<const float> pinned)
     : options_(options), step_dim_(step_dim), low_(low.begin(), low.end()), high_(high.begin(), high.end()),
-      rng_(options.seed) {
+      pinned_(pinned.begin(), pinned.end()), rng_(options.seed) {
   const size_t plan = static_cast<size_t>(options.horizon) * step_dim;
   mean_.assign(plan, 0.0f);
   if (init_mean.size() == plan) mean_.assign(init_mean.begin(), init_mean.end());
   sigma_.assign(plan, options.init_sigma);
+  pinned_.resize(std::min(pinned_.size(), plan));
+  std::copy(pinned_.begin(), pinned_.end(), mean_.begin());
+  std::fill(sigma_.begin(), sigma_.begin() + static_cast<std::ptrdiff_t>(pinned_.size()), 0.0f);
   candidates_.resize(static_cast<size_t>(options.samples) * plan);
   Sample();
 }
@@ -44,6 +47,9 @@ void CemSearch::Sample() {
       const float v = static_cast<float>(static_cast<double>(mean_[i]) + static_cast<double>(sigma_[i]) * rng_.Normal());
       c[i] = std::clamp(v, low_[i % step_dim_], high_[i % step_dim_]);
     }
+  }
+  for (int k = 0; k < options_.samples; ++k) {
+    std::copy(pinned_.begin(), pinned_.end(), candidates_.begin() + static_cast<std::ptrdiff_t>(k * plan));
   }
 }
 
@@ -69,14 +75,20 @@ void CemSearch::Update(std::span<const float> costs) {
 }
 
 absl::StatusOr<CemResult> CemPlan(const WorldModel& model, const RolloutContext& context, const CemOptions& options,
-                                  RolloutScratch& scratch, ComputePool& pool, std::span<const float> init_mean) {
+                                  RolloutScratch& scratch, ComputePool& pool, std::span<const float> init_mean,
+                                  std::span<const float> pinned) {
   if (absl::Status st = ValidateCemOptions(options); !st.ok()) return st;
   const int step_dim = model.step_action_dim();
   if (!init_mean.empty() && init_mean.size() != static_cast<size_t>(options.horizon) * step_dim) {
     return absl::InvalidArgumentError(absl::StrCat("init_mean: ", init_mean.size(), " values, expected ",
                                                    options.horizon * step_dim));
   }
-  CemSearch search(options, step_dim, model.normalized_action_low(), model.normalized_action_high(), init_mean);
+  if (pinned.size() > static_cast<size_t>(options.horizon) * step_dim) {
+    return absl::InvalidArgumentError(absl::StrCat("pinned: ", pinned.size(), " values, the plan has ",
+                                                   options.horizon * step_dim));
+  }
+  CemSearch search(options, step_dim, model.normalized_action_low(), model.normalized_action_high(), init_mean,
+                   pinned);
   CemResult result;
   std::vector<float> costs(options.samples);
   while (!search.done()) {

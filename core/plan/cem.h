@@ -30,13 +30,18 @@ absl::Status ValidateCemOptions(const CemOptions& options);
 // Sampling per iteration: candidate 0 = clamp(mean); candidate k >= 1, step t, dim d (in that order):
 // clamp(float(double(mean) + double(sigma) * rng.Normal())); elites: the topk lowest costs (stable);
 // mean/sigma: their mean and unbiased std (0 when topk == 1), computed in double.
+// Pinned prefix (real-time chunking): the first pinned.size() values of the flattened (H, step_dim) plan are
+// held at `pinned` in every candidate and in the mean (sigma 0 there), unclamped: they are actions the robot
+// executes anyway before a plan can reach it, so the search plans what follows them. The normals are drawn
+// for every value as without pinning, so the free values' noise does not depend on the prefix length.
 // Not thread-safe; one per planning request.
 class CemSearch {
  public:
-  // low/high: (step_dim) normalized bounds; init_mean: (H * step_dim) warm start or empty for zeros.
-  // REQUIRES: ValidateCemOptions(options).ok().
+  // low/high: (step_dim) normalized bounds; init_mean: (H * step_dim) warm start or empty for zeros;
+  // pinned: at most H * step_dim normalized values, or empty.
+  // REQUIRES: ValidateCemOptions(options).ok(), pinned.size() <= H * step_dim.
   CemSearch(const CemOptions& options, int step_dim, std::span<const float> low, std::span<const float> high,
-            std::span<const float> init_mean = {});
+            std::span<const float> init_mean = {}, std::span<const float> pinned = {});
 
   bool done() const { return iteration_ >= options_.iterations; }
   int iteration() const { return iteration_; }
@@ -56,7 +61,7 @@ class CemSearch {
 
   CemOptions options_;
   int step_dim_;
-  std::vector<float> low_, high_;
+  std::vector<float> low_, high_, pinned_;
   Rng rng_;
   int iteration_ = 0;
   std::vector<float> mean_, sigma_, candidates_, best_costs_;
@@ -70,9 +75,11 @@ struct CemResult {
   RolloutStats stats;
 };
 
-// Runs a whole CEM search on one context (one rollout batch per iteration).
+// Runs a whole CEM search on one context (one rollout batch per iteration). pinned: a normalized prefix of
+// the plan held fixed (CemSearch), at most H * step_dim values.
 absl::StatusOr<CemResult> CemPlan(const WorldModel& model, const RolloutContext& context, const CemOptions& options,
-                                  RolloutScratch& scratch, ComputePool& pool, std::span<const float> init_mean = {});
+                                  RolloutScratch& scratch, ComputePool& pool, std::span<const float> init_mean = {},
+                                  std::span<const float> pinned = {});
 
 }  // namespace sparseplan
 

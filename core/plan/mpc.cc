@@ -26,7 +26,7 @@ void MpcPlanner::ResetEpisode() {
 }
 
 absl::StatusOr<MpcStep> MpcPlanner::Step(RolloutContext context, std::span<const float> cls_attention,
-                                         RolloutScratch& scratch, ComputePool& pool) {
+                                         RolloutScratch& scratch, ComputePool& pool, std::span<const float> pinned) {
   MpcStep step;
   if (model_.cls_tokens()) {
     // A CLS-token model has one token per frame: nothing to drop, the selector is not consulted.
@@ -48,7 +48,7 @@ absl::StatusOr<MpcStep> MpcPlanner::Step(RolloutContext context, std::span<const
   }
   CemOptions cem = options_.cem;
   cem.seed = options_.cem.seed + 0x9E3779B97F4A7C15ull * (step_count_ + 1);
-  auto result = CemPlan(model_, context, cem, scratch, pool, init);
+  auto result = CemPlan(model_, context, cem, scratch, pool, init, pinned);
   if (!result.ok()) return result.status();
   ++step_count_;
   previous_plan_ = result->mean;

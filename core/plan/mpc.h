@@ -38,8 +38,10 @@ class MpcPlanner {
 
   // Plans from `context` (its subset is ignored: the selector provides it). cls_attention (P) is used by
   // the attention selector only. Each call uses a fresh CEM seed derived from cem.seed and the step count.
+  // pinned: normalized actions the robot executes before this plan can (real-time chunking), held as the
+  // plan's first values (CemSearch); at most H * fs * A.
   absl::StatusOr<MpcStep> Step(RolloutContext context, std::span<const float> cls_attention, RolloutScratch& scratch,
-                               ComputePool& pool);
+                               ComputePool& pool, std::span<const float> pinned = {});
 
   // New episode: forget the warm-start plan and the fixed subset, restart the step counter.
   void ResetEpisode();

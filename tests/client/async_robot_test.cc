@@ -1,6 +1,7 @@
 // The async robot loop on a fake clock against a scripted transport: when observations go out
-// (threshold g, must-go, alignment), how chunks are numbered, merged and made stale, underruns, latency
-// on the robot's clock, proposals, and resumption after broken streams.
+// (threshold g, must-go, alignment) and what they carry (executed and queued actions), how chunks are
+// numbered, merged and made stale, underruns, latency on the robot's clock, proposals, and resumption
+// after broken streams.
 #include "client/async_robot.h"
 
 #include <gtest/gtest.h>
@@ -130,6 +131,43 @@ TEST_F(AsyncRobotTest, ObservationsAskForTheirPlanWithinTheTimeTheQueueLasts) {
   for (const auto& s : transport.sent) EXPECT_FALSE(s.observation.has_latency_budget_ms());
 }
 
+// Real-time chunking: each observation after the first carries the head of the queue the robot executes
+// within its latency budget (ceil(175 ms / 50 ms) = 4 rows): rows of the chunk answering the previous
+// observation (the fake's row i of the chunk for c is (100 + c, i)).
+TEST_F(AsyncRobotTest, ObservationsCarryTheQueuedActionsWithinTheirLatencyBudget) {
+  auto report = Run(30);
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_GE(transport.sent.size(), 3u);
+  EXPECT_FALSE(transport.sent[0].observation.has_queued_actions()) << "nothing queued before the first chunk";
+  for (size_t i = 1; i < transport.sent.size(); ++i) {
+    const v1::StreamObservation& o = transport.sent[i].observation;
+    const int64_t t = o.observation().timestep(), previous = transport.sent[i - 1].observation.observation().timestep();
+    ASSERT_EQ(o.queued_actions().shape_size(), 2) << i;
+    ASSERT_EQ(o.queued_actions().shape(0), 4) << i;
+    ASSERT_EQ(o.queued_actions().shape(1), 2) << i;
+    for (int r = 0; r < 4; ++r) {
+      EXPECT_EQ(o.queued_actions().values(2 * r), 100.0f + previous) << i << " row " << r;
+      EXPECT_EQ(o.queued_actions().values(2 * r + 1), static_cast<float>(t + r - previous)) << i << " row " << r;
+    }
+  }
+  EXPECT_EQ(report->queued_actions_sent, 4 * static_cast<int64_t>(transport.sent.size() - 1));
+  // Without a budget: the whole queue (5 actions at g = 0.5, under chunk size - 1 = 9).
+  options.latency_budget_fraction = 0;
+  transport.sent.clear();
+  ASSERT_TRUE(Run(30).ok());
+  ASSERT_GE(transport.sent.size(), 3u);
+  for (size_t i = 1; i < transport.sent.size(); ++i) {
+    EXPECT_EQ(transport.sent[i].observation.queued_actions().shape(0), 5) << i;
+  }
+  // Off: none.
+  options.queued_actions = false;
+  transport.sent.clear();
+  auto off = Run(30);
+  ASSERT_TRUE(off.ok()) << off.status();
+  for (const auto& s : transport.sent) EXPECT_FALSE(s.observation.has_queued_actions());
+  EXPECT_EQ(off->queued_actions_sent, 0);
+}
+
 TEST_F(AsyncRobotTest, ObservationsAreNumberedByExecutedActionsAndCarryTheActionsSinceThePreviousOne) {
   transport.reply_latency = absl::Milliseconds(120);
   auto report = Run(40);
@@ -233,6 +271,57 @@ TEST_F(AsyncRobotTest, EmptyQueueHoldsTheSafeActionAndCountsUnderruns) {
   EXPECT_EQ(SentTimesteps(), (std::vector<int64_t>{0, 10, 20}));
   EXPECT_EQ(report->must_go_sent, 3);
   ExpectConsecutive(30);
+}
+
+// Observed cost 1.0 until the observation at timestep 10, 0.1 from then on.
+v1::ActionChunkReply WithObservedCost(const FakeTransport& t, const v1::StreamObservation& o) {
+  v1::ActionChunkReply r = t.DefaultAnswer(o);
+  r.set_observed_cost(o.observation().timestep() >= 10 ? 0.1f : 1.0f);
+  return r;
+}
+
+TEST_F(AsyncRobotTest, ArrivedRobotStopsObservingAndHoldsStill) {
+  transport.stop_cost = 0.3f;  // the server's threshold; options.stop_cost < 0 takes it
+  transport.answer = [this](const v1::StreamObservation& o) { return WithObservedCost(transport, o); };
+  auto report = Run(40);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_FLOAT_EQ(report->stop_cost, 0.3f);
+  const std::vector<int64_t> sent = SentTimesteps();
+  ASSERT_FALSE(sent.empty());
+  EXPECT_EQ(sent.back(), 10) << "no observation after the one that showed arrival";
+  ASSERT_GE(report->arrived_step, 10);
+  EXPECT_LE(report->arrived_step, 12);  // its answer takes 20 ms: within a period
+  ExpectConsecutive(40);
+  for (const ExecutedAction& e : log) {
+    if (e.timestep < report->arrived_step) {
+      EXPECT_FALSE(e.arrived) << e.timestep;
+    } else {
+      EXPECT_TRUE(e.arrived && e.held) << e.timestep;
+      EXPECT_EQ(robot.applied[e.timestep], (std::vector<float>{0.0f, 0.0f})) << e.timestep;
+    }
+  }
+  EXPECT_EQ(report->underruns, 0) << "holding after arrival is not an underrun";
+}
+
+TEST_F(AsyncRobotTest, StopCostZeroNeverStopsAndAnExplicitOneOverridesTheServers) {
+  transport.stop_cost = 0.3f;
+  transport.answer = [this](const v1::StreamObservation& o) { return WithObservedCost(transport, o); };
+  options.stop_cost = 0;
+  auto off = Run(40);
+  ASSERT_TRUE(off.ok()) << off.status();
+  EXPECT_EQ(off->arrived_step, -1);
+  EXPECT_GT(SentTimesteps().back(), 10);
+  options.stop_cost = 0.05;  // stricter than the observed 0.1
+  transport.sent.clear();
+  log.clear();
+  auto strict = Run(40);
+  ASSERT_TRUE(strict.ok()) << strict.status();
+  EXPECT_EQ(strict->arrived_step, -1);
+  options.stop_cost = 0.5;
+  log.clear();
+  auto loose = Run(40);
+  ASSERT_TRUE(loose.ok()) << loose.status();
+  EXPECT_GE(loose->arrived_step, 10);
 }
 
 TEST_F(AsyncRobotTest, MustGoOverridesFrameskipAlignment) {
@@ -376,6 +465,7 @@ TEST_F(AsyncRobotTest, ProposalsTravelWithEachObservation) {
     EXPECT_EQ(c.shape(2), 2);
     EXPECT_EQ(c.values(0), 0.25f);  // clipped to action_high
     EXPECT_EQ(c.values(1), 0.5f);
+    EXPECT_FALSE(s.observation.has_queued_actions()) << "a ranked candidate is executed as given";
   }
   EXPECT_EQ(proposals.requests, static_cast<int>(transport.sent.size()));
   EXPECT_EQ(report->proposals_failed, 0);

@@ -41,6 +41,7 @@ class FakeTransport final : public ChunkTransport {
   absl::Duration reply_latency = absl::Milliseconds(20);
   int chunk_rows = 10;
   int num_hist = 3, frameskip = 5, action_dim = 2, proprio_dim = 2;
+  float stop_cost = 0;  // SessionOpened.stop_cost (the model's arrival threshold)
   // Opens started in [refuse_opens_from, refuse_opens_until) fail (UNAVAILABLE) after open_latency.
   absl::Duration refuse_opens_from = absl::ZeroDuration();
   absl::Duration refuse_opens_until = absl::ZeroDuration();
@@ -77,6 +78,7 @@ class FakeTransport final : public ChunkTransport {
       e.opened.set_frameskip(frameskip);
       e.opened.set_action_dim(action_dim);
       e.opened.set_proprio_dim(proprio_dim);
+      e.opened.set_stop_cost(stop_cost);
     }
     Schedule(due, std::move(e));
   }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "bench/eval/model_planner.h"
+#include "bench/eval/objective.h"
 #include "core/model/world_model.h"
 #include "core/ops/compute_pool.h"
 #include "gtest/gtest.h"
@@ -71,9 +72,11 @@ class SimPlannerTest : public testing::Test {
 };
 
 TEST_F(SimPlannerTest, StateCostFindsTheKnownOptimumAndPredictsItsOutcomeExactly) {
-  SimPlanner planner(*model_, MakeEnv(), Options(SimCost::kState), pool_);
+  SimPlannerOptions o = Options(SimCost::kState);
+  o.cem.iterations = 20;  // CEM converges on the optimum; at the paper's 10 the mean still ends 0.13 away
+  SimPlanner planner(*model_, MakeEnv(), o, pool_);
   ASSERT_TRUE(planner.StartEpisode(1, goal_).ok());
-  auto plan = planner.Plan({}, start_);
+  auto plan = planner.Plan({}, start_, {});
   ASSERT_TRUE(plan.ok()) << plan.status();
   ASSERT_EQ(plan->actions.size(), 5u * 5u * 2u);
   for (double a : plan->actions) {
@@ -86,6 +89,28 @@ TEST_F(SimPlannerTest, StateCostFindsTheKnownOptimumAndPredictsItsOutcomeExactly
   EXPECT_TRUE(reached->IsSuccess(goal_state_));
 }
 
+// Real-time chunking: 8 queued actions that push away from the goal are the plan's first rows, and the
+// rest of the plan, optimized given them, still brings the ball to the goal.
+TEST_F(SimPlannerTest, QueuedActionsAreThePlansFirstRowsAndTheRestPlansFromThem) {
+  SimPlannerOptions o = Options(SimCost::kState);
+  o.cem.iterations = 20;
+  SimPlanner planner(*model_, MakeEnv(), o, pool_);
+  ASSERT_TRUE(planner.StartEpisode(1, goal_).ok());
+  std::vector<double> queued;
+  for (int i = 0; i < 8; ++i) queued.insert(queued.end(), {0.0, -0.6});  // away from the goal at y = 2
+  auto plan = planner.Plan({}, start_, queued);
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  ASSERT_EQ(plan->actions.size(), 5u * 5u * 2u);
+  for (size_t i = 0; i < queued.size(); ++i) EXPECT_NEAR(plan->actions[i], queued[i], 1e-5) << "value " << i;
+  auto reached = Execute(plan->actions);
+  EXPECT_TRUE(reached->IsSuccess(goal_state_)) << "distance " << reached->DistanceToGoal(goal_state_);
+  // More queued rows than the plan has: refused, naming them.
+  std::vector<double> too_many(2 * 26, 0.0);
+  auto refused = planner.Plan({}, start_, too_many);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(std::string(refused.status().message()).find("queued: 26 actions"), std::string::npos);
+}
+
 TEST_F(SimPlannerTest, StateCostImaginesExactlyWhatTheSimulatorDoes) {
   // Two samples, one elite, one iteration: the plan is the elite itself, so its predicted cost must be
   // exactly the distance that executing it gives.
@@ -94,7 +119,7 @@ TEST_F(SimPlannerTest, StateCostImaginesExactlyWhatTheSimulatorDoes) {
   SimPlanner planner(*model_, MakeEnv(), o, pool_);
   ASSERT_TRUE(planner.StartEpisode(1, goal_).ok());
   std::vector<double> moving = {1.0, 1.0, 0.8, 0.5};  // a moving start: zero actions still go somewhere
-  auto plan = planner.Plan({}, moving);
+  auto plan = planner.Plan({}, moving, {});
   ASSERT_TRUE(plan.ok()) << plan.status();
   auto env = Execute(plan->actions, moving);
   EXPECT_FLOAT_EQ(static_cast<float>(env->DistanceToGoal(goal_state_)), static_cast<float>(plan->predicted_cost));
@@ -104,7 +129,7 @@ TEST_F(SimPlannerTest, StateCostImaginesExactlyWhatTheSimulatorDoes) {
 TEST_F(SimPlannerTest, LatentCostReachesTheGoalAndMatchesTheModelObjective) {
   SimPlanner planner(*model_, MakeEnv(), Options(SimCost::kLatent), pool_);
   ASSERT_TRUE(planner.StartEpisode(1, goal_).ok());
-  auto plan = planner.Plan({}, start_);
+  auto plan = planner.Plan({}, start_, {});
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->kept_tokens, model_->num_patches());
   auto reached = Execute(plan->actions);
@@ -138,7 +163,7 @@ TEST_F(SimPlannerTest, LatentCostIsTheModelObjectiveOfTheFrameReached) {
   SimPlanner planner(*model_, MakeEnv(), o, pool_);
   ASSERT_TRUE(planner.StartEpisode(1, goal_).ok());
   std::vector<double> moving = {1.0, 1.0, 0.8, 0.5};
-  auto plan = planner.Plan({}, moving);
+  auto plan = planner.Plan({}, moving, {});
   ASSERT_TRUE(plan.ok()) << plan.status();
   auto env = Execute(plan->actions, moving);
   ObservedFrame reached, goal_frame;
@@ -156,7 +181,54 @@ TEST_F(SimPlannerTest, LatentCostIsTheModelObjectiveOfTheFrameReached) {
 
 TEST_F(SimPlannerTest, PlanBeforeStartEpisodeIsAnError) {
   SimPlanner planner(*model_, MakeEnv(), Options(SimCost::kState), pool_);
-  EXPECT_FALSE(planner.Plan({}, start_).ok());
+  EXPECT_FALSE(planner.Plan({}, start_, {}).ok());
+}
+
+// Raw <-> normalized conversions cover every value of a stacked buffer (an earlier version converted only
+// the first 1/dim of each buffer: the proprio's x alone, half of each action chunk, so the robot executed
+// zeros for the second half of every plan).
+TEST_F(SimPlannerTest, RawConversionsCoverEveryValue) {
+  const auto& ac = model_->config().action;
+  std::vector<double> raw(static_cast<size_t>(model_->step_action_dim()) * 5);
+  for (size_t i = 0; i < raw.size(); ++i) raw[i] = 0.9 * std::sin(0.7 * static_cast<double>(i) + 0.3);
+  const std::vector<float> norm = NormalizeRaw(ac, raw);
+  ASSERT_EQ(norm.size(), raw.size());
+  for (size_t i = 0; i < raw.size(); ++i) {
+    const size_t d = i % ac.dim;
+    EXPECT_NEAR(norm[i], (raw[i] - ac.mean[d]) / ac.std[d], 1e-5) << i;
+  }
+  const std::vector<double> back = DenormalizeToRaw(ac, norm);
+  ASSERT_EQ(back.size(), raw.size());
+  for (size_t i = 0; i < raw.size(); ++i) EXPECT_NEAR(back[i], raw[i], 1e-5) << i;
+  // Every proprio component reaches the embedding: the goal at rest differs from the goal moving.
+  std::vector<double> moving = goal_.proprio;
+  moving[moving.size() - 1] += 1.0;
+  EXPECT_NE(EmbedRawProprio(*model_, moving), EmbedRawProprio(*model_, goal_.proprio));
+}
+
+TEST_F(SimPlannerTest, ModelPlannerReturnsEveryPlannedActionInRawUnits) {
+  MpcOptions mpc;
+  mpc.cem = {5, 30, 5, 2, 1.0f, 3};
+  auto planner = ModelPlanner::Create(*model_, mpc, -1.0f, pool_);
+  ASSERT_TRUE(planner.ok()) << planner.status();
+  ASSERT_TRUE((*planner)->StartEpisode(1, goal_).ok());
+  ObservedFrame now;
+  now.rgb.resize(goal_.rgb.size());
+  ASSERT_TRUE(env_->Render(now.rgb).ok());
+  now.proprio = env_->Proprio();
+  const ObservedFrame* history[] = {&now};
+  auto plan = (*planner)->Plan(history, {}, {});
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  ASSERT_EQ(plan->actions.size(), 5u * static_cast<size_t>(model_->step_action_dim()));
+  // A CEM mean denormalized is exactly 0.0 only by accident; an unconverted tail would be all zeros.
+  int zeros = 0;
+  for (double a : plan->actions) zeros += a == 0.0;
+  EXPECT_EQ(zeros, 0);
+  const auto& bounds = model_->config().action;
+  for (size_t i = 0; i < plan->actions.size(); ++i) {
+    EXPECT_GE(plan->actions[i], bounds.low[i % bounds.dim] - 1e-6) << i;
+    EXPECT_LE(plan->actions[i], bounds.high[i % bounds.dim] + 1e-6) << i;
+  }
 }
 
 }  // namespace

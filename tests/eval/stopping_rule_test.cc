@@ -20,6 +20,7 @@ TEST(StoppingRuleTest, StopsOnlyBelowTheThreshold) {
   EXPECT_FALSE(rule.ShouldStop(3.0));
   EXPECT_FALSE(rule.ShouldStop(std::numeric_limits<double>::quiet_NaN()));
   EXPECT_FALSE(rule.ShouldStop(-std::numeric_limits<double>::infinity()));
+  EXPECT_FALSE(rule.ShouldStop(-1.0));  // a planner without a learned objective measures no cost
 }
 
 TEST(StoppingRuleTest, DisabledNeverStops) {

@@ -7,8 +7,9 @@ set_tests_properties(loadtest_loadgen_test PROPERTIES TIMEOUT 300 LABELS loadtes
                      ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 
 # The soak, shortened for CI (the 30-minute run is a documented command, docs/BENCHMARKS.md): 2 minutes of
-# stream churn, stream bursts, unary load and bad input; fails when steady RSS grows over 10% after the
-# 30 s warm-up, or when a well-formed call fails or a bad one is not refused.
+# stream churn, stream bursts, unary load and bad input; fails when the median steady RSS of the last
+# third after the 30 s warm-up is over 10% above that of the first third, or when a well-formed call
+# fails or a bad one is not refused.
 find_program(GRPC_PYTHON_PLUGIN grpc_python_plugin)
 if(GRPC_PYTHON_PLUGIN AND EXISTS /usr/bin/python3)
   add_test(NAME loadtest_soak_test
@@ -16,7 +17,8 @@ if(GRPC_PYTHON_PLUGIN AND EXISTS /usr/bin/python3)
             --server $<TARGET_FILE:sparseplan-server> --protoc $<TARGET_FILE:protobuf::protoc>
             --grpc-python-plugin ${GRPC_PYTHON_PLUGIN} --proto-dir ${PROJECT_SOURCE_DIR}/proto
             --duration 120 --burst-every 20)
-  set_tests_properties(loadtest_soak_test PROPERTIES TIMEOUT 300 LABELS loadtest
+  # RUN_SERIAL: two minutes of load on both cores would skew the timing of tests beside it.
+  set_tests_properties(loadtest_soak_test PROPERTIES TIMEOUT 300 LABELS loadtest RUN_SERIAL TRUE
                        ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 endif()
 

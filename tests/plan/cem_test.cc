@@ -1,6 +1,7 @@
 // CEM: converges on analytic quadratic costs to the (clamped) optimum; follows its documented sampling and
 // update rules exactly (candidate 0 = clamped mean, bounds, stable elites, unbiased sigma); is reproducible
 // from its seed; ValidateCemOptions names the field; CemPlan drives rollouts on a small random model.
+// A pinned prefix (real-time chunking) is held exactly and the free values solve the known optimum given it.
 #include "core/plan/cem.h"
 
 #include <algorithm>
@@ -195,6 +196,53 @@ TEST(CemSearchTest, SameSeedSameCandidatesOtherSeedOtherCandidates) {
   }
   EXPECT_EQ(a.mean(), b.mean());
   EXPECT_EQ(a.sigma(), b.sigma());
+}
+
+// Real-time chunking: the first step is pinned (one value outside the bounds, which stays unclamped) and
+// the cost couples it to the second step, cost = sum_d (a[0,d] + a[1,d] - c_d)^2 + sum_d (a[2,d] - e_d)^2,
+// so the known optimum of the free values is a[1] = c - pinned, a[2] = e.
+TEST(CemSearchTest, PinnedPrefixIsHeldAndTheRestSolvesGivenIt) {
+  const std::vector<float> pinned = {1.5f, -0.4f};  // 1.5 is above kHigh[0]: the robot executes it anyway
+  const std::vector<float> c = {1.8f, -0.9f}, e = {-0.6f, 0.2f};
+  auto costs = [&](const CemSearch& s) {
+    std::vector<float> out(s.options().samples);
+    for (int k = 0; k < s.options().samples; ++k) {
+      const float* a = s.candidates().data() + k * kPlan;
+      double v = 0;
+      for (int d = 0; d < kStepDim; ++d) {
+        v += std::pow(a[d] + a[kStepDim + d] - c[d], 2) + std::pow(a[2 * kStepDim + d] - e[d], 2);
+      }
+      out[k] = static_cast<float>(v);
+    }
+    return out;
+  };
+  CemSearch s(ToyOptions(), kStepDim, kLow, kHigh, {}, pinned);
+  while (!s.done()) {
+    for (int k = 0; k < s.options().samples; ++k) {
+      ASSERT_EQ(s.candidates()[k * kPlan], pinned[0]) << "candidate " << k;
+      ASSERT_EQ(s.candidates()[k * kPlan + 1], pinned[1]) << "candidate " << k;
+    }
+    s.Update(costs(s));
+  }
+  EXPECT_EQ(s.mean()[0], pinned[0]);
+  EXPECT_EQ(s.mean()[1], pinned[1]);
+  EXPECT_EQ(s.sigma()[0], 0.0f);
+  EXPECT_EQ(s.sigma()[1], 0.0f);
+  EXPECT_NEAR(s.mean()[2], c[0] - pinned[0], 0.02);  // 0.3
+  EXPECT_NEAR(s.mean()[3], c[1] - pinned[1], 0.02);  // -0.5
+  EXPECT_NEAR(s.mean()[4], e[0], 0.02);
+  EXPECT_NEAR(s.mean()[5], e[1], 0.02);
+}
+
+TEST(CemSearchTest, PinningDoesNotChangeTheFreeValuesNoise) {
+  const std::vector<float> pinned = {0.25f, 0.25f, -0.5f};  // a step and a half
+  CemSearch free(ToyOptions(), kStepDim, kLow, kHigh), held(ToyOptions(), kStepDim, kLow, kHigh, {}, pinned);
+  for (int k = 0; k < ToyOptions().samples; ++k) {
+    for (int i = 0; i < kPlan; ++i) {
+      const float expected = i < 3 ? pinned[i] : free.candidates()[k * kPlan + i];
+      ASSERT_EQ(held.candidates()[k * kPlan + i], expected) << "candidate " << k << " value " << i;
+    }
+  }
 }
 
 TEST(CemSearchTest, InitMeanOfTheWrongSizeIsIgnored) {

@@ -42,12 +42,16 @@ sparseplan_test(server_batcher_test SOURCES batcher_test.cc LIBS sparseplan_serv
 
 sparseplan_server_test(server_rpc_test rpc_test.cc sparseplan_reflection_client sparseplan_core)
 sparseplan_server_test(server_stream_resume_test stream_resume_test.cc)
+sparseplan_server_test(server_queued_actions_test queued_actions_test.cc)
 sparseplan_server_test(server_overload_test overload_test.cc)
 sparseplan_server_test(server_security_test security_test.cc sparseplan_core)
 sparseplan_server_test(server_model_reload_test model_reload_test.cc sparseplan_core)
 sparseplan_server_test(server_drain_test drain_test.cc)
 sparseplan_server_test(server_bad_input_test bad_input_test.cc)
 sparseplan_server_test(server_bounded_work_test bounded_work_test.cc)
+# Its overload case compares the server's predictions (calibrated at start) with a time measured later:
+# both must see the same machine, so nothing runs beside it (a load generator beside it once failed CI).
+set_tests_properties(server_bounded_work_test PROPERTIES RUN_SERIAL TRUE)
 # Rank/Plan session_id goal cache: the real server, plus the GoalCache rules in process.
 sparseplan_server_test(server_goal_cache_test goal_cache_test.cc sparseplan_server_lib sparseplan_core)
 

@@ -336,6 +336,37 @@ std::vector<Row> Rows() {
          StreamObs(in, 1).mutable_candidates()->mutable_values()->Truncate(12);
        },
        Code::INVALID_ARGUMENT, "candidates.shape[1]: 3 actions per chunk must be a multiple of frameskip"},
+      // Real-time chunking: the queued actions are the plan's first rows, so they must leave it a row.
+      {"StreamObservationQueuedActionsFillThePlan", Rpc::kStream,
+       [](Inputs& in) { *StreamObs(in, 1).mutable_queued_actions() = MakeActions(10, 3); }, Code::INVALID_ARGUMENT,
+       "observation.queued_actions.shape[0]: 10 actions, but the plan has 10 rows (horizon 2 x frameskip 5); at "
+       "most 9 can be queued"},
+      {"StreamObservationQueuedActionsWrongDim", Rpc::kStream,
+       [](Inputs& in) {
+         v1::FloatArray& q = *StreamObs(in, 1).mutable_queued_actions();
+         q = MakeActions(2, 3);
+         q.set_shape(0, 1);
+         q.set_shape(1, 4);
+       },
+       Code::INVALID_ARGUMENT, "observation.queued_actions.shape[1]: 4, the model's action_dim is 2"},
+      {"StreamObservationQueuedActionsOutOfBounds", Rpc::kStream,
+       [](Inputs& in) {
+         *StreamObs(in, 1).mutable_queued_actions() = MakeActions(3, 3);
+         StreamObs(in, 1).mutable_queued_actions()->set_values(0, -3.0f);
+       },
+       Code::INVALID_ARGUMENT, "observation.queued_actions: action 0 dim 0 = -3 outside"},
+      {"StreamObservationQueuedActionsNaN", Rpc::kStream,
+       [](Inputs& in) {
+         *StreamObs(in, 1).mutable_queued_actions() = MakeActions(3, 3);
+         StreamObs(in, 1).mutable_queued_actions()->set_values(5, kNaN);
+       },
+       Code::INVALID_ARGUMENT, "observation.queued_actions.values[5]: not finite"},
+      {"StreamObservationQueuedActionsWithCandidates", Rpc::kStream,
+       [](Inputs& in) {
+         *StreamObs(in, 1).mutable_candidates() = MakeCandidates(2, 1, 3);
+         *StreamObs(in, 1).mutable_queued_actions() = MakeActions(3, 3);
+       },
+       Code::INVALID_ARGUMENT, "observation.queued_actions: not with candidates"},
   };
 }
 
@@ -451,6 +482,72 @@ TEST_F(BadInputTest, UndecodableRequestsGetInvalidArgumentWithAMessage) {
   std::string valid;
   ASSERT_TRUE(MakeRankRequest(4, 1).SerializeToString(&valid));
   EXPECT_TRUE(CallRaw(channel, "/sparseplan.v1.Planner/Rank", valid).ok());
+}
+
+// A Stream call whose messages are raw bytes: each is written in turn and its reply read; the call's status.
+grpc::Status StreamRaw(const std::shared_ptr<grpc::Channel>& channel, const std::vector<std::string>& messages) {
+  grpc::GenericStub stub(channel);
+  grpc::ClientContext context;
+  SetTimeout(context, 20000);
+  grpc::CompletionQueue cq;
+  auto call = stub.PrepareCall(&context, "/sparseplan.v1.Planner/Stream", &cq);
+  auto wait = [&cq](intptr_t want) {
+    void* tag = nullptr;
+    bool ok = false;
+    EXPECT_TRUE(cq.Next(&tag, &ok));
+    EXPECT_EQ(tag, reinterpret_cast<void*>(want));
+    return ok;
+  };
+  call->StartCall(reinterpret_cast<void*>(1));
+  wait(1);
+  for (const std::string& m : messages) {
+    grpc::Slice slice(m);
+    grpc::ByteBuffer message(&slice, 1), reply;
+    call->Write(message, reinterpret_cast<void*>(2));
+    if (!wait(2)) break;
+    call->Read(&reply, reinterpret_cast<void*>(3));
+    if (!wait(3)) break;  // the server ended the stream
+  }
+  call->WritesDone(reinterpret_cast<void*>(5));
+  wait(5);
+  grpc::Status status;
+  call->Finish(&status, reinterpret_cast<void*>(4));
+  wait(4);
+  cq.Shutdown();
+  void* tag = nullptr;
+  bool ok = false;
+  while (cq.Next(&tag, &ok)) {
+  }
+  return status;
+}
+
+TEST_F(BadInputTest, UndecodableStreamMessagesEndTheStreamWithInvalidArgument) {
+  ASSERT_NE(server_, nullptr);
+  auto channel = Connect(server_->address());
+  const std::string garbage = "\xff\xff\xff\xff garbage that is no protobuf";
+  v1::StreamRequest open;
+  *open.mutable_open() = MakeOpenSession("abcde");
+  std::string valid_open, bad_utf8;
+  ASSERT_TRUE(open.SerializeToString(&valid_open));
+  bad_utf8 = valid_open;
+  const size_t at = bad_utf8.find("abcde");
+  ASSERT_NE(at, std::string::npos);
+  bad_utf8[at + 2] = '\xff';  // the session id is no longer UTF-8
+  for (const std::string* first : std::vector<const std::string*>{&garbage, &bad_utf8}) {
+    const grpc::Status st = StreamRaw(channel, {*first});
+    EXPECT_EQ(st.error_code(), Code::INVALID_ARGUMENT) << st.error_message();
+    EXPECT_NE(st.error_message().find("stream: the first message does not parse as sparseplan.v1.StreamRequest"),
+              std::string::npos)
+        << st.error_message();
+  }
+  // After a valid open and observation, an undecodable message ends the stream (not OK).
+  std::string observation;
+  ASSERT_TRUE(MakeStreamObservation(0, 0, 0).SerializeToString(&observation));
+  const grpc::Status st = StreamRaw(channel, {valid_open, observation, garbage});
+  EXPECT_EQ(st.error_code(), Code::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_NE(st.error_message().find("stream: a message does not parse"), std::string::npos) << st.error_message();
+  // The same stream without the garbage ends OK when the client half-closes.
+  EXPECT_TRUE(StreamRaw(channel, {valid_open, observation}).ok());
 }
 
 TEST(BadInputTableTest, HasAtLeastThirtyRowsWithDistinctNames) {

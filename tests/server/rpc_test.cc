@@ -1,6 +1,7 @@
 // Every RPC of the server once, against the real binary: Planner.Rank / Plan / Stream, Models.*,
 // grpc.health.v1.Health/Check and v1alpha server reflection.
 #include <algorithm>
+#include <fstream>
 #include <functional>
 #include <set>
 #include <thread>
@@ -28,6 +29,7 @@ class RpcTest : public ::testing::Test {
     repo_ = new TempDir();
     // One model in the repository ("arm" version 1) and a second version to load at run time.
     ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 21), repo_->File("arm/1")).ok());
+    std::ofstream(repo_->File("arm/1") + "/stop.json") << R"({"threshold": 0.25, "arrived_pairs": 10})";
     auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--model-repository", repo_->path()});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = server->release();
@@ -188,6 +190,49 @@ TEST_F(RpcTest, StreamOpensAndAnswersEachObservation) {
   EXPECT_FALSE(stream->Read(&response));
   const grpc::Status st = stream->Finish();
   EXPECT_TRUE(st.ok()) << st.error_message();
+}
+
+// The arrival signal: the model's cost between the observed frame and the goal (0 for the goal's own image
+// and proprio), and the threshold from the model folder's stop.json in SessionOpened.
+TEST_F(RpcTest, StreamReportsTheObservedCostAndTheModelsStopThreshold) {
+  grpc::ClientContext context;
+  SetTimeout(context, 30000);
+  auto stream = planner_->Stream(&context);
+  v1::StreamRequest open;
+  *open.mutable_open() = MakeOpenSession("rpc-observed-cost");
+  open.mutable_open()->mutable_model()->set_name("arm");
+  open.mutable_open()->mutable_model()->set_version("1");
+  ASSERT_TRUE(stream->Write(open));
+  v1::StreamResponse response;
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.has_opened());
+  EXPECT_FLOAT_EQ(response.opened().stop_cost(), 0.25f);
+  ASSERT_TRUE(stream->Write(MakeStreamObservation(0, 0, 3)));  // another image and proprio than the goal's
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.chunk().has_observed_cost());
+  const float away = response.chunk().observed_cost();
+  EXPECT_GT(away, 1e-4f);
+  v1::StreamRequest at_goal = MakeStreamObservation(5, 5, 99);  // the goal's pixels (PNG there, raw here)
+  ASSERT_TRUE(stream->Write(at_goal));
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.chunk().has_observed_cost());
+  EXPECT_LT(response.chunk().observed_cost(), 1e-6f) << "away " << away;
+  ASSERT_TRUE(stream->WritesDone());
+  EXPECT_FALSE(stream->Read(&response));
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
+TEST_F(RpcTest, ModelWithAnUnusableStopFileIsNotLoaded) {
+  ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 23), repo_->File("badstop/1")).ok());
+  std::ofstream(repo_->File("badstop/1") + "/stop.json") << R"({"threshold": "low"})";
+  grpc::ClientContext context;
+  SetTimeout(context, 30000);
+  v1::LoadModelRequest request;
+  request.set_name("badstop");
+  v1::ModelDescription d;
+  const grpc::Status st = models_->Load(&context, request, &d);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_NE(st.error_message().find("stop.json"), std::string::npos) << st.error_message();
 }
 
 TEST_F(RpcTest, StreamObservationBudgetsChooseDropRatioAndIterations) {

@@ -19,6 +19,7 @@
 #include "train/bundle_export.h"
 #include "train/grouped_mask.h"
 #include "train/predictor_model.h"
+#include "train/predictor_training.h"
 #include "train/vit_model.h"
 
 namespace sparseplan::train {
@@ -193,6 +194,40 @@ TEST(ExportBundle, RefusesParametersTheEngineWouldReject) {
   EXPECT_FALSE(s.ok());
   EXPECT_NE(std::string(s.message()).find("predictor.transformer.layers.2"), std::string::npos) << s;
   std::filesystem::remove_all(dir);
+}
+
+// The trainer's multi-step loss (PredictorLoss with rollout R) scores the frames the engine's rollout
+// predicts: its last term, R * L(R) - (R - 1) * L(R - 1) on the same windows, is the MSE between
+// Rollout's final tokens (history of num_hist real frames, the windows' actions as the candidate) and the
+// real frame num_hist + R - 1.
+TEST(PredictorLoss, RolloutTermsScoreTheEngineRolloutsPredictions) {
+  const io::ModelConfig c = TinyConfig(io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kPatch);
+  ParamStore store;
+  MakeParams(c, &store);
+  const int P = c.predictor_tokens(), nh = c.predictor.num_hist, R = 3;
+  const int64_t B = 4, E = c.encoder.width, keep = E + c.proprio.emb_dim;
+  torch::manual_seed(5);
+  WindowBatch w{torch::randn({B, nh + R, P, E}), torch::randn({B, nh + R, c.proprio.dim}),
+                torch::randn({B, nh + R, c.step_action_dim()})};
+  WindowBatch shorter{w.visual.slice(1, 0, nh + R - 1), w.proprio.slice(1, 0, nh + R - 1),
+                      w.actions.slice(1, 0, nh + R - 1)};
+  const torch::Tensor mask = AttentionMask(nh, P);
+  torch::NoGradGuard no_grad;
+  const double last_term = R * PredictorLoss(store, c, P, w, mask, 0, false, R).item<double>() -
+                           (R - 1) * PredictorLoss(store, c, P, shorter, mask, 0, false, R - 1).item<double>();
+  const torch::Tensor real = MakeTokens(store, w.visual, w.proprio, w.actions).select(1, nh + R - 1).slice(-1, 0, keep);
+  double sum = 0;
+  for (int64_t b = 0; b < B; ++b) {
+    RolloutResult r = Rollout(store, c, P, w.visual[b].slice(0, 0, nh), w.proprio[b].slice(0, 0, nh),
+                              w.actions[b].slice(0, 0, nh - 1), torch::zeros({P, E}), torch::zeros({c.proprio.dim}),
+                              torch::arange(P, torch::kLong), w.actions[b].slice(0, nh - 1, nh - 1 + R).unsqueeze(0),
+                              c.alpha);
+    sum += (r.final_tokens[0].slice(-1, 0, keep) - real[b]).pow(2).mean().item<double>();
+  }
+  const double reference = sum / B;
+  EXPECT_NEAR(last_term, reference, 1e-4 * std::max(1.0, reference)) << "rollout term vs engine rollout";
+  // And rollout 1 is the teacher-forced loss alone: a loss that ignored the rollout would make these equal.
+  EXPECT_GT(std::abs(last_term - PredictorLoss(store, c, P, shorter, mask, 0, false, 1).item<double>()), 1e-6);
 }
 
 }  // namespace

@@ -184,6 +184,25 @@ TEST_F(TinyTraining, FramePositionalEmbeddingVariantTrains) {
   EXPECT_THAT(ReadAll(p.out_dir + "/bundle/model.json"), HasSubstr("\"frame\""));
 }
 
+TEST_F(TinyTraining, MultiStepRolloutLossTrainsAndKeepsItsCheckpointApart) {
+  PredictorTrainOptions p = Predictor("rollout", AttentionMode::kGrouped);
+  p.rollout = 3;
+  auto run = TrainPredictor(p);
+  ASSERT_TRUE(run.ok()) << run.status();
+  EXPECT_LT(run->last_loss, 0.7 * run->first_loss);
+  EXPECT_LT(run->held_out_last, run->held_out_first);
+  EXPECT_THAT(ReadAll(p.out_dir + "/train.log"), HasSubstr("held-out 3-step rollout loss"));
+  // The checkpoint records the rollout: the same folder with another rollout does not resume into it.
+  p.rollout = 2;
+  auto refused = TrainPredictor(p);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("other settings"));
+  p.rollout = 0;
+  auto bad = TrainPredictor(p);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(std::string(bad.status().message()), HasSubstr("--rollout"));
+}
+
 TEST_F(TinyTraining, BadInputsGiveClearErrors) {
   PredictorTrainOptions p = Predictor("bad", AttentionMode::kGrouped);
   p.cache_path = *root_ + "/nope.safetensors";

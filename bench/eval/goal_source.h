@@ -1,0 +1,42 @@
+// Where an evaluation episode's goal comes from: a random state of the env (PointMaze, Wall: the reference
+// code's random_state goals) or the end of a trajectory segment of the env's dataset policy from the
+// episode's start state (PushT, Block Pushing: the reference code's goals from dataset segments, here with
+// held-out seeds instead of held-out dataset episodes). The planner only ever sees the goal's frame.
+#ifndef SPARSEPLAN_BENCH_EVAL_GOAL_SOURCE_H_
+#define SPARSEPLAN_BENCH_EVAL_GOAL_SOURCE_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "sim/env.h"
+
+namespace sparseplan::eval {
+
+enum class GoalSource { kRandomState, kSegment };
+
+struct GoalSpec {
+  GoalSource source = GoalSource::kRandomState;
+  int segment_steps = 25;     // kSegment: env steps of the dataset policy (5 planned steps x frameskip 5)
+  double policy_noise = 0.3;  // kSegment: the expert's action noise, as in the datasets (sim/datagen.h)
+};
+
+// "random" or "segment" -> the source; "auto" -> the env's default (DefaultGoalSource). InvalidArgument
+// naming `field` otherwise.
+absl::StatusOr<GoalSource> ParseGoalSource(absl::string_view name, const std::string& env_name,
+                                           absl::string_view field = "--goal-source");
+absl::string_view GoalSourceName(GoalSource source);
+// Segments for the envs whose datasets come from a scripted expert (sim::DefaultPolicyKind: pusht,
+// blockpush), random states else.
+GoalSource DefaultGoalSource(const std::string& env_name);
+
+// The goal state of an episode whose env has just been Reset to its start state, drawn from `seed`:
+// Env::SampleGoalState(seed), or the state the env's dataset policy (sim::MakeDatasetPolicy, begun with
+// `seed`) reaches from the start in spec.segment_steps steps. Leaves the env at its start state.
+absl::StatusOr<std::vector<double>> MakeGoalState(sim::Env& env, const GoalSpec& spec, uint64_t seed);
+
+}  // namespace sparseplan::eval
+
+#endif  // SPARSEPLAN_BENCH_EVAL_GOAL_SOURCE_H_

@@ -1,0 +1,35 @@
+// The helpers PlannerCore's two files share: planner_core.cc (imagination, admission, Rank, Plan) and
+// planner_stream.cc (Stream sessions: Open, Observe). Internal to server/.
+#ifndef SPARSEPLAN_SERVER_PLANNER_CORE_PARTS_H_
+#define SPARSEPLAN_SERVER_PLANNER_CORE_PARTS_H_
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "server/planner_core.h"
+
+namespace sparseplan::server {
+
+using Clock = std::chrono::steady_clock;
+
+// The reply's server timings: the accumulated stages and the total since `start`.
+void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings* out);
+// tokens_total is T, the model's tokens per frame (P patches, or 1 for a CLS-token model); the selector
+// is the one that chose the subset ("full" on a CLS-token model, whatever the request asked for).
+void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out);
+// A chunk of `rows` raw actions (rows x A) numbered from `start`, with its cost and candidate index (-1: CEM).
+void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c);
+// Appends one encoded frame (visual tokens, proprio) to a context's buffers.
+void AppendFrame(const EncodedFrame& f, ContextBuffers* h);
+// The hosted model a request names ("default" when the name is empty): NotFound naming it otherwise.
+absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref);
+// Validates a History's observation count and timesteps (the same rule for Rank, Plan and Stream: the
+// model's frames are frameskip steps apart); `field` names it ("history", "open.history").
+absl::Status CheckHistory(const v1::History& history, int num_hist, int frameskip, const std::string& field);
+
+}  // namespace sparseplan::server
+
+#endif  // SPARSEPLAN_SERVER_PLANNER_CORE_PARTS_H_

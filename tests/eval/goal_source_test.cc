@@ -1,0 +1,77 @@
+// Goal sources: a random state is the env's SampleGoalState; a segment goal is where the env's dataset
+// policy takes the start state, reproducible from its seed, and the env is left at the start either way.
+#include "bench/eval/goal_source.h"
+
+#include <memory>
+#include <vector>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "sim/env_registry.h"
+#include "sim/policy.h"
+
+namespace sparseplan::eval {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::unique_ptr<sim::Env> ResetEnv(const std::string& name, uint64_t seed) {
+  sim::EnvOptions options;
+  options.render = false;
+  auto env = sim::MakeEnv(name, options);
+  EXPECT_TRUE(env.ok()) << env.status();
+  EXPECT_TRUE((*env)->Reset(seed).ok());
+  return *std::move(env);
+}
+
+TEST(GoalSourceTest, RandomIsTheEnvsSampleGoalStateAndKeepsTheStart) {
+  auto env = ResetEnv("pointmaze", 4);
+  const std::vector<double> start = env->State();
+  auto goal = MakeGoalState(*env, GoalSpec{}, 123);
+  ASSERT_TRUE(goal.ok()) << goal.status();
+  EXPECT_EQ(*goal, env->SampleGoalState(123));
+  EXPECT_EQ(env->State(), start);
+}
+
+TEST(GoalSourceTest, SegmentIsWhereTheDatasetPolicyTakesTheStart) {
+  GoalSpec spec;
+  spec.source = GoalSource::kSegment;
+  spec.segment_steps = 25;
+  auto env = ResetEnv("pusht", 4);
+  const std::vector<double> start = env->State();
+  auto goal = MakeGoalState(*env, spec, 77);
+  ASSERT_TRUE(goal.ok()) << goal.status();
+  EXPECT_EQ(env->State(), start) << "the env is back at its start";
+  EXPECT_GT(env->DistanceToGoal(*goal), 0.0) << "the expert moved in 25 steps";
+  // The same policy and seed from the same start, stepped here, end at the same state.
+  auto replay = ResetEnv("pusht", 4);
+  auto policy = sim::MakeDatasetPolicy("pusht", "", spec.policy_noise);
+  ASSERT_TRUE(policy.ok()) << policy.status();
+  (*policy)->Begin(*replay, 77);
+  for (int i = 0; i < 25; ++i) ASSERT_TRUE(replay->Step((*policy)->Act(*replay)).ok());
+  EXPECT_EQ(replay->State(), *goal);
+  auto other = MakeGoalState(*env, spec, 78);
+  ASSERT_TRUE(other.ok()) << other.status();
+  EXPECT_NE(*other, *goal) << "another seed, another segment";
+}
+
+TEST(GoalSourceTest, NamesAndDefaults) {
+  EXPECT_EQ(*ParseGoalSource("auto", "pusht"), GoalSource::kSegment);
+  EXPECT_EQ(*ParseGoalSource("auto", "blockpush"), GoalSource::kSegment);
+  EXPECT_EQ(*ParseGoalSource("auto", "pointmaze"), GoalSource::kRandomState);
+  EXPECT_EQ(*ParseGoalSource("auto", "wall"), GoalSource::kRandomState);
+  EXPECT_EQ(*ParseGoalSource("segment", "pointmaze"), GoalSource::kSegment);
+  EXPECT_EQ(*ParseGoalSource("random", "pusht"), GoalSource::kRandomState);
+  EXPECT_EQ(GoalSourceName(GoalSource::kSegment), "segment");
+  auto bad = ParseGoalSource("dataset", "pusht");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(std::string(bad.status().message()), HasSubstr("--goal-source: 'dataset'"));
+  auto env = ResetEnv("pusht", 1);
+  GoalSpec zero{GoalSource::kSegment, 0, 0.3};
+  auto refused = MakeGoalState(*env, zero, 1);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("segment_steps: 0"));
+}
+
+}  // namespace
+}  // namespace sparseplan::eval
