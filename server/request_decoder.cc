@@ -189,9 +189,7 @@ absl::Status CheckFloatArray(const v1::FloatArray& array, int rank, const std::s
 
 namespace {
 
-absl::Status CheckBounds(const WorldModel& model, const float* raw, int64_t rows, const std::string& field,
-                         int row_stride_dims = 0) {
-  (void)row_stride_dims;
+absl::Status CheckBounds(const WorldModel& model, const float* raw, int64_t rows, const std::string& field) {
   const io::VectorInputConfig& a = model.config().action;
   for (int64_t r = 0; r < rows; ++r) {
     for (int j = 0; j < a.dim; ++j) {

@@ -14,12 +14,6 @@ absl::Status SessionStore::Add(std::shared_ptr<Session> session) {
   return absl::OkStatus();
 }
 
-std::shared_ptr<Session> SessionStore::Get(const std::string& id) {
-  absl::MutexLock lock(&mu_);
-  auto it = sessions_.find(id);
-  return it == sessions_.end() ? nullptr : it->second;
-}
-
 void SessionStore::Remove(const Session& session) {
   absl::MutexLock lock(&mu_);
   auto it = sessions_.find(session.id);

@@ -57,8 +57,6 @@ class SessionStore {
   // Registers a new session, replacing (and so discarding the state of) any session with the same id:
   // a re-opened session starts only from what the client resends.
   absl::Status Add(std::shared_ptr<Session> session);
-  // The session, if present and not expired.
-  std::shared_ptr<Session> Get(const std::string& id);
   // Removes `session` if it is still the registered one for its id.
   void Remove(const Session& session);
   // Frees sessions idle longer than the timeout; returns how many.

@@ -36,3 +36,6 @@ add_test(NAME loadtest_drill_drain
           --loadgen $<TARGET_FILE:sparseplan-loadgen>)
 set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_drain PROPERTIES TIMEOUT 240 LABELS loadtest
                      ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+# RUN_SERIAL for the kill drills: 4 robots plan in real time against 10 s reply timeouts; on a slow 2-core
+# machine a CPU-heavy test beside them (seen: train_training_test) delayed the first chunks past 10 s.
+set_tests_properties(loadtest_drill_kill loadtest_drill_failover PROPERTIES RUN_SERIAL TRUE)
