@@ -23,6 +23,30 @@ torch::Tensor RandomSubset(int P, int kept, std::mt19937_64& rng) {
   return torch::tensor(subset, torch::kLong);
 }
 
+// Squared-error sums of a prediction and of the copy baseline (the previous frame) against the target
+// frame, over all tokens and over the changing ones (copy error above 1% of the target token's energy).
+struct ErrorSums {
+  double err = 0, copy = 0, norm = 0, ch_err = 0, ch_copy = 0, ch_norm = 0, ch_count = 0, count = 0;
+
+  // pred, previous, target: tokens (..., E) of the same shape.
+  void Add(const torch::Tensor& pred, const torch::Tensor& previous, const torch::Tensor& target) {
+    torch::Tensor pred_sq = (pred - target).pow(2).sum(-1);
+    torch::Tensor copy_sq = (previous - target).pow(2).sum(-1);
+    torch::Tensor target_sq = target.pow(2).sum(-1);
+    torch::Tensor changed = (copy_sq > 0.01 * target_sq).to(torch::kFloat32);
+    err += pred_sq.sum().item<double>();
+    copy += copy_sq.sum().item<double>();
+    norm += target_sq.sum().item<double>();
+    ch_err += (pred_sq * changed).sum().item<double>();
+    ch_copy += (copy_sq * changed).sum().item<double>();
+    ch_norm += (target_sq * changed).sum().item<double>();
+    ch_count += changed.sum().item<double>();
+    count += static_cast<double>(changed.numel());
+  }
+  double changed_error() const { return ch_norm > 0 ? ch_err / ch_norm : 0.0; }
+  double changed_copy() const { return ch_norm > 0 ? ch_copy / ch_norm : 0.0; }
+};
+
 }  // namespace
 
 absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bundle_dir, const FeatureCache& cache,
@@ -54,7 +78,7 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
     if (cls && ratio > 0) continue;
     const int kept = std::max(1, static_cast<int>(std::lround((1.0 - ratio) * P)));
     std::mt19937_64 rng(o.seed);
-    double err = 0, copy = 0, norm = 0, ch_err = 0, ch_copy = 0, ch_norm = 0, ch_count = 0, count = 0;
+    ErrorSums next;
     for (int64_t done = 0; done < o.windows; done += o.batch) {
       const int64_t B = std::min<int64_t>(o.batch, o.windows - done);
       std::vector<int64_t> starts(B);
@@ -66,25 +90,14 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
       torch::Tensor in = tokens.slice(1, 0, nh).reshape({B, nh * kept, -1});
       torch::Tensor out = PredictorForward(store, config, P, in, nh, index, AttentionMask(nh, kept));
       torch::Tensor pred = out.view({B, nh, kept, -1}).slice(-1, 0, E);
-      torch::Tensor target = visual.slice(1, 1);
-      torch::Tensor pred_sq = (pred - target).pow(2).sum(-1);                 // (B, nh, S)
-      torch::Tensor copy_sq = (visual.slice(1, 0, nh) - target).pow(2).sum(-1);
-      torch::Tensor target_sq = target.pow(2).sum(-1);
-      torch::Tensor changed = (copy_sq > 0.01 * target_sq).to(torch::kFloat32);
-      err += pred_sq.sum().item<double>();
-      copy += copy_sq.sum().item<double>();
-      norm += target_sq.sum().item<double>();
-      ch_err += (pred_sq * changed).sum().item<double>();
-      ch_copy += (copy_sq * changed).sum().item<double>();
-      ch_norm += (target_sq * changed).sum().item<double>();
-      ch_count += changed.sum().item<double>();
-      count += static_cast<double>(changed.numel());
+      next.Add(pred, visual.slice(1, 0, nh), visual.slice(1, 1));
     }
-    ValidationRow row{ratio, kept, err / norm, copy / norm, ch_norm > 0 ? ch_err / ch_norm : 0.0,
-                      ch_norm > 0 ? ch_copy / ch_norm : 0.0, count > 0 ? ch_count / count : 0.0};
+    ValidationRow row{ratio, kept, next.err / next.norm, next.copy / next.norm, next.changed_error(),
+                      next.changed_copy(), next.count > 0 ? next.ch_count / next.count : 0.0};
     if (H > 0) {
       std::mt19937_64 open_rng(o.seed + 1);
-      double o_err = 0, o_copy = 0, o_norm = 0, oc_err = 0, oc_copy = 0, oc_norm = 0, p_err = 0, p_copy = 0, p_norm = 0;
+      ErrorSums open;
+      double p_err = 0, p_copy = 0, p_norm = 0;
       for (int64_t done = 0; done < o.windows; done += o.batch) {
         const int64_t B = std::min<int64_t>(o.batch, o.windows - done);
         std::vector<int64_t> starts(B);
@@ -104,27 +117,17 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
             window = torch::cat({window.slice(1, 1), next.unsqueeze(1)}, 1);
           }
         }
-        torch::Tensor target = visual.select(1, nh + H - 1);
-        torch::Tensor pred_sq = (last.slice(-1, 0, E) - target).pow(2).sum(-1);  // (B, S)
-        torch::Tensor copy_sq = (visual.select(1, nh - 1) - target).pow(2).sum(-1);
-        torch::Tensor target_sq = target.pow(2).sum(-1);
-        torch::Tensor changed = (copy_sq > 0.01 * target_sq).to(torch::kFloat32);
-        o_err += pred_sq.sum().item<double>();
-        o_copy += copy_sq.sum().item<double>();
-        o_norm += target_sq.sum().item<double>();
-        oc_err += (pred_sq * changed).sum().item<double>();
-        oc_copy += (copy_sq * changed).sum().item<double>();
-        oc_norm += (target_sq * changed).sum().item<double>();
+        open.Add(last.slice(-1, 0, E), visual.select(1, nh - 1), visual.select(1, nh + H - 1));
         // The proprio embedding (what the objective's alpha term compares; first kept token, as the cost).
         torch::Tensor real_pe = tokens.select(1, nh + H - 1).select(1, 0).slice(-1, E, keep);
         p_err += (last.select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
         p_copy += (tokens.select(1, nh - 1).select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
         p_norm += real_pe.pow(2).sum().item<double>();
       }
-      row.rollout_error = o_err / o_norm;
-      row.rollout_copy = o_copy / o_norm;
-      row.rollout_changed_error = oc_norm > 0 ? oc_err / oc_norm : 0.0;
-      row.rollout_changed_copy = oc_norm > 0 ? oc_copy / oc_norm : 0.0;
+      row.rollout_error = open.err / open.norm;
+      row.rollout_copy = open.copy / open.norm;
+      row.rollout_changed_error = open.changed_error();
+      row.rollout_changed_copy = open.changed_copy();
       row.rollout_proprio_error = p_norm > 0 ? p_err / p_norm : 0.0;
       row.rollout_proprio_copy = p_norm > 0 ? p_copy / p_norm : 0.0;
     }
