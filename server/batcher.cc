@@ -43,12 +43,14 @@ absl::Status Batcher::Schedule(RolloutJob job) {
   const int S = static_cast<int>(ctx.subset.size());
   const double raw = job.model->cost->RawPredictSeconds({K, job.problem.horizon, S, ctx.history_frames});
   const double correction = job.model->cost->correction();
-  // Equal slices of the candidates, each predicted at about max_chunk_seconds, with at least one
-  // candidate per compute thread (RunRollouts runs a call's candidates side by side on the pool).
+  // Equal slices of the candidates, each taking at most about max_chunk_seconds in 19 of 20 calls (the
+  // cost model's high-percentile correction), with at least one candidate per compute thread
+  // (RunRollouts runs a call's candidates side by side on the pool).
   int chunks = 1;
   if (options_.max_chunk_seconds > 0 && job.problem.final_tokens == nullptr) {
     const int most = std::max(1, K / std::max(1, pool_.num_threads()));
-    chunks = static_cast<int>(std::clamp(std::ceil(raw * correction / options_.max_chunk_seconds), 1.0,
+    const double slow = raw * job.model->cost->chunk_correction();
+    chunks = static_cast<int>(std::clamp(std::ceil(slow / options_.max_chunk_seconds), 1.0,
                                          static_cast<double>(most)));
   }
   const bool fulfils = job.fulfils_expectation;
@@ -302,7 +304,11 @@ void Batcher::Loop() {
     const double engine = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     double raw_total = 0;
     for (const Queued& q : live) raw_total += q.predicted_raw;
-    live.front().state->job.model->cost->Observe(raw_total, engine);
+    CostModel& cost = *live.front().state->job.model->cost;
+    cost.Observe(raw_total, engine);
+    if (std::any_of(live.begin(), live.end(), [](const Queued& q) { return !q.whole(); })) {
+      cost.ObserveChunk(raw_total, engine);
+    }
     std::vector<JobState*> finished;
     for (Queued& q : live) {
       JobState& s = *q.state;

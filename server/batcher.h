@@ -46,7 +46,8 @@ struct BatcherOptions {
   // (RunRollouts then runs them side by side) a bigger batch is no faster per job, only later.
   int64_t max_queue_delay_us = 1000;
   int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
-  // Jobs predicted (by the model's cost model) to take longer run as chunks of about this engine time:
+  // Jobs predicted (by the model's cost model) to take longer run as chunks of at most about this
+  // engine time in 19 of 20 calls (sized by the cost model's 95th-percentile correction, not its mean):
   // the bound on how long one engine call can delay others and on how late a cancellation takes effect.
   double max_chunk_seconds = 0.05;
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -107,6 +108,24 @@ void CostModel::Observe(double predicted_uncorrected, double measured_seconds) {
   const double ratio = std::clamp(measured_seconds / predicted_uncorrected, 0.1, 10.0);
   absl::MutexLock lock(&mu_);
   correction_ = 0.8 * correction_ + 0.2 * ratio;
+}
+
+void CostModel::ObserveChunk(double predicted_uncorrected, double measured_seconds) {
+  if (predicted_uncorrected <= 0 || measured_seconds <= 0) return;
+  const double ratio = std::clamp(measured_seconds / predicted_uncorrected, 0.1, 10.0);
+  absl::MutexLock lock(&mu_);
+  chunk_ratios_[chunk_count_ % kChunkWindow] = ratio;
+  ++chunk_count_;
+}
+
+double CostModel::chunk_correction() const {
+  absl::MutexLock lock(&mu_);
+  if (chunk_count_ < kMinChunkSamples) return correction_;
+  const int n = static_cast<int>(std::min<int64_t>(chunk_count_, kChunkWindow));
+  std::array<double, kChunkWindow> sorted = chunk_ratios_;
+  const int rank = std::min(n - 1, static_cast<int>(std::ceil(0.95 * n)) - 1);
+  std::nth_element(sorted.begin(), sorted.begin() + rank, sorted.begin() + n);
+  return std::max(correction_, sorted[rank]);
 }
 
 }  // namespace sparseplan::server

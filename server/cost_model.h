@@ -2,10 +2,13 @@
 //
 // time(s) = c0 + c_rows * predictor rows + c_pairs * attention query-key pairs, fitted at model load
 // from timed calibration rollouts at several drop ratios, then corrected online by an exponential
-// moving average of measured / predicted time.
+// moving average of measured / predicted time. Chunks (slices of a split job, whose length bounds how
+// long others wait) are sized by a high percentile of that ratio instead: a bound on the mean would be
+// broken by every slower-than-average chunk.
 #ifndef SPARSEPLAN_SERVER_COST_MODEL_H_
 #define SPARSEPLAN_SERVER_COST_MODEL_H_
 
+#include <array>
 #include <cstdint>
 
 #include "absl/synchronization/mutex.h"
@@ -39,11 +42,22 @@ class CostModel {
   double RawPredictSeconds(const RolloutShape& shape) const;
   double correction() const;
 
+  // Feeds the measurement of an engine call that ran chunks of split jobs (as well as Observe).
+  void ObserveChunk(double predicted_uncorrected, double measured_seconds);
+  // The 95th percentile of measured / predicted over the last kChunkWindow chunk calls: raw predicted
+  // seconds times this is what a chunk takes in 19 of 20 calls. correction() until kMinChunkSamples
+  // calls are seen, and never below it.
+  double chunk_correction() const;
+  static constexpr int kChunkWindow = 64;
+  static constexpr int kMinChunkSamples = 8;
+
  private:
   int num_hist_;
   double c0_, c_rows_, c_pairs_;
   mutable absl::Mutex mu_;
   double correction_ ABSL_GUARDED_BY(mu_) = 1.0;
+  std::array<double, kChunkWindow> chunk_ratios_ ABSL_GUARDED_BY(mu_){};  // ring buffer
+  int64_t chunk_count_ ABSL_GUARDED_BY(mu_) = 0;                          // observations so far
 };
 
 }  // namespace sparseplan::server

@@ -123,8 +123,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 10000000));
   app.add_option("--max-queued-jobs", o.batcher.max_queued_jobs, "admission bound")->check(CLI::Range(1, 1 << 20));
   app.add_option("--max-chunk-ms", max_chunk_ms,
-                 "jobs predicted longer run as chunks of about this engine time (cancellation and fair "
-                 "sharing act between chunks; 0: never split)")
+                 "jobs predicted longer run as chunks of at most about this engine time in 19 of 20 calls "
+                 "(cancellation and fair sharing act between chunks; 0: never split)")
       ->check(CLI::Range(0.0, 60000.0))
       ->capture_default_str();
   app.add_option("--max-request-seconds", o.planner.max_request_seconds,

@@ -4,6 +4,7 @@
 // deadline is reported as such even when the transport also calls it cancelled; long jobs run as
 // chunks with the costs of one call, stop within a chunk when cancelled, and let a light client in
 // after at most one chunk.
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -384,6 +385,32 @@ TEST_F(BatcherTest, ALightClientWaitsAtMostOneChunkOfAHeavyOne) {
   // The blocker, at most one heavy chunk, the light job.
   EXPECT_LE(chunks_before_light_done, 3);
   EXPECT_EQ(chunks_before_heavy_done, 10);
+}
+
+TEST(CostModelTest, ChunksAreSizedByTheSlowTailNotTheMean) {
+  CostModel cost(3, 0.0, 1e-6, 0.0);
+  // Before enough chunk calls: the mean correction.
+  for (int i = 0; i < CostModel::kMinChunkSamples - 1; ++i) cost.ObserveChunk(1.0, 3.0);
+  EXPECT_DOUBLE_EQ(cost.chunk_correction(), cost.correction());
+  // 20 calls per block: 18 at the predicted time, one 1.5x and one 2x slower. The 95th percentile
+  // (the 19th of 20) is the 1.5x call, while the mean ratio is 1.075.
+  CostModel tail(3, 0.0, 1e-6, 0.0);
+  for (int block = 0; block < 3; ++block) {
+    for (int i = 0; i < 20; ++i) {
+      const double measured = i == 5 ? 1.5 : i == 11 ? 2.0 : 1.0;
+      tail.Observe(1.0, measured);
+      tail.ObserveChunk(1.0, measured);
+    }
+  }
+  EXPECT_NEAR(tail.chunk_correction(), 1.5, 1e-12);
+  // Only the last kChunkWindow calls count: after 64 calls at 1.2x the tail is 1.2.
+  for (int i = 0; i < CostModel::kChunkWindow; ++i) tail.ObserveChunk(1.0, 1.2);
+  EXPECT_NEAR(tail.chunk_correction(), std::max(1.2, tail.correction()), 1e-12);
+  // Never below the mean correction.
+  CostModel fast(3, 0.0, 1e-6, 0.0);
+  for (int i = 0; i < 20; ++i) fast.Observe(1.0, 2.0);
+  for (int i = 0; i < 20; ++i) fast.ObserveChunk(1.0, 0.5);
+  EXPECT_DOUBLE_EQ(fast.chunk_correction(), fast.correction());
 }
 
 TEST(CostModelTest, CalibratesOnAClsTokenModel) {
