@@ -273,8 +273,9 @@ std::shared_ptr<HostedModel> WithPredictedCost(const std::shared_ptr<const Hoste
 }
 
 TEST_F(BatcherTest, LongJobsRunAsChunksWithTheCostsOfOneCall) {
-  // 0.1 s predicted per candidate and 0.25 s chunks: 16 candidates on 2 threads run as 7 chunks
-  // (ceil(1.6 / 0.25)), each at least 2 candidates; costs equal those of one unsplit call.
+  // 0.1 s predicted per candidate and 0.25 s chunks: 16 candidates on 2 threads run as 8 chunks (the
+  // fewest whose largest slice, ceil(16 / n) candidates, is predicted within 0.25 s; 7 would leave slices
+  // of 3), each at least 2 candidates; costs equal those of one unsplit call.
   auto slow = WithPredictedCost(hosted_, 0.1);
   ComputePool two(2);
   auto run = [&](double chunk_seconds, int* chunks) {
@@ -300,7 +301,7 @@ TEST_F(BatcherTest, LongJobsRunAsChunksWithTheCostsOfOneCall) {
   };
   int chunked = 0, whole = 0;
   const std::vector<float> a = run(0.25, &chunked), b = run(0.0, &whole);
-  EXPECT_EQ(chunked, 7);
+  EXPECT_EQ(chunked, 8);
   EXPECT_EQ(whole, 1);
   EXPECT_EQ(a, b);
   for (float c : a) EXPECT_GE(c, 0.0f);
