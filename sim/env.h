@@ -12,6 +12,7 @@
 #define SPARSEPLAN_SIM_ENV_H_
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -54,8 +55,7 @@ class Env {
   // Physics seconds that one Step advances.
   virtual double control_dt() const = 0;
 
-  // Starts an episode whose initial state (and per-episode layout, e.g. Wall's door) is drawn from
-  // `seed` alone.
+  // Starts an episode whose initial state (and any per-episode layout) is drawn from `seed` alone.
   virtual absl::StatusOr<Observation> Reset(uint64_t seed) = 0;
 
   // Applies one action (clipped to the bounds). InvalidArgument for a wrong size or non-finite values;
@@ -79,6 +79,14 @@ class Env {
   // Draws a goal state from `seed` (deterministic given the seed and the current episode: Wall's goals lie
   // in the room the agent is not in, behind the current door).
   virtual std::vector<double> SampleGoalState(uint64_t seed) const = 0;
+  // An evaluation episode's start state drawn from `seed` the way the reference evaluation draws it, for
+  // envs whose reference evaluation does not start from Reset's own state (PointMaze: a random free
+  // position with a random velocity); nullopt elsewhere. Deterministic given the seed and the current
+  // episode. Datasets always start from Reset.
+  virtual std::optional<std::vector<double>> SampleStartState(uint64_t seed) const {
+    (void)seed;
+    return std::nullopt;
+  }
   // Whether the current state satisfies `goal` within the env's tolerance. REQUIRES: goal has state_dim.
   virtual bool IsSuccess(std::span<const double> goal) const = 0;
   // A continuous distance to `goal`, zero at the goal (units in each env's header).

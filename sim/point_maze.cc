@@ -12,7 +12,6 @@ namespace {
 constexpr double kMaxSpeed = 5.0;     // D4RL clips qvel to this before each action
 constexpr double kResetNoise = 0.1;   // uniform position noise around a cell centre at reset, as D4RL
 constexpr double kResetVelStd = 0.1;  // normal velocity noise at reset, as D4RL
-constexpr double kGoalNoise = 0.35;   // goals anywhere in a free cell that the agent (r 0.1) fits in
 
 }  // namespace
 
@@ -47,14 +46,46 @@ absl::StatusOr<std::unique_ptr<PointMaze>> PointMaze::Create(const EnvOptions& o
     }
   }
   return std::unique_ptr<PointMaze>(
-      new PointMaze(options, *std::move(model), *std::move(data), std::move(free)));
+      new PointMaze(options, *std::move(model), *std::move(data), std::move(free), layout));
 }
 
 PointMaze::PointMaze(const EnvOptions& options, ModelPtr model, DataPtr data,
-                     std::vector<std::pair<double, double>> free)
+                     std::vector<std::pair<double, double>> free, std::vector<std::string> layout)
     : MujocoEnv("pointmaze", options, std::move(model), std::move(data), /*frame_skip=*/5,
                 ActionBounds{{-1.0, -1.0}, {1.0, 1.0}}),
-      free_cells_(std::move(free)) {}
+      free_cells_(std::move(free)),
+      layout_(std::move(layout)) {}
+
+bool PointMaze::IsFreePosition(double x, double y) const {
+  // Wall cell (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5]; the point must lie outside every wall
+  // cell grown by the margin (outside the layout counts as wall). Only cells around the point can be near.
+  const double reach = 0.5 + kFreeMargin;
+  for (int i = static_cast<int>(std::floor(x - reach)); i <= static_cast<int>(std::ceil(x + reach)); ++i) {
+    for (int j = static_cast<int>(std::floor(y - reach)); j <= static_cast<int>(std::ceil(y + reach)); ++j) {
+      const bool wall = i < 0 || j < 0 || i >= static_cast<int>(layout_.size()) ||
+                        j >= static_cast<int>(layout_[i].size()) || layout_[i][j] != 'O';
+      if (wall && std::abs(x - i) < reach && std::abs(y - j) < reach) return false;
+    }
+  }
+  return true;
+}
+
+std::pair<double, double> PointMaze::SampleFreePosition(SimRandom& rng) const {
+  // Rejection sampling from the free cells' bounding box less the margin (the reference's
+  // rs.uniform(0.5, 3.1) square for the U-maze, in its coordinates).
+  double lo_x = 1e9, hi_x = -1e9, lo_y = 1e9, hi_y = -1e9;
+  for (const auto& [i, j] : free_cells_) {
+    lo_x = std::min(lo_x, i);
+    hi_x = std::max(hi_x, i);
+    lo_y = std::min(lo_y, j);
+    hi_y = std::max(hi_y, j);
+  }
+  const double in = 0.5 - kFreeMargin;
+  for (;;) {
+    const double x = rng.Uniform(lo_x - in, hi_x + in), y = rng.Uniform(lo_y - in, hi_y + in);
+    if (IsFreePosition(x, y)) return {x, y};
+  }
+}
 
 absl::Status PointMaze::ResetEpisode(SimRandom& rng) {
   mjData* d = mutable_data();
@@ -89,9 +120,15 @@ absl::Status PointMaze::SetState(std::span<const double> state) {
 
 std::vector<double> PointMaze::SampleGoalState(uint64_t seed) const {
   SimRandom rng(seed);
-  const auto& cell = free_cells_[rng.UniformInt(free_cells_.size())];
-  return {cell.first + rng.Uniform(-kGoalNoise, kGoalNoise),
-          cell.second + rng.Uniform(-kGoalNoise, kGoalNoise), 0.0, 0.0};
+  const auto [x, y] = SampleFreePosition(rng);
+  return {x, y, 0.0, 0.0};
+}
+
+std::optional<std::vector<double>> PointMaze::SampleStartState(uint64_t seed) const {
+  SimRandom rng(seed);
+  const auto [x, y] = SampleFreePosition(rng);
+  const double vx = rng.Uniform(-kStartSpeed, kStartSpeed), vy = rng.Uniform(-kStartSpeed, kStartSpeed);
+  return std::vector<double>{x, y, vx, vy};
 }
 
 double PointMaze::DistanceToGoal(std::span<const double> goal) const {

@@ -6,6 +6,10 @@
 //   state   (4): x, y, vx, vy
 //   proprio (4): x, y, vx, vy
 //   success: |xy - goal xy| < 0.5; distance: |xy - goal xy| in cells
+// Episodes: Reset starts at a free cell's centre (+-0.1) nearly at rest, as D4RL (the datasets). The
+// reference evaluation (DINO-WM's random_state) instead draws start and goal positions uniformly over the
+// free area at least kFreeMargin from every wall, the start with a velocity uniform in +-kStartSpeed per
+// axis: SampleStartState and SampleGoalState draw them so (goals at rest: success ignores velocity).
 // Frames: a top-down view of the whole maze (walls blue, floor grey, agent red).
 #ifndef SPARSEPLAN_SIM_POINT_MAZE_H_
 #define SPARSEPLAN_SIM_POINT_MAZE_H_
@@ -24,6 +28,8 @@ const std::vector<std::string>& PointMazeLayout(const std::string& variant);
 class PointMaze : public MujocoEnv {
  public:
   static constexpr double kSuccessRadius = 0.5;
+  static constexpr double kFreeMargin = 0.2;        // reference: x in [0.5, 1.1] for a cell at 0.8 +- 0.5
+  static constexpr double kStartSpeed = 5.2262554;  // reference: its dataset's velocity range
 
   // options.variant: "" or "umaze", or "medium". Errors: unknown variant, missing or invalid asset.
   static absl::StatusOr<std::unique_ptr<PointMaze>> Create(const EnvOptions& options);
@@ -34,6 +40,7 @@ class PointMaze : public MujocoEnv {
   absl::Status SetState(std::span<const double> state) override;
   std::vector<double> Proprio() const override { return State(); }
   std::vector<double> SampleGoalState(uint64_t seed) const override;
+  std::optional<std::vector<double>> SampleStartState(uint64_t seed) const override;
   bool IsSuccess(std::span<const double> goal) const override;
   double DistanceToGoal(std::span<const double> goal) const override;
 
@@ -42,12 +49,16 @@ class PointMaze : public MujocoEnv {
 
  private:
   PointMaze(const EnvOptions& options, ModelPtr model, DataPtr data,
-            std::vector<std::pair<double, double>> free);
+            std::vector<std::pair<double, double>> free, std::vector<std::string> layout);
 
   absl::Status ResetEpisode(SimRandom& rng) override;
+  // A position uniform over the free area at least kFreeMargin (per axis) from every wall cell.
+  std::pair<double, double> SampleFreePosition(SimRandom& rng) const;
+  bool IsFreePosition(double x, double y) const;
   absl::Status Advance(std::span<const double> action) override;
 
   std::vector<std::pair<double, double>> free_cells_;
+  std::vector<std::string> layout_;
 };
 
 }  // namespace sparseplan::sim

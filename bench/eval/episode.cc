@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "client/action_queue.h"
@@ -92,6 +93,11 @@ class Episode {
   absl::Status Start() {
     auto initial = env_.Reset(spec_.reset_seed);
     if (!initial.ok()) return initial.status();
+    if (spec_.reference_start) {
+      if (std::optional<std::vector<double>> s = env_.SampleStartState(sim::MixSeed(spec_.reset_seed, 1))) {
+        if (absl::Status st = env_.SetState(*s); !st.ok()) return st;
+      }
+    }
     auto goal = MakeGoalState(env_, spec_.goal, sim::MixSeed(spec_.goal_seed, 0));
     if (!goal.ok()) return goal.status();
     goal_.state = *std::move(goal);

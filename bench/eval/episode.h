@@ -22,6 +22,9 @@ enum class Clock { kLockstep, kRealtime };
 
 struct EpisodeSpec {
   uint64_t reset_seed = 0;  // the simulator's start state (and per-episode layout)
+  // Start from the env's reference evaluation start state (Env::SampleStartState, drawn from a seed
+  // mixed from reset_seed) where it has one; false: from Reset's state, as the datasets do.
+  bool reference_start = true;
   uint64_t goal_seed = 0;   // the goal state
   GoalSpec goal;            // how the goal state is drawn from goal_seed
   int frameskip = 5;        // env steps per observed frame (the model's)

@@ -51,12 +51,14 @@ struct RunFlags {
   std::string drop_ratios = "0,0.5";
   std::string selector = "random";
   int episodes = 50;
+  int first_episode = 0;  // episodes first_episode .. first_episode + episodes - 1 (seeds by index)
   uint64_t seed = 99;  // evaluation seeds; training data uses its own (models/*/README.md)
   std::string clock = "lockstep";
   int horizon = 5, samples = 100, topk = 10, iterations = 10;
   float init_sigma = 1.0f;
   int max_mpc_steps = 0;  // 0: the env's default
   std::string goal_source = "auto";
+  bool reset_starts = false;
   bool no_queued_actions = false;
   int goal_segment_steps = 25;
   float alpha = -1.0f;
@@ -210,7 +212,8 @@ int Run(const RunFlags& f) {
       }
       // Episode-major order: every cell sees episode e before any cell sees e + 1.
       const int c = static_cast<int>(job % static_cast<int64_t>(cells.size()));
-      const int e = static_cast<int>(job / static_cast<int64_t>(cells.size()));
+      const int i = static_cast<int>(job / static_cast<int64_t>(cells.size()));  // slot in this run
+      const int e = f.first_episode + i;                                          // episode index (seeds)
       const CellSpec& spec = cells[c];
       const WorldModel& model = *models[spec.model];
       auto& planner = planners_by_cell[c];
@@ -249,11 +252,12 @@ int Run(const RunFlags& f) {
       es.frameskip = model.config().frameskip;
       es.max_mpc_steps = max_mpc;
       es.goal = goal_spec;
+      es.reference_start = !f.reset_starts;
       es.queued_actions = !f.no_queued_actions;
       es.horizon = f.horizon;
       es.clock = clock;
       es.stop = StoppingRule(spec.cell.planner == "sim-state" ? 0.0 : spec.cell.stop_cost);
-      es.record_frames = e < f.contact_sheets && !f.out.empty();
+      es.record_frames = i < f.contact_sheets && !f.out.empty();
       auto r = RunEpisode(**env, *planner, es);
       if (!r.ok()) {
         std::lock_guard<std::mutex> lock(mu);
@@ -271,11 +275,11 @@ int Run(const RunFlags& f) {
         }
         r->frames.clear();
       }
-      records[c][e] = {e, es.reset_seed, es.goal_seed, *std::move(r)};
+      records[c][i] = {e, es.reset_seed, es.goal_seed, *std::move(r)};
       const int n = ++done;
       if (!f.quiet) {
         std::lock_guard<std::mutex> lock(mu);
-        const EpisodeResult& x = records[c][e].result;
+        const EpisodeResult& x = records[c][i].result;
         std::printf("[%d/%lld] %s, episode %d: %s%s, final distance %.2f, %d MPC steps, %.3f s/step\n", n,
                     static_cast<long long>(jobs), spec.cell.label().c_str(), e, x.reached ? "reached" : "missed",
                     x.final_success ? ", final" : "", x.final_distance, x.mpc_steps,
@@ -305,10 +309,12 @@ int Run(const RunFlags& f) {
           : std::string("random states");
   const std::string settings = absl::StrFormat(
       "env %s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
-      "most %d MPC steps; selector %s; goals %s; %d episodes per cell (reset seed MixSeed(%llu, 2e), goal seed "
-      "MixSeed(%llu, 2e+1), e = 0..%d); %d worker(s) x %d thread(s); CPU flags: %s",
-      f.env, f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector, goal_text, f.episodes,
-      static_cast<unsigned long long>(f.seed), static_cast<unsigned long long>(f.seed), f.episodes - 1, workers,
+      "most %d MPC steps; selector %s; starts %s; goals %s; %d episodes per cell (reset seed MixSeed(%llu, 2e), "
+      "goal seed MixSeed(%llu, 2e+1), e = %d..%d); %d worker(s) x %d thread(s); CPU flags: %s",
+      f.env, f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector,
+      f.reset_starts ? "Reset's" : "the reference evaluation's (Reset's where it has none)", goal_text, f.episodes,
+      static_cast<unsigned long long>(f.seed), static_cast<unsigned long long>(f.seed), f.first_episode,
+      f.first_episode + f.episodes - 1, workers,
       threads, CpuFlags());
   std::printf("\n%s\n%s", settings.c_str(), table.c_str());
   if (!f.out.empty()) {
@@ -317,10 +323,12 @@ int Run(const RunFlags& f) {
                  {{"clock", f.clock}, {"horizon", f.horizon}, {"samples", f.samples}, {"topk", f.topk},
                   {"iterations", f.iterations}, {"init_sigma", f.init_sigma}, {"max_mpc_steps", max_mpc},
                   {"goal_source", GoalSourceName(goal_spec.source)},
+                  {"reset_starts", f.reset_starts},
                   {"goal_segment_steps", goal_spec.source == GoalSource::kSegment ? goal_spec.segment_steps : 0},
                   {"selector", f.selector},
-                  {"episodes", f.episodes}, {"seed", f.seed}, {"alpha", f.alpha}, {"workers", workers},
-                  {"threads", threads}, {"cpu_flags", CpuFlags()}, {"models", f.models}}},
+                  {"episodes", f.episodes}, {"first_episode", f.first_episode}, {"seed", f.seed},
+                  {"alpha", f.alpha}, {"workers", workers}, {"threads", threads}, {"cpu_flags", CpuFlags()},
+                  {"models", f.models}}},
                 {"cells", cells_json}};
     std::ofstream(f.out + "/results.json") << out.dump(1) << "\n";
     std::ofstream(f.out + "/results.md") << settings << "\n\n" << table;
@@ -358,6 +366,11 @@ int main(int argc, char** argv) {
   run->add_option("--drop-ratios", r.drop_ratios, "comma list of token drop ratios in [0, 1)")->capture_default_str();
   run->add_option("--selector", r.selector, "token selector (random, fixed, lhs, attention)")->capture_default_str();
   run->add_option("--episodes", r.episodes, "episodes per cell")->check(CLI::Range(1, 100000))->capture_default_str();
+  run->add_option("--first-episode", r.first_episode,
+                  "index of the first episode (seeds follow the index: a long evaluation can run in parts, "
+                  "pooled by bench/eval/merge_results.py)")
+      ->check(CLI::Range(0, 100000000))
+      ->capture_default_str();
   run->add_option("--seed", r.seed, "evaluation seed (disjoint from the training data's)")->capture_default_str();
   run->add_option("--clock", r.clock, "lockstep (the paper's protocol) or realtime (robot at the control rate)")
       ->capture_default_str();
@@ -369,6 +382,10 @@ int main(int argc, char** argv) {
   run->add_flag("--no-queued-actions", r.no_queued_actions,
                "realtime clock: plan from the observed frame as if the plan's first rows ran, instead of holding the "
                "queued actions the robot executes meanwhile as the plan's first rows (real-time chunking)");
+  run->add_flag("--reset-starts", r.reset_starts,
+                "start episodes from the env's Reset state (PointMaze: D4RL's cell centres at rest, as the "
+                "datasets) instead of the reference evaluation's random start state (PointMaze: anywhere free, "
+                "with a random velocity)");
   run->add_option("--goal-source", r.goal_source,
                   "goals: random (a random state), segment (where the env's dataset policy takes the start in "
                   "--goal-segment-steps steps) or auto (segment for pusht/blockpush, random otherwise)")

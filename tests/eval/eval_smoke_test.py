@@ -65,6 +65,35 @@ def main():
         key = lambda r: [(c["label"], [(e["final_distance"], e["mpc_steps"]) for e in c["episode_results"]])
                          for c in r["cells"]]
         assert key(a) == key(b), (key(a), key(b))
+        # An evaluation in parts (--first-episode) pools to the same outcomes as one run.
+        merge = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "bench", "eval",
+                             "merge_results.py")
+        parts = []
+        for first in (0, 1):
+            out = os.path.join(tmp, "part%d" % first)
+            cmd = [binary, "run", "--env", "pointmaze", "--model", model, "--planner", "model,sim-state,sim-latent",
+                   "--drop-ratios", "0.5", "--episodes", "1", "--first-episode", str(first), "--samples", "16",
+                   "--topk", "4", "--iterations", "2", "--max-mpc-steps", "2", "--out", out, "--quiet"]
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=500)
+            assert p.returncode == 0, p.stderr
+            parts.append(out)
+        p = subprocess.run([sys.executable, merge, "--out", os.path.join(tmp, "merged")] + parts[::-1],
+                           capture_output=True, text=True)
+        assert p.returncode == 0 and "| model | planner |" in p.stdout, p.stderr
+        with open(os.path.join(tmp, "merged", "results.json")) as f:
+            merged = json.load(f)
+        assert key(merged) == key(a), (key(merged), key(a))
+        for m, c in zip(merged["cells"], a["cells"]):
+            assert (m["episodes"], m["reached"], m["final"]) == (c["episodes"], c["reached"], c["final"]), (m, c)
+            for k in ("rate", "low", "high"):
+                assert abs(m["reached_rate"][k] - c["reached_rate"][k]) < 1e-12, (m["reached_rate"], c["reached_rate"])
+        # Parts that are not of one evaluation, or overlap, are refused with the reason.
+        p = subprocess.run([sys.executable, merge, parts[0], os.path.join(tmp, "lockstep")], capture_output=True,
+                           text=True)
+        assert p.returncode == 2 and "appear in more than one part" in p.stderr, p.stderr
+        p = subprocess.run([sys.executable, merge, parts[0], os.path.join(tmp, "realtime")], capture_output=True,
+                           text=True)
+        assert p.returncode == 2 and "setting clock" in p.stderr, p.stderr
     # Bad input: a clear error naming the flag, no crash.
     p = subprocess.run([binary, "run", "--model", model, "--drop-ratios", "1.5"], capture_output=True, text=True)
     assert p.returncode != 0 and "--drop-ratios" in p.stderr, p.stderr

@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <optional>
+#include <vector>
 
 namespace sparseplan::sim {
 namespace {
@@ -71,6 +74,45 @@ TEST(PointMazeTest, ResetsInFreeCellsAndGoalsAreFree) {
       EXPECT_EQ(layout[i][j], 'O') << s[0] << "," << s[1];
     }
   }
+}
+
+TEST(PointMazeTest, EvaluationStatesAreTheReferencesRandomFreeStates) {
+  // The reference (DINO-WM's U-maze wrapper) draws x, y uniformly from [0.5, 3.1]^2 and keeps points with
+  // x in [0.5, 1.1] or [2.5, 3.1] (the arms) or, between them, y in [2.5, 3.1] (the connector); its
+  // coordinates are ours less 0.2. Velocities are uniform in +-5.2262554.
+  std::unique_ptr<PointMaze> env = Make();
+  ASSERT_TRUE(env->Reset(0).ok());
+  int arms = 0, connector = 0;
+  double min_v = 0, max_v = 0;
+  const int n = 2000;
+  for (uint64_t seed = 0; seed < n; ++seed) {
+    const std::optional<std::vector<double>> start = env->SampleStartState(seed);
+    ASSERT_TRUE(start.has_value());
+    for (const std::vector<double>& s : {*start, env->SampleGoalState(seed)}) {
+      const double x = s[0] - 0.2, y = s[1] - 0.2;
+      const bool arm = (0.5 <= x && x <= 1.1) || (2.5 <= x && x <= 3.1);
+      const bool between = 1.1 < x && x < 2.5 && 2.5 <= y && y <= 3.1;
+      ASSERT_TRUE(0.5 <= y && y <= 3.1 && (arm || between)) << s[0] << "," << s[1];
+    }
+    const double x = (*start)[0] - 0.2;
+    arms += (x <= 1.1 || x >= 2.5);
+    connector += (x > 1.1 && x < 2.5);
+    for (int d = 2; d < 4; ++d) {
+      min_v = std::min(min_v, (*start)[d]);
+      max_v = std::max(max_v, (*start)[d]);
+      EXPECT_LE(std::abs((*start)[d]), PointMaze::kStartSpeed);
+    }
+    EXPECT_EQ(env->SampleGoalState(seed)[2], 0.0);
+  }
+  // Uniform by area: arms 2 x 0.6 x 2.6, connector 1.4 x 0.6 (79% / 21%).
+  EXPECT_NEAR(static_cast<double>(connector) / n, 0.212, 0.03);
+  EXPECT_EQ(arms + connector, n);
+  EXPECT_LT(min_v, -5.0);
+  EXPECT_GT(max_v, 5.0);
+  // Deterministic per seed, and the start is a valid state to begin from.
+  EXPECT_EQ(*env->SampleStartState(7), *env->SampleStartState(7));
+  ASSERT_TRUE(env->SetState(*env->SampleStartState(7)).ok());
+  ASSERT_TRUE(env->Step(std::vector<double>{0.0, 0.0}).ok());
 }
 
 TEST(PointMazeTest, VelocityIsClippedAsInD4rl) {
