@@ -41,8 +41,16 @@ absl::Status Batcher::Schedule(RolloutJob job) {
   const int num_hist = job.model->model->config().predictor.num_hist;
   const int K = job.problem.num_candidates;
   const int S = static_cast<int>(ctx.subset.size());
-  const double raw = job.model->cost->RawPredictSeconds({K, job.problem.horizon, S, ctx.history_frames});
-  const double correction = job.model->cost->correction();
+  const CostModel& cost = *job.model->cost;  // outlives the move below (state holds the model)
+  const RolloutShape shape{K, job.problem.horizon, S, ctx.history_frames};
+  // Raw predicted seconds of `count` of the job's candidates as one engine call.
+  auto raw_of = [&cost, shape](int count) {
+    RolloutShape s = shape;
+    s.candidates = count;
+    return cost.RawPredictSeconds(s);
+  };
+  const double raw = raw_of(K);
+  const double correction = cost.correction();
   // A job splits only when its mean prediction exceeds max_chunk_seconds (smaller jobs stay whole and
   // batch with others), into equal slices of its candidates, at least one per compute thread (RunRollouts
   // runs a call's candidates side by side on the pool), each taking at most about max_chunk_seconds in 19
@@ -52,19 +60,12 @@ absl::Status Batcher::Schedule(RolloutJob job) {
   if (options_.max_chunk_seconds > 0 && job.problem.final_tokens == nullptr &&
       raw * correction > options_.max_chunk_seconds) {
     const int most = std::max(1, K / std::max(1, pool_.num_threads()));
-    const double tail = job.model->cost->chunk_correction();
-    const RolloutShape shape{K, job.problem.horizon, S, ctx.history_frames};
-    auto chunk_seconds = [&](int n) {
-      RolloutShape s = shape;
-      s.candidates = (K + n - 1) / n;
-      return job.model->cost->RawPredictSeconds(s) * tail;
-    };
+    const double tail = cost.chunk_correction();
     chunks = static_cast<int>(std::clamp(std::ceil(raw * tail / options_.max_chunk_seconds), 1.0,
                                          static_cast<double>(most)));
-    while (chunks < most && chunk_seconds(chunks) > options_.max_chunk_seconds) ++chunks;
+    // The largest slice has ceil(K / chunks) candidates.
+    while (chunks < most && raw_of((K + chunks - 1) / chunks) * tail > options_.max_chunk_seconds) ++chunks;
   }
-  const CostModel& job_cost = *job.model->cost;  // outlives the move below (state holds the model)
-  const int problem_horizon = job.problem.horizon, history_frames = ctx.history_frames;
   const bool fulfils = job.fulfils_expectation;
   const bool continuation = job.continuation;
   auto state = std::make_shared<JobState>();
@@ -89,8 +90,7 @@ absl::Status Batcher::Schedule(RolloutJob job) {
       q.first = static_cast<int>(static_cast<int64_t>(K) * c / chunks);
       q.count = static_cast<int>(static_cast<int64_t>(K) * (c + 1) / chunks) - q.first;
       q.rows = static_cast<int64_t>(q.count) * num_hist * S;
-      q.predicted_raw = chunks == 1 ? raw
-                                    : job_cost.RawPredictSeconds({q.count, problem_horizon, S, history_frames});
+      q.predicted_raw = chunks == 1 ? raw : raw_of(q.count);
       q.predicted_seconds = q.predicted_raw * correction;
       queued_rows_ += q.rows;
       queued_candidates_ += q.count;
