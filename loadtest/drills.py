@@ -14,8 +14,11 @@
   neighbours  8 Stream robots (sparseplan-loadgen --mode stream, ranking 8 candidates per observation) run
          alone, then beside a slow consumer (a Stream that sends observations and never reads the answers)
          and a misbehaving client (undecodable requests and invalid Streams, --bad-rate calls per second):
-         the robots' p99 beside them must stay within 10% of their p99 alone. (Every client runs on the
-         server's machine here, so the misbehaving client's own CPU counts against the robots too.)
+         the robots' p99 beside them must stay within 10% of their p99 alone. The robots send back to back
+         (saturating the engine); --robot-period-ms P paces each to one observation per P ms (625: the
+         default sparseplan-robot at 20 Hz, 25-action chunks, observing when half a chunk is left). (Every
+         client runs on the server's machine here, so the misbehaving client's own CPU counts against the
+         robots too.)
   drain  Closed-loop Rank load (sparseplan-loadgen) runs; the server gets SIGTERM mid-run. Every call
          must end OK or UNAVAILABLE (admitted calls answered, new ones refused), never with another code,
          and the server must exit 0.
@@ -26,7 +29,7 @@ Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--ki
        drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3]
        drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
        drills.py neighbours --server BIN --loadgen BIN --protoc BIN --grpc-python-plugin BIN --proto-dir DIR
-                 [--seconds 10] [--bad-rate 200]
+                 [--seconds 10] [--bad-rate 200] [--robot-period-ms 0]
 """
 import argparse
 import json
@@ -197,7 +200,8 @@ def drill_neighbours(args, work):
     port = free_port()
     server, _ = start_server(args.server, work, "server", port)
     robots = [args.loadgen, "--target", "127.0.0.1:%d" % port, "--mode", "stream", "--robots", "8", "--candidates",
-              "8", "--duration-s", str(args.seconds), "--warmup-s", "2", "--json"]
+              "8", "--duration-s", str(args.seconds), "--warmup-s", "2", "--period-ms", str(args.robot_period_ms),
+              "--json"]
 
     def run_robots():
         return json.loads(subprocess.run(robots, capture_output=True, text=True, timeout=args.seconds + 60).stdout)
@@ -240,7 +244,7 @@ def drill_neighbours(args, work):
             next_round += period
             time.sleep(max(0.0, next_round - time.monotonic()))
 
-    threads = [threading.Thread(target=misbehave, daemon=True) for _ in range(4)]
+    threads = [threading.Thread(target=misbehave, daemon=True) for _ in range(4 if args.bad_rate > 0 else 0)]
     for t in threads:
         t.start()
     time.sleep(1.0)
@@ -261,7 +265,7 @@ def drill_neighbours(args, work):
     return dict(drill="neighbours", p50_alone_ms=alone["latency_ms"]["p50"], p99_alone_ms=p99_alone,
                 p50_beside_ms=beside["latency_ms"]["p50"], p99_beside_ms=p99_beside,
                 ratio_p99=round(p99_beside / max(p99_alone, 1e-9), 3), bad_calls=bad_count[0],
-                bad_rate=args.bad_rate,
+                bad_rate=args.bad_rate, robot_period_ms=args.robot_period_ms,
                 robot_rps_alone=alone["throughput_rps"], robot_rps_beside=beside["throughput_rps"],
                 problems=problems)
 
@@ -283,7 +287,11 @@ def main():
     ap.add_argument("--term-after-s", type=float, default=3)
     ap.add_argument("--deadline-ms", type=int, default=250)
     ap.add_argument("--candidates", type=int, default=64)
-    ap.add_argument("--bad-rate", type=float, default=200, help="neighbours: malformed calls per second")
+    ap.add_argument("--bad-rate", type=float, default=200,
+                    help="neighbours: malformed calls per second (0: no misbehaving client, the slow consumer only)")
+    ap.add_argument("--robot-period-ms", type=float, default=0,
+                    help="neighbours: each robot's observation period (0: back to back, saturating the engine; 625: "
+                         "the default sparseplan-robot at 20 Hz)")
     args = ap.parse_args()
     work = tempfile.mkdtemp(prefix="sparseplan-drill-")
     if args.drill == "kill":

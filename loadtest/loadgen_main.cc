@@ -4,7 +4,9 @@
 // Closed loop (default): each of --robots robots sends its next request as soon as the previous one
 // answered (a robot replanning as fast as it can). Open loop (--rate R): requests arrive as a Poisson
 // process of R per second regardless of answers, so slow answers cannot hide queueing (no coordinated
-// omission); latency is measured from each request's scheduled arrival time.
+// omission); latency is measured from each request's scheduled arrival time. --period-ms P paces the
+// closed loop like robots at a control rate: each robot sends at most one request per P ms (the next one
+// at once when an answer took longer than P), so the load leaves the server the headroom a deployment has.
 //
 // Like real robots, each robot keeps one goal for the whole run and names its session (session_id
 // "loadgen-<robot>"), so the server can reuse the goal's encoding; --no-session-id sends none.
@@ -52,6 +54,7 @@ struct Flags {
   double duration_s = 20;
   double warmup_s = 2;
   double rate = 0;  // > 0: open loop
+  double period_ms = 0;  // > 0: closed loop paced, one request per robot per period
   int candidates = 10;
   int horizon = 5;
   float drop_ratio = 0.5f;
@@ -280,12 +283,22 @@ nlohmann::json RunLoad(const Flags& f, const std::shared_ptr<grpc::Channel>& cha
         s.latency_ms = std::chrono::duration<double, std::milli>(done - scheduled).count();
         if (scheduled >= measure_from && done <= stop_at + std::chrono::seconds(60)) results.Add(s);
       };
+      // --period-ms: waits for this robot's next send time; a late answer moves the schedule (no burst to
+      // catch up). Robots start spread over one period.
+      const auto period = std::chrono::microseconds(static_cast<int64_t>(f.period_ms * 1e3));
+      Clock::time_point next_send = start + period * r / f.robots;
+      auto pace = [&] {
+        if (f.period_ms <= 0) return;
+        std::this_thread::sleep_until(next_send);
+        next_send = std::max(Clock::now(), next_send) + period;
+      };
       if (f.mode == "stream") {
         // Reopens the session after a broken stream (its failure is one sample with the stream's code).
         while (Clock::now() < stop_at) {
           StreamSession session(*stub, f, shape, r, goal);
           bool ok = true;
           for (int step = 0; ok && Clock::now() < stop_at; ++step) {
+            pace();
             const auto scheduled = Clock::now();
             Sample s{};
             ok = session.Step(step, rng, &s);
@@ -305,6 +318,7 @@ nlohmann::json RunLoad(const Flags& f, const std::shared_ptr<grpc::Channel>& cha
           scheduled = arrivals[i];
           std::this_thread::sleep_until(scheduled);
         } else {
+          pace();
           scheduled = Clock::now();
           if (scheduled >= stop_at) return;
         }
@@ -334,6 +348,7 @@ nlohmann::json RunLoad(const Flags& f, const std::shared_ptr<grpc::Channel>& cha
   return nlohmann::json{{"target", f.target},
                         {"mode", f.mode},
                         {"robots", f.robots},
+                        {"period_ms", f.period_ms},
                         {"open_loop_rate", f.rate},
                         {"candidates", f.candidates},
                         {"drop_ratio", f.drop_ratio},
@@ -450,6 +465,10 @@ int main(int argc, char** argv) {
   app.add_option("--duration-s", f.duration_s, "measured seconds")->check(CLI::Range(0.1, 86400.0));
   app.add_option("--warmup-s", f.warmup_s, "unmeasured seconds first")->check(CLI::Range(0.0, 3600.0));
   app.add_option("--rate", f.rate, "open loop: Poisson arrivals per second over all robots (0: closed loop)")->check(CLI::Range(0.0, 1e6));
+  app.add_option("--period-ms", f.period_ms,
+                 "closed loop: each robot sends at most one request per period, like a robot at its control rate "
+                 "(0: back to back)")
+      ->check(CLI::Range(0.0, 3.6e6));
   app.add_option("--candidates", f.candidates, "K candidates per Rank")->check(CLI::Range(1, 4096));
   app.add_option("--horizon", f.horizon, "H planned steps")->check(CLI::Range(1, 64));
   app.add_option("--drop-ratio", f.drop_ratio, "token drop ratio")->check(CLI::Range(0.0, 0.99));
@@ -479,6 +498,10 @@ int main(int argc, char** argv) {
   }
   if (!sweep.empty() && f.mode == "stream") {
     std::cerr << "sparseplan-loadgen: --sweep-rates: stream mode is closed loop only\n";
+    return 2;
+  }
+  if (f.period_ms > 0 && (f.rate > 0 || !sweep.empty())) {
+    std::cerr << "sparseplan-loadgen: --period-ms paces the closed loop; it does not go with --rate or --sweep-rates\n";
     return 2;
   }
   if (f.mode == "stream" && f.rate > 0) {

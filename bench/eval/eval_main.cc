@@ -36,6 +36,7 @@
 #include "core/model/world_model.h"
 #include "core/ops/compute_pool.h"
 #include "nlohmann/json.hpp"
+#include "sim/datagen.h"
 #include "sim/env_registry.h"
 #include "sim/random.h"
 
@@ -132,6 +133,12 @@ int Run(const RunFlags& f) {
   const int max_mpc = f.max_mpc_steps > 0 ? f.max_mpc_steps : DefaultMaxMpcSteps(f.env);
   GoalSpec goal_spec;
   goal_spec.segment_steps = f.goal_segment_steps;
+  // The reference evaluation's segments begin at a random offset into a dataset trajectory (the datasets'
+  // trajectories are sim::DatagenOptions::steps long); with --reset-starts they begin at the reset.
+  if (!f.reset_starts) {
+    goal_spec.start_offset_max =
+        static_cast<int>(std::max<int64_t>(0, sim::DatagenOptions{}.steps - f.goal_segment_steps));
+  }
   if (auto source = ParseGoalSource(f.goal_source, f.env); source.ok()) {
     goal_spec.source = *source;
   } else {
@@ -305,7 +312,8 @@ int Run(const RunFlags& f) {
   const std::string table = MarkdownTable(cell_list, summaries, clock == Clock::kRealtime);
   const std::string goal_text =
       goal_spec.source == GoalSource::kSegment
-          ? absl::StrCat("from ", goal_spec.segment_steps, "-step segments of the dataset policy")
+          ? absl::StrCat("from ", goal_spec.segment_steps, "-step segments of the dataset policy, begun after 0..",
+                         goal_spec.start_offset_max, " of its steps")
           : std::string("random states");
   const std::string settings = absl::StrFormat(
       "env %s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
@@ -325,6 +333,8 @@ int Run(const RunFlags& f) {
                   {"goal_source", GoalSourceName(goal_spec.source)},
                   {"reset_starts", f.reset_starts},
                   {"goal_segment_steps", goal_spec.source == GoalSource::kSegment ? goal_spec.segment_steps : 0},
+                  {"segment_start_offset_max",
+                   goal_spec.source == GoalSource::kSegment ? goal_spec.start_offset_max : 0},
                   {"selector", f.selector},
                   {"episodes", f.episodes}, {"first_episode", f.first_episode}, {"seed", f.seed},
                   {"alpha", f.alpha}, {"workers", workers}, {"threads", threads}, {"cpu_flags", CpuFlags()},
@@ -385,7 +395,8 @@ int main(int argc, char** argv) {
   run->add_flag("--reset-starts", r.reset_starts,
                 "start episodes from the env's Reset state (PointMaze: D4RL's cell centres at rest, as the "
                 "datasets) instead of the reference evaluation's random start state (PointMaze: anywhere free, "
-                "with a random velocity)");
+                "with a random velocity; PushT, Block Pushing: segment goals from the reset instead of from a "
+                "random offset into the dataset policy's run)");
   run->add_option("--goal-source", r.goal_source,
                   "goals: random (a random state), segment (where the env's dataset policy takes the start in "
                   "--goal-segment-steps steps) or auto (segment for pusht/blockpush, random otherwise)")

@@ -1,9 +1,11 @@
 #include "bench/eval/goal_source.h"
 
 #include <memory>
+#include <random>
 
 #include "absl/strings/str_cat.h"
 #include "sim/policy.h"
+#include "sim/random.h"
 
 namespace sparseplan::eval {
 
@@ -30,8 +32,17 @@ absl::StatusOr<std::vector<double>> MakeGoalState(sim::Env& env, const GoalSpec&
   }
   absl::StatusOr<std::unique_ptr<sim::Policy>> policy = sim::MakeDatasetPolicy(env.name(), "", spec.policy_noise);
   if (!policy.ok()) return policy.status();
-  const std::vector<double> start = env.State();
+  if (spec.start_offset_max < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("goal start_offset_max: ", spec.start_offset_max, ", must be >= 0"));
+  }
   (*policy)->Begin(env, seed);
+  std::mt19937_64 rng(sim::MixSeed(seed, 1));
+  const int offset = std::uniform_int_distribution<int>(0, spec.start_offset_max)(rng);
+  for (int i = 0; i < offset; ++i) {
+    if (auto obs = env.Step((*policy)->Act(env)); !obs.ok()) return obs.status();
+  }
+  const std::vector<double> start = env.State();
   for (int i = 0; i < spec.segment_steps; ++i) {
     if (auto obs = env.Step((*policy)->Act(env)); !obs.ok()) return obs.status();
   }

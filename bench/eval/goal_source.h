@@ -21,6 +21,9 @@ struct GoalSpec {
   GoalSource source = GoalSource::kRandomState;
   int segment_steps = 25;     // kSegment: env steps of the dataset policy (5 planned steps x frameskip 5)
   double policy_noise = 0.3;  // kSegment: the expert's action noise, as in the datasets (sim/datagen.h)
+  // kSegment: the segment begins after a uniform 0..start_offset_max steps of the same policy run, as the
+  // reference evaluation's segments begin at a random offset into a dataset trajectory (0: at the reset).
+  int start_offset_max = 0;
 };
 
 // "random" or "segment" -> the source; "auto" -> the env's default (DefaultGoalSource). InvalidArgument
@@ -32,9 +35,11 @@ absl::string_view GoalSourceName(GoalSource source);
 // blockpush), random states else.
 GoalSource DefaultGoalSource(const std::string& env_name);
 
-// The goal state of an episode whose env has just been Reset to its start state, drawn from `seed`:
-// Env::SampleGoalState(seed), or the state the env's dataset policy (sim::MakeDatasetPolicy, begun with
-// `seed`) reaches from the start in spec.segment_steps steps. Leaves the env at its start state.
+// The goal state of an episode whose env has just been Reset, drawn from `seed`: Env::SampleGoalState(seed),
+// or the end of a segment of the env's dataset policy (sim::MakeDatasetPolicy, begun with `seed`): the
+// policy first runs a uniform 0..spec.start_offset_max steps (drawn from `seed`), and where that leaves the
+// env is the episode's start; the goal is where spec.segment_steps more steps of the same run take it.
+// Leaves the env at the episode's start state (for kRandomState: where it was).
 absl::StatusOr<std::vector<double>> MakeGoalState(sim::Env& env, const GoalSpec& spec, uint64_t seed);
 
 }  // namespace sparseplan::eval

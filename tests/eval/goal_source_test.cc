@@ -1,7 +1,9 @@
 // Goal sources: a random state is the env's SampleGoalState; a segment goal is where the env's dataset
-// policy takes the start state, reproducible from its seed, and the env is left at the start either way.
+// policy takes the start state (or, with a start offset, a state of the same run), reproducible from its
+// seed, and the env is left at the episode's start either way.
 #include "bench/eval/goal_source.h"
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -53,6 +55,43 @@ TEST(GoalSourceTest, SegmentIsWhereTheDatasetPolicyTakesTheStart) {
   auto other = MakeGoalState(*env, spec, 78);
   ASSERT_TRUE(other.ok()) << other.status();
   EXPECT_NE(*other, *goal) << "another seed, another segment";
+}
+
+TEST(GoalSourceTest, SegmentsBeginAtARandomOffsetIntoTheDatasetPolicysRun) {
+  GoalSpec spec;
+  spec.source = GoalSource::kSegment;
+  spec.segment_steps = 25;
+  spec.start_offset_max = 75;
+  std::vector<int> offsets;
+  for (uint64_t seed : {5, 6, 7, 8}) {
+    auto env = ResetEnv("pusht", 9);
+    auto goal = MakeGoalState(*env, spec, seed);
+    ASSERT_TRUE(goal.ok()) << goal.status();
+    // The same run, stepped here: the start is one of its first 76 states, the goal 25 steps after it.
+    auto replay = ResetEnv("pusht", 9);
+    auto policy = sim::MakeDatasetPolicy("pusht", "", spec.policy_noise);
+    ASSERT_TRUE(policy.ok()) << policy.status();
+    (*policy)->Begin(*replay, seed);
+    std::vector<std::vector<double>> run{replay->State()};
+    for (int i = 0; i < 100; ++i) {
+      ASSERT_TRUE(replay->Step((*policy)->Act(*replay)).ok());
+      run.push_back(replay->State());
+    }
+    int offset = -1;
+    for (int k = 0; k <= 75 && offset < 0; ++k) {
+      if (run[k] == env->State()) offset = k;
+    }
+    ASSERT_GE(offset, 0) << "seed " << seed << ": the start is not among the run's first 76 states";
+    EXPECT_EQ(run[offset + 25], *goal) << "seed " << seed;
+    offsets.push_back(offset);
+  }
+  EXPECT_NE(*std::min_element(offsets.begin(), offsets.end()), *std::max_element(offsets.begin(), offsets.end()))
+      << "the offsets vary with the seed";
+  auto env = ResetEnv("pusht", 1);
+  spec.start_offset_max = -1;
+  auto refused = MakeGoalState(*env, spec, 1);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("start_offset_max: -1"));
 }
 
 TEST(GoalSourceTest, NamesAndDefaults) {
