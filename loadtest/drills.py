@@ -77,10 +77,13 @@ def drill_kill(args, work):
         log = os.path.join(work, "actions-%d.tsv" % i)
         out = open(os.path.join(work, "robot-%d.json" % i), "wb")
         err = open(os.path.join(work, "robot-%d.log" % i), "wb")
+        # A robot's first observation has no queue to budget from, so its plan is the full CEM: four robots
+        # starting together on a slow 2-core machine need more than the default 10 s reply timeout, and
+        # robots that time out and resend never get a chunk (seen). The drill tests reconnection, not that.
         proc = subprocess.Popen([args.robot, "--target", targets, "--episodes", "1",
                                  "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
                                  "drill-%d" % i, "--action-log", log, "--json", "--quiet",
-                                 "--reconnect-timeout-s", "30"], stdout=out, stderr=err)
+                                 "--reconnect-timeout-s", "30", "--reply-timeout-s", "60"], stdout=out, stderr=err)
         robots.append((proc, log, out.name, err.name))
     time.sleep(args.kill_after_s)
     server.send_signal(signal.SIGKILL)
