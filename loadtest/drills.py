@@ -64,13 +64,17 @@ def read_action_log(path):
 
 
 def drill_kill(args, work):
+    # No per-request work limit: the robots' first plan is the full default CEM (no queue to budget from
+    # yet), which a slow 2-core machine predicts above the default 8 s limit and refuses (seen). The drill
+    # tests reconnection and exactly-once actions; the limit has its own tests.
+    unlimited = ["--max-request-seconds", "0"]
     port = free_port()
-    server, _ = start_server(args.server, work, "server", port)
+    server, _ = start_server(args.server, work, "server", port, unlimited)
     targets = "127.0.0.1:%d" % port
     other = None
     if args.failover:
         other_port = free_port()
-        other, _ = start_server(args.server, work, "other", other_port)
+        other, _ = start_server(args.server, work, "other", other_port, unlimited)
         targets += ",127.0.0.1:%d" % other_port
     robots = []
     for i in range(args.robots):
@@ -91,7 +95,7 @@ def drill_kill(args, work):
     killed_at = time.monotonic()
     if other is None:
         time.sleep(1.0)
-        server, _ = start_server(args.server, work, "server", port)
+        server, _ = start_server(args.server, work, "server", port, unlimited)
     else:
         server = other  # no restart: the robots must move to the other server
     restarted_after = time.monotonic() - killed_at

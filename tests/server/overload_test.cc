@@ -145,7 +145,10 @@ TEST(OverloadTest, ExpiredDeadlineNeverReachesTheEngine) {
 }
 
 TEST(OverloadTest, CancelledPlanLeavesTheServerHealthy) {
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2"});
+  // No per-request work limit: the second Plan must be admitted even when the first one's engine calls ran
+  // slowly beside other tests and the cost model's correction grew (seen: RESOURCE_EXHAUSTED). The limit
+  // has its own tests (bounded_work_test.cc).
+  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--max-request-seconds", "0"});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   auto stub = v1::Planner::NewStub(channel);
