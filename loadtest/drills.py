@@ -64,9 +64,11 @@ def read_action_log(path):
 
 
 def drill_kill(args, work):
-    # No per-request work limit: the robots' first plan is the full default CEM (no queue to budget from
-    # yet), which a slow 2-core machine predicts above the default 8 s limit and refuses (seen). The drill
-    # tests reconnection and exactly-once actions; the limit has its own tests.
+    # A robot's first observation has no queue to budget a plan from, so it asks for the full default CEM:
+    # a slow 2-core machine predicts that above the default 8 s work limit (refused on every retry, seen),
+    # and four such plans together outlast the robots' default 10 s reply timeout. The drill tests
+    # reconnection and exactly-once actions, so its servers run without the limit (which has its own
+    # tests) and its robots wait 60 s for a reply.
     unlimited = ["--max-request-seconds", "0"]
     port = free_port()
     server, _ = start_server(args.server, work, "server", port, unlimited)
@@ -81,9 +83,6 @@ def drill_kill(args, work):
         log = os.path.join(work, "actions-%d.tsv" % i)
         out = open(os.path.join(work, "robot-%d.json" % i), "wb")
         err = open(os.path.join(work, "robot-%d.log" % i), "wb")
-        # A robot's first observation has no queue to budget from, so its plan is the full CEM: four robots
-        # starting together on a slow 2-core machine need more than the default 10 s reply timeout, and
-        # robots that time out and resend never get a chunk (seen). The drill tests reconnection, not that.
         proc = subprocess.Popen([args.robot, "--target", targets, "--episodes", "1",
                                  "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
                                  "drill-%d" % i, "--action-log", log, "--json", "--quiet",
