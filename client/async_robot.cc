@@ -391,11 +391,16 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
     }
   }
   // The budget: how long the queue lasts, or for an empty queue what a normal observation would have (g x
-  // chunk); before the first chunk there is no queue to protect and the session's settings decide.
-  if (options_.latency_budget_fraction > 0 && (!queue_->empty() || chunk > 0)) {
-    const double lasts = queue_->empty() ? std::max(1.0, options_.chunk_size_threshold * chunk)
-                                         : static_cast<double>(queue_->size());
-    const double ms = lasts * absl::ToDoubleMilliseconds(options_.control_period) * options_.latency_budget_fraction;
+  // chunk). Before the first chunk there is no queue to protect, but the robot gives up on a reply after
+  // reply_timeout: the plan must come within that (a full default CEM on a slow machine may not, and
+  // would then be refused by the server's work limit or abandoned on every retry).
+  if (options_.latency_budget_fraction > 0) {
+    double ms = absl::ToDoubleMilliseconds(options_.reply_timeout) * options_.latency_budget_fraction;
+    if (!queue_->empty() || chunk > 0) {
+      const double lasts = queue_->empty() ? std::max(1.0, options_.chunk_size_threshold * chunk)
+                                           : static_cast<double>(queue_->size());
+      ms = lasts * absl::ToDoubleMilliseconds(options_.control_period) * options_.latency_budget_fraction;
+    }
     message.set_latency_budget_ms(std::clamp(ms, 1.0, 3.6e6));
   }
   if (options_.queued_actions && proposals_ == nullptr) AttachQueuedActions(t, chunk, &message);

@@ -51,7 +51,7 @@ struct AsyncRobotOptions {
   int chunk_size = 0;
   std::vector<float> safe_action;  // held on an underrun; empty: zeros
   // Each observation carries a latency budget: how long the queue lasts after it (queued actions x
-  // control period; for an empty queue, threshold x chunk; none before the first chunk) times this
+  // control period; for an empty queue, threshold x chunk; before the first chunk, reply_timeout) times this
   // fraction, the rest being left for transport and jitter. The server fits drop ratio and CEM iterations into it, so a plan arrives
   // before the queue runs dry. 0: no budget (the session's drop ratio or budget decides).
   double latency_budget_fraction = 0.7;

@@ -419,8 +419,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--budget-fraction", f.budget_fraction,
                  "each observation asks for its plan within this fraction of the time its queue lasts "
-                 "(the server fits drop ratio and CEM iterations; 0: off; off with --drop-ratio or "
-                 "--latency-budget-ms)")
+                 "(the first, with no queue yet: of --reply-timeout-s); the server fits drop ratio and CEM "
+                 "iterations; 0: off; off with --drop-ratio or --latency-budget-ms")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app.add_option("--selector", f.selector,

@@ -111,12 +111,14 @@ INSTANTIATE_TEST_SUITE_P(
 
 // Chunks of 10 at g = 0.5: each observation after the first goes out with 5 queued actions, which last
 // 5 x 50 ms; the budget asks for the answer within 0.7 of that. The first (no chunk yet, nothing queued
-// to protect) carries none.
+// to protect) asks for its answer within 0.7 of the reply timeout, after which the robot would give up.
 TEST_F(AsyncRobotTest, ObservationsAskForTheirPlanWithinTheTimeTheQueueLasts) {
+  options.reply_timeout = absl::Seconds(4);
   auto report = Run(30);
   ASSERT_TRUE(report.ok()) << report.status();
   ASSERT_GE(transport.sent.size(), 3u);
-  EXPECT_FALSE(transport.sent[0].observation.has_latency_budget_ms());
+  ASSERT_TRUE(transport.sent[0].observation.has_latency_budget_ms());
+  EXPECT_DOUBLE_EQ(transport.sent[0].observation.latency_budget_ms(), 4000 * 0.7);
   for (size_t i = 1; i < transport.sent.size(); ++i) {
     const v1::StreamObservation& o = transport.sent[i].observation;
     ASSERT_TRUE(o.has_latency_budget_ms()) << i;
