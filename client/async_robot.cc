@@ -395,13 +395,13 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
   // reply_timeout: the plan must come within that (a full default CEM on a slow machine may not, and
   // would then be refused by the server's work limit or abandoned on every retry).
   if (options_.latency_budget_fraction > 0) {
-    double ms = absl::ToDoubleMilliseconds(options_.reply_timeout) * options_.latency_budget_fraction;
+    double wait_ms = absl::ToDoubleMilliseconds(options_.reply_timeout);  // how long the robot can wait
     if (!queue_->empty() || chunk > 0) {
       const double lasts = queue_->empty() ? std::max(1.0, options_.chunk_size_threshold * chunk)
                                            : static_cast<double>(queue_->size());
-      ms = lasts * absl::ToDoubleMilliseconds(options_.control_period) * options_.latency_budget_fraction;
+      wait_ms = lasts * absl::ToDoubleMilliseconds(options_.control_period);
     }
-    message.set_latency_budget_ms(std::clamp(ms, 1.0, 3.6e6));
+    message.set_latency_budget_ms(std::clamp(wait_ms * options_.latency_budget_fraction, 1.0, 3.6e6));
   }
   if (options_.queued_actions && proposals_ == nullptr) AttachQueuedActions(t, chunk, &message);
   if (must_go) {

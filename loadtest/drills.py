@@ -64,11 +64,11 @@ def read_action_log(path):
 
 
 def drill_kill(args, work):
-    # A robot's first observation has no queue to budget a plan from, so it asks for the full default CEM:
-    # a slow 2-core machine predicts that above the default 8 s work limit (refused on every retry, seen),
-    # and four such plans together outlast the robots' default 10 s reply timeout. The drill tests
-    # reconnection and exactly-once actions, so its servers run without the limit (which has its own
-    # tests) and its robots wait 60 s for a reply.
+    # Four robots' first plans at once (each asking for 0.7 of the reply timeout, with no queue yet) still
+    # outlast the default 10 s reply timeout on a slow 2-core machine (seen 2026-12-20: every robot gave
+    # up on its first chunk). The drill tests reconnection and exactly-once actions, so its robots wait 60 s
+    # for a reply; their first budget (42 s) is then above the default 8 s work limit, so its servers run
+    # without the limit (which has its own tests).
     unlimited = ["--max-request-seconds", "0"]
     port = free_port()
     server, _ = start_server(args.server, work, "server", port, unlimited)
