@@ -9,13 +9,15 @@
 #        STEPS_ENCODER, STEPS_PREDICTOR, EPISODES override the sizes below (each model card states the
 #        sizes its model was made with).
 #        MODES="grouped full cls" picks the predictors to train (the grouped model is the default bundle).
+#        VARIANT=layout (wall: reference) and POLICY=kind (random, walk, expert) pass to the datagen; the
+#        work folder is then <env>-<variant>. MODELS_OUT=folder receives the models (default models).
 #        CONTINUE_STEPS (default 15000): the grouped predictor then trains this many more steps from its
 #        first run's bundle (fresh AdamW, lr 5e-4 warmup + cosine); 0 ships the first run.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
 # about 3 min per 1000 steps (30 min at the default 10000, 45 min more for the continued grouped run), the
 # CLS predictor 2 min: ~2 h 10 min per env.
 set -euo pipefail
-case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+case "${1:-}" in -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
 
 envs=("$@")
@@ -27,6 +29,12 @@ steps_encoder="${STEPS_ENCODER:-2000}"
 steps_predictor="${STEPS_PREDICTOR:-10000}"
 continue_steps="${CONTINUE_STEPS:-15000}"
 modes=(${MODES:-grouped full cls})
+variant="${VARIANT:-}"
+policy="${POLICY:-}"
+models_out="${MODELS_OUT:-models}"
+datagen_layout=()
+[ -z "$variant" ] || datagen_layout+=(--variant "$variant")
+[ -z "$policy" ] || datagen_layout+=(--policy "$policy")
 # Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
 # predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
 encoder_arch=(--image-size 64 --patch 8 --width 32 --depth 4 --heads 4 --mlp 128)
@@ -54,11 +62,11 @@ for env in "${envs[@]}"; do
     pusht) seed=3; alpha=1.0 ;;
     *) echo "make_default_models: unknown env '$env' (pointmaze, wall or pusht)" >&2; exit 2 ;;
   esac
-  w="$work/$env"
+  w="$work/$env${variant:+-$variant}"
   mkdir -p "$w"
-  echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed)"
+  echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed${variant:+, layout $variant}${policy:+, policy $policy})"
   timed datagen "$bin/sim/sparseplan-datagen" --env "$env" --out "$w/data" --episodes "$episodes" --steps 100 \
-    --size 64 --seed "$seed" --quiet
+    --size 64 --seed "$seed" "${datagen_layout[@]}" --quiet
   echo "== $env: encoder (MAE, $steps_encoder steps)"
   timed encoder "$bin/train/sparseplan-train" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
     --steps "$steps_encoder" --seed "$seed"
@@ -94,14 +102,14 @@ for env in "${envs[@]}"; do
   /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 "$w/cem_half.json" 5
   for mode in "${modes[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
-    rm -rf "models/$name"
-    mkdir -p "models/$name"
-    cp "$(shipped $mode)/model.json" "$(shipped $mode)/weights.safetensors" "models/$name/"
+    rm -rf "${models_out:?}/$name"
+    mkdir -p "$models_out/$name"
+    cp "$(shipped $mode)/model.json" "$(shipped $mode)/weights.safetensors" "$models_out/$name/"
     echo "== $env: stopping threshold for $name (training frames)"
-    "$bin/bench/eval/sparseplan-eval" calibrate --env "$env" --model "models/$name" --data "$w/data"
+    "$bin/bench/eval/sparseplan-eval" calibrate --env "$env" --model "$models_out/$name" --data "$w/data"
   done
-  /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models models \
+  /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models "$models_out" \
     --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor" \
     --continue-steps "$continue_steps"
 done
-du -ch models/*/weights.safetensors | tail -1
+du -ch "$models_out"/*/weights.safetensors | tail -1

@@ -7,7 +7,14 @@ import json
 import os
 import re
 
-def limits(env, episodes):
+def limits(env, episodes, variant=""):
+    if env == "wall" and variant == "reference":
+        return [
+            f"Trained on heading-walk trajectories ({episodes} episodes x 100 steps) of the reference layout "
+            "(the door in the middle, 4 px reach per step); other door positions are out of distribution.",
+            "64 px frames and 8 px patches (the reference uses 224 px DINO features): the door's jambs end "
+            "inside patches, and contact at a jamb is the finest thing the predictor has to get right.",
+        ]
     return {
         "pointmaze": [
             f"Trained on random-action trajectories of the U-maze only ({episodes} episodes x 100 steps); the "
@@ -106,6 +113,13 @@ def main():
     grouped_run = "pred-grouped-cont" if continued else "pred-grouped"
     model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
     dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
+    # The datagen flags beyond the defaults (a layout variant, a non-default policy), and the script's.
+    default_policy = "expert" if a.env in ("pusht", "blockpush") else "random"
+    extra = {k: dataset.get(k, "") for k in ("variant", "policy")}
+    if extra["policy"] == default_policy:
+        extra["policy"] = ""
+    layout = "".join(f" --{k} {v}" for k, v in extra.items() if v)
+    script_env = "".join(f"{k.upper()}={v} " for k, v in extra.items() if v)
     enc, pred = model["encoder"], model["predictor"]
     trained = [m for m in ("grouped", "full", "cls") if m in validation]
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
@@ -118,7 +132,7 @@ def main():
         "mpc_cem_step_seconds": ({"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]}
                                  if cem_full and cem_half else None),
         "weights_bytes": sizes,
-        "command": f"bash scripts/make_default_models.sh {a.env}",
+        "command": f"{script_env}bash scripts/make_default_models.sh {a.env}",
     }
     with open(os.path.join(a.models, a.env, "TRAINING.json"), "w") as f:
         json.dump(training, f, indent=2)
@@ -158,7 +172,7 @@ def main():
     role = "the server's embedded default" if a.env == "pointmaze" else "an embedded model"
     card = f"""# {a.env}: sparse-imagination world model ({role})
 
-Made by `bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
+Made by `{script_env}bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
 by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline)""" + (
         ", same encoder and data." if not stale else
         (f"; {' and '.join(a.env + '-' + m for m in old)} not yet retrained with this encoder: the previous "
@@ -167,7 +181,7 @@ by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS
         " (`MODES=\"" + " ".join(stale) + "\" bash scripts/make_default_models.sh " + a.env + "` makes them).") + f"""
 
 ## Data
-`sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}`:
+`sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}{layout}`:
 {dataset['num_episodes']} episodes of the reference policy ({dataset['policy']}), 64 x 64 RGB frames, frameskip
 {dataset['frameskip']}. The last 10% of episodes are held out (validation below); the rest train.
 
@@ -234,7 +248,7 @@ no other work on the machine).""" if cem_full and cem_half else
        "Time per MPC step at each drop ratio: docs/RESULTS.md (measured by `sparseplan-eval` in the closed loop).") + f"""
 
 ## Known limits
-""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes)) + """
+""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""))) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <utility>
 
+#include "absl/strings/str_cat.h"
+
 namespace sparseplan::sim {
 namespace {
 
@@ -18,9 +20,15 @@ std::pair<double, double> PointInRoom(SimRandom& rng, double side) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<Wall>> Wall::Create(const EnvOptions& options) {
+  const bool reference = options.variant == "reference";
+  if (!reference && !options.variant.empty() && options.variant != "random-door") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("wall: unknown variant '", options.variant, "' (expected random-door or reference)"));
+  }
+  const double max_speed = reference ? 8.0 : 4.0;
   absl::StatusOr<ModelPtr> model = LoadEnvModel(options, "wall.xml");
   if (!model.ok()) return model.status();
-  const mjModel* m = model->get();
+  mjModel* m = model->get();
   const int upper = mj_name2id(m, mjOBJ_BODY, "divider_upper");
   const int lower = mj_name2id(m, mjOBJ_BODY, "divider_lower");
   if (m->nq != 2 || m->nu != 2 || upper < 0 || lower < 0 || m->body_mocapid[upper] < 0 ||
@@ -28,17 +36,24 @@ absl::StatusOr<std::unique_ptr<Wall>> Wall::Create(const EnvOptions& options) {
     return absl::InvalidArgumentError(
         "wall: the model must have 2 slide joints, 2 actuators and 2 mocap dividers");
   }
+  for (int i = 0; i < m->nu; ++i) {  // the velocity actuators' range follows the layout's speed
+    m->actuator_ctrlrange[2 * i] = -max_speed;
+    m->actuator_ctrlrange[2 * i + 1] = max_speed;
+  }
   absl::StatusOr<DataPtr> data = MakeData(m);
   if (!data.ok()) return data.status();
-  return std::unique_ptr<Wall>(
-      new Wall(options, *std::move(model), *std::move(data), m->body_mocapid[upper], m->body_mocapid[lower]));
+  return std::unique_ptr<Wall>(new Wall(options, *std::move(model), *std::move(data), m->body_mocapid[upper],
+                                        m->body_mocapid[lower], max_speed, reference));
 }
 
-Wall::Wall(const EnvOptions& options, ModelPtr model, DataPtr data, int upper, int lower)
+Wall::Wall(const EnvOptions& options, ModelPtr model, DataPtr data, int upper, int lower, double max_speed,
+           bool fixed_door)
     : MujocoEnv("wall", options, std::move(model), std::move(data), /*frame_skip=*/5,
                 ActionBounds{{-1.0, -1.0}, {1.0, 1.0}}),
       upper_mocap_(upper),
-      lower_mocap_(lower) {}
+      lower_mocap_(lower),
+      max_speed_(max_speed),
+      fixed_door_(fixed_door) {}
 
 void Wall::PlaceDoor(double door) {
   door_ = door;
@@ -48,7 +63,7 @@ void Wall::PlaceDoor(double door) {
 }
 
 absl::Status Wall::ResetEpisode(SimRandom& rng) {
-  PlaceDoor(rng.Uniform(-kMaxDoor, kMaxDoor));
+  PlaceDoor(fixed_door_ ? 0.0 : rng.Uniform(-kMaxDoor, kMaxDoor));
   const double side = rng.Uniform() < 0.5 ? -1.0 : 1.0;
   const auto [x, y] = PointInRoom(rng, side);
   mjData* d = mutable_data();
@@ -58,7 +73,7 @@ absl::Status Wall::ResetEpisode(SimRandom& rng) {
 }
 
 absl::Status Wall::Advance(std::span<const double> action) {
-  const double velocity[2] = {action[0] * kMaxSpeed, action[1] * kMaxSpeed};
+  const double velocity[2] = {action[0] * max_speed_, action[1] * max_speed_};
   return MujocoEnv::Advance(velocity);
 }
 

@@ -31,6 +31,7 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   sim::EnvOptions eo;
   eo.render = false;
   eo.image_size = (*model)->config().encoder.image_size;
+  eo.variant = (*reader)->info().variant;  // the dataset's layout
   auto env = sim::MakeEnv(f.env, eo);
   if (!env.ok()) return env.status();
   if (auto st = (*env)->Reset(0); !st.ok()) return st.status();

@@ -47,6 +47,7 @@ using nlohmann::json;
 
 struct RunFlags {
   std::string env = "pointmaze";
+  std::string variant;  // EnvOptions::variant ("": the env's default layout)
   std::vector<std::string> models;
   std::string planners = "model";
   std::string drop_ratios = "0,0.5";
@@ -151,6 +152,7 @@ int Run(const RunFlags& f) {
   // Frames are rendered only where the evaluator or a planner asks for one (Env::Render), not every step.
   sim::EnvOptions env_options;
   env_options.render = false;
+  env_options.variant = f.variant;
   std::vector<std::unique_ptr<WorldModel>> models;
   for (const auto& dir : f.models) {
     auto m = WorldModel::Load(dir);
@@ -316,10 +318,10 @@ int Run(const RunFlags& f) {
                          goal_spec.start_offset_max, " of its steps")
           : std::string("random states");
   const std::string settings = absl::StrFormat(
-      "env %s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
+      "env %s%s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
       "most %d MPC steps; selector %s; starts %s; goals %s; %d episodes per cell (reset seed MixSeed(%llu, 2e), "
       "goal seed MixSeed(%llu, 2e+1), e = %d..%d); %d worker(s) x %d thread(s); CPU flags: %s",
-      f.env, f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector,
+      f.env, f.variant.empty() ? "" : absl::StrCat(" (", f.variant, ")"), f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector,
       f.reset_starts ? "Reset's" : "the reference evaluation's (Reset's where it has none)", goal_text, f.episodes,
       static_cast<unsigned long long>(f.seed), static_cast<unsigned long long>(f.seed), f.first_episode,
       f.first_episode + f.episodes - 1, workers,
@@ -327,6 +329,7 @@ int Run(const RunFlags& f) {
   std::printf("\n%s\n%s", settings.c_str(), table.c_str());
   if (!f.out.empty()) {
     json out = {{"env", f.env},
+                {"variant", f.variant},
                 {"settings",
                  {{"clock", f.clock}, {"horizon", f.horizon}, {"samples", f.samples}, {"topk", f.topk},
                   {"iterations", f.iterations}, {"init_sigma", f.init_sigma}, {"max_mpc_steps", max_mpc},
@@ -368,6 +371,8 @@ int main(int argc, char** argv) {
   RunFlags r;
   CLI::App* run = app.add_subcommand("run", "evaluate planners over episodes; JSON, Markdown and PNG results");
   run->add_option("--env", r.env, "pointmaze, wall, pusht or blockpush")->capture_default_str();
+  run->add_option("--variant", r.variant,
+                  "env layout (pointmaze: umaze, medium; wall: random-door, reference); empty: the default");
   run->add_option("--model", r.models, "model bundle folder (repeat to compare models)")->required();
   run->add_option("--planner", r.planners,
                   "comma list: model (learned predictor, ships), sim-latent (diagnostic B: simulator + learned "

@@ -70,6 +70,44 @@ TEST(WallTest, TheWallBlocksAndTheDoorLetsThrough) {
   EXPECT_LT(moved, 0.45);
 }
 
+TEST(WallTest, TheReferenceLayoutHasTheDoorInTheMiddleAndTwiceTheReach) {
+  EnvOptions options = Small();
+  options.variant = "reference";
+  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(options);
+  ASSERT_TRUE(env.ok()) << env.status();
+  EXPECT_TRUE((*env)->fixed_door());
+  EXPECT_EQ((*env)->max_speed(), 8.0);
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    ASSERT_TRUE((*env)->Reset(seed).ok());
+    EXPECT_EQ((*env)->State()[4], 0.0);
+    const std::vector<double> goal = (*env)->SampleGoalState(seed);
+    EXPECT_LT((*env)->State()[0] * goal[0], 0) << "goal in the agent's room";
+  }
+  // Two steps at full speed move about 0.8 (4 px of 65 per step): the actuators' range follows the layout.
+  ASSERT_TRUE((*env)->SetState(std::vector<double>{-2.0, 0.0, 0, 0, 0.0}).ok());
+  ASSERT_TRUE((*env)->Step(std::vector<double>{0.0, 1.0}).ok());
+  ASSERT_TRUE((*env)->Step(std::vector<double>{0.0, 1.0}).ok());
+  const double moved = (*env)->State()[1];
+  EXPECT_GT(moved, 0.6);
+  EXPECT_LT(moved, 0.85);
+  // The middle door lets a straight push through; above it the wall blocks.
+  ASSERT_TRUE((*env)->SetState(std::vector<double>{-1.0, 0.0, 0, 0, 0.0}).ok());
+  for (int t = 0; t < 10; ++t) ASSERT_TRUE((*env)->Step(std::vector<double>{1.0, 0.0}).ok());
+  EXPECT_GT((*env)->State()[0], 1.0);
+  ASSERT_TRUE((*env)->SetState(std::vector<double>{-1.0, 1.2, 0, 0, 0.0}).ok());
+  for (int t = 0; t < 10; ++t) ASSERT_TRUE((*env)->Step(std::vector<double>{1.0, 0.0}).ok());
+  EXPECT_LT((*env)->State()[0], 0.0);
+}
+
+TEST(WallTest, UnknownVariantIsRejected) {
+  EnvOptions options = Small();
+  options.variant = "sideways";
+  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(options);
+  ASSERT_FALSE(env.ok());
+  EXPECT_EQ(env.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(env.status().message().find("sideways"), std::string::npos);
+}
+
 TEST(PushTTest, SuccessNeedsPositionAndAngle) {
   absl::StatusOr<std::unique_ptr<PushT>> env = PushT::Create(Small());
   ASSERT_TRUE(env.ok()) << env.status();
