@@ -26,7 +26,7 @@
 Prints one JSON summary and exits 1 when a check fails.
 
 Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4] [--failover]
-       drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3]
+       drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3] [--repeat 1]
        drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
        drills.py neighbours --server BIN --loadgen BIN --protoc BIN --grpc-python-plugin BIN --proto-dir DIR
                  [--seconds 10] [--bad-rate 200] [--robot-period-ms 0]
@@ -134,6 +134,25 @@ def drill_kill(args, work):
 
 
 def drill_drain(args, work):
+    """One drain (or, with --repeat N, N drains whose SIGTERMs fall at uniformly spread moments within one
+    second after --term-after-s, and a count of the runs with problems)."""
+    if args.repeat > 1:
+        runs = []
+        for i in range(args.repeat):
+            sub = os.path.join(work, "run-%03d" % i)
+            os.makedirs(sub)
+            runs.append(drill_drain_once(args, sub, args.term_after_s + (i + 0.5) / args.repeat))
+        failed = [r for r in runs if r["problems"]]
+        codes = {}
+        for r in runs:
+            for c, n in r["codes"].items():
+                codes[c] = codes.get(c, 0) + n
+        return dict(drill="drain", runs=len(runs), runs_with_problems=len(failed), codes=codes,
+                    problems=sorted({p for r in failed for p in r["problems"]}))
+    return drill_drain_once(args, work, args.term_after_s)
+
+
+def drill_drain_once(args, work, term_after_s):
     port = free_port()
     server, _ = start_server(args.server, work, "server", port, ["--drain-grace-s", "10"])
     out = os.path.join(work, "loadgen.json")
@@ -141,7 +160,7 @@ def drill_drain(args, work):
                              "--candidates", "16", "--duration-s", str(args.seconds), "--warmup-s", "0",
                              "--deadline-ms", "20000", "--json"], stdout=open(out, "wb"),
                             stderr=open(os.path.join(work, "loadgen.log"), "wb"))
-    time.sleep(args.term_after_s)
+    time.sleep(term_after_s)
     t0 = time.monotonic()
     exit_code = stop_server(server)
     drain_s = time.monotonic() - t0
@@ -291,6 +310,8 @@ def main():
     ap.add_argument("--failover", action="store_true", help="kill: two servers, no restart")
     ap.add_argument("--seconds", type=float, default=8)
     ap.add_argument("--term-after-s", type=float, default=3)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="drain: run it N times, SIGTERM spread over one second after --term-after-s")
     ap.add_argument("--deadline-ms", type=int, default=250)
     ap.add_argument("--candidates", type=int, default=64)
     ap.add_argument("--bad-rate", type=float, default=200,

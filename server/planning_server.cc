@@ -5,6 +5,7 @@
 
 #include <malloc.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -94,7 +95,8 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     raw->core_->goal_cache().DropModel(name, version);
   });
   RpcObserver observer = [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "grpc"); };
-  s->planner_service_ = std::make_unique<PlannerService>(*s->core_, s->options_.auth, s->draining_, observer);
+  s->planner_service_ =
+      std::make_unique<PlannerService>(*s->core_, s->options_.auth, s->draining_, s->reply_gate_, observer);
   s->models_service_ = std::make_unique<ModelsService>(*s->models_, s->options_.auth, observer);
 
   std::shared_ptr<grpc::ServerCredentials> creds;
@@ -191,12 +193,23 @@ void PlanningServer::Drain() {
   terminating_ = true;  // /readyz answers 503 from here on
   SyncHealth();
   if (serving_ && options_.drain_delay > absl::ZeroDuration()) absl::SleepFor(options_.drain_delay);
-  draining_ = true;
   const absl::Time deadline = absl::Now() + options_.drain_grace;
+  // Unary replies (refusals included) wait from here until gRPC's GOAWAY has reached the clients
+  // (server/reply_gate.h says why); calls already on the wire get a moment to reach a handler.
+  const absl::Duration in_transit = std::min(absl::Milliseconds(20), options_.drain_grace / 4);
+  const absl::Duration goaway = std::min(absl::Milliseconds(100), options_.drain_grace / 4);
+  if (server_) reply_gate_.Close();
+  draining_ = true;
   if (server_) {
+    absl::SleepFor(in_transit);
+    std::thread reopen([this, goaway] {
+      absl::SleepFor(goaway);
+      reply_gate_.Open();
+    });
     // Unary calls already running finish; streams notice draining_ between messages; after the grace
     // period everything still open is cancelled.
     server_->Shutdown(absl::ToChronoTime(deadline));
+    reopen.join();
   }
   // HTTP calls ran alongside; they get what is left of the same grace period.
   if (gateway_) gateway_->Shutdown(deadline);

@@ -114,6 +114,7 @@ class PlanningServer {
   std::atomic<bool> serving_{false};      // every listener is up
   std::atomic<bool> terminating_{false};  // Drain has begun: not ready
   std::atomic<bool> draining_{false};     // new calls are refused
+  ReplyGate reply_gate_;                  // closed by Drain around gRPC's shutdown
   std::unique_ptr<PlannerService> planner_service_;
   std::unique_ptr<ModelsService> models_service_;
   std::unique_ptr<grpc::Server> server_;

@@ -85,6 +85,7 @@ grpc::Status PlannerService::Unary(const char* method, grpc::ServerContext* cont
       st = result.status();
     }
   }
+  gate_.Pass();
   rec.code = st.code();
   rec.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   if (observer_) observer_(rec);

@@ -8,6 +8,7 @@
 
 #include "server/auth.h"
 #include "server/planner_core.h"
+#include "server/reply_gate.h"
 #include "sparseplan/v1/models.grpc.pb.h"
 #include "sparseplan/v1/planner.grpc.pb.h"
 
@@ -31,8 +32,10 @@ using RpcObserver = std::function<void(const RpcRecord&)>;
 
 class PlannerService final : public v1::Planner::Service {
  public:
-  PlannerService(PlannerCore& core, const AuthPolicy& auth, const std::atomic<bool>& draining, RpcObserver observer)
-      : core_(core), auth_(auth), draining_(draining), observer_(std::move(observer)) {}
+  // Unary replies pass `gate` on their way out (a drain closes it around gRPC's shutdown).
+  PlannerService(PlannerCore& core, const AuthPolicy& auth, const std::atomic<bool>& draining, ReplyGate& gate,
+                 RpcObserver observer)
+      : core_(core), auth_(auth), draining_(draining), gate_(gate), observer_(std::move(observer)) {}
 
   grpc::Status Rank(grpc::ServerContext* context, const v1::RankRequest* request, v1::RankResponse* response) override;
   grpc::Status Plan(grpc::ServerContext* context, const v1::PlanRequest* request, v1::PlanResponse* response) override;
@@ -47,6 +50,7 @@ class PlannerService final : public v1::Planner::Service {
   PlannerCore& core_;
   const AuthPolicy& auth_;
   const std::atomic<bool>& draining_;
+  ReplyGate& gate_;
   RpcObserver observer_;
 };
 

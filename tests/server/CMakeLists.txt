@@ -39,6 +39,7 @@ endfunction()
 
 # In process: the batcher's admission and expiry rules on a tiny model.
 sparseplan_test(server_batcher_test SOURCES batcher_test.cc LIBS sparseplan_server_lib LABELS server)
+sparseplan_test(server_reply_gate_test SOURCES reply_gate_test.cc LIBS sparseplan_server_lib LABELS server)
 
 sparseplan_server_test(server_rpc_test rpc_test.cc sparseplan_reflection_client sparseplan_core)
 sparseplan_server_test(server_stream_resume_test stream_resume_test.cc)
