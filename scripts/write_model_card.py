@@ -7,10 +7,11 @@ import json
 import os
 import re
 
-def limits(env, episodes, variant=""):
+def limits(env, episodes, variant="", policy=""):
     if env == "wall" and variant == "reference":
+        kind = {"walk": "heading-walk", "random": "random-action"}.get(policy, policy)
         return [
-            f"Trained on heading-walk trajectories ({episodes} episodes x 100 steps) of the reference layout "
+            f"Trained on {kind} trajectories ({episodes} episodes x 100 steps) of the reference layout "
             "(the door in the middle, 4 px reach per step); other door positions are out of distribution.",
             "64 px frames and 8 px patches (the reference uses 224 px DINO features): the door's jambs end "
             "inside patches, and contact at a jamb is the finest thing the predictor has to get right.",
@@ -248,7 +249,7 @@ no other work on the machine).""" if cem_full and cem_half else
        "Time per MPC step at each drop ratio: docs/RESULTS.md (measured by `sparseplan-eval` in the closed loop).") + f"""
 
 ## Known limits
-""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""))) + """
+""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""), dataset.get("policy", ""))) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).

@@ -190,8 +190,8 @@ int Run(const RunFlags& f) {
   }
 
   if (!f.quiet) {
-    std::printf("sparseplan-eval: %s, %zu cell(s) x %d episodes, clock %s, %d worker(s) x %d thread(s); CPU: %s\n",
-                f.env.c_str(), cells.size(), f.episodes, f.clock.c_str(), workers, threads, CpuFlags().c_str());
+    std::printf("sparseplan-eval: %s%s, %zu cell(s) x %d episodes, clock %s, %d worker(s) x %d thread(s); CPU: %s\n",
+                f.env.c_str(), f.variant.empty() ? "" : absl::StrCat(" (", f.variant, ")").c_str(), cells.size(), f.episodes, f.clock.c_str(), workers, threads, CpuFlags().c_str());
     std::printf("protocol: MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, "
                 "at most %d MPC steps; selector %s; seeds: reset MixSeed(%llu, 2e), goal MixSeed(%llu, 2e+1)\n",
                 f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector.c_str(),
