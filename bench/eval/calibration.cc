@@ -47,7 +47,8 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     return absl::InvalidArgumentError("--data: frames differ in size from the model's input");
   }
   sim::SimRandom rng(f.seed);
-  std::vector<double> arrived, away;
+  std::vector<double> arrived, away, away_distance;
+  double farthest_arrived = 0;
   sim::Window a, b;
   const int F = (*reader)->num_frames();
   for (int i = 0; i < f.pairs; ++i) {
@@ -71,6 +72,7 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     const std::vector<double> goal_proprio = (*env)->Proprio();
     y.proprio.assign(goal_proprio.begin(), goal_proprio.end());
     if (absl::Status st = (*env)->SetState(sx); !st.ok()) return st;
+    const double distance = (*env)->DistanceToGoal(*goal);
     bool within = (*env)->IsSuccess(*goal);
     const std::vector<double> idle((*env)->action_dim(), 0.0);
     for (int s = 0; within && s < f.settle_steps; ++s) {
@@ -79,9 +81,20 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     within = within && (*env)->IsSuccess(*goal);
     auto cost = (*planner)->FrameCost(x, y);
     if (!cost.ok()) return cost.status();
-    (within ? arrived : away).push_back(*cost);
+    if (within) {
+      arrived.push_back(*cost);
+      farthest_arrived = std::max(farthest_arrived, distance);
+    } else {
+      away.push_back(*cost);
+      away_distance.push_back(distance);
+    }
   }
-  const double threshold = CalibrateStopThreshold(arrived, away, f.max_false_stop);
+  const double near_distance = f.near_factor * farthest_arrived;
+  std::vector<double> near;
+  for (size_t i = 0; i < away.size(); ++i) {
+    if (away_distance[i] <= near_distance) near.push_back(away[i]);
+  }
+  const double threshold = CalibrateStopThreshold(arrived, near.empty() ? away : near, f.max_false_stop);
   auto quantiles = [](std::vector<double> v) {
     std::sort(v.begin(), v.end());
     json q = json::object();
@@ -92,12 +105,16 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   };
   json out = {{"threshold", threshold}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
               {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
+              {"near_pairs", near.size()}, {"near_distance", near_distance}, {"near_factor", f.near_factor},
+              {"near_cost_quantiles", quantiles(near)},
               {"max_false_stop", f.max_false_stop}, {"settle_steps", f.settle_steps}, {"data", f.data},
               {"pairs_seed", f.seed},
               {"rule", "stop once the cost between the newest observed frame and the goal is below threshold; calibrated on "
                        "training frame pairs "
                        "(cost between an encoded frame and a goal made of another frame's image with its state at rest, split by "
-                       "the env's success test on their recorded states, still met after settle_steps idle steps)"}};
+                       "the env's success test on their recorded states, still met after settle_steps idle steps); at most "
+                       "max_false_stop of the near misses (not arrived, within near_factor x the farthest arrived pair's "
+                       "distance) below it"}};
   return out;
 }
 

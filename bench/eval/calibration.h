@@ -18,7 +18,12 @@ struct CalibrationOptions {
   int pairs = 2000;
   uint64_t seed = 7;
   float alpha = -1.0f;  // proprio weight; < 0: the model's
+  // Allowed fraction of near-miss pairs (not arrived, but within near_factor x the farthest arrived pair's
+  // distance) whose cost falls below the threshold: where a robot decides whether to stop, it is near
+  // the goal, so the false stops that matter are those of near misses, not of far pairs (which would let
+  // the threshold loosen in proportion to how many easy far pairs the sample holds).
   double max_false_stop = 0.02;
+  double near_factor = 2.0;
   // A pair counts as "arrived" only if the first frame's state, left to the physics with zero actions
   // for this many env steps, is still within the success radius: a robot that stops acting must stay
   // there (a point mass at speed coasts away). 0: within the radius now is enough.
@@ -27,8 +32,9 @@ struct CalibrationOptions {
 
 // Scores pairs of training frames with the model's objective: half 15 env steps apart in one episode
 // (often within the success radius), half from two random windows (mostly far apart), split by the env's
-// own success test on their recorded states (after settle_steps idle steps); then CalibrateStopThreshold. Returns {"threshold", pair
-// counts, cost quantiles of both sets, the settings}. Errors name the option ("--data: ...").
+// own success test on their recorded states (after settle_steps idle steps); then CalibrateStopThreshold
+// over the arrived pairs and the near misses (all pairs not arrived when there are none). Returns
+// {"threshold", pair counts, cost quantiles of the sets, the settings}. Errors name the option ("--data: ...").
 absl::StatusOr<nlohmann::json> CalibrateStopRule(const CalibrationOptions& options);
 
 }  // namespace sparseplan::eval

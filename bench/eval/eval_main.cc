@@ -372,7 +372,7 @@ int main(int argc, char** argv) {
   CLI::App* run = app.add_subcommand("run", "evaluate planners over episodes; JSON, Markdown and PNG results");
   run->add_option("--env", r.env, "pointmaze, wall, pusht or blockpush")->capture_default_str();
   run->add_option("--variant", r.variant,
-                  "env layout (pointmaze: umaze, medium; wall: random-door, reference); empty: the default");
+                  "env layout (pointmaze: umaze, medium; wall: reference, random-door); empty: the default");
   run->add_option("--model", r.models, "model bundle folder (repeat to compare models)")->required();
   run->add_option("--planner", r.planners,
                   "comma list: model (learned predictor, ships), sim-latent (diagnostic B: simulator + learned "
@@ -431,8 +431,12 @@ int main(int argc, char** argv) {
   cal->add_option("--settle-steps", c.settle_steps,
                   "an arrived pair's state must still meet the goal after this many idle env steps")
       ->capture_default_str();
-  cal->add_option("--max-false-stop", c.max_false_stop, "allowed fraction of far pairs below the threshold")
+  cal->add_option("--max-false-stop", c.max_false_stop,
+                  "allowed fraction of near misses (pairs not arrived but near the goal) below the threshold")
       ->capture_default_str();
+  cal->add_option("--near-factor", c.near_factor,
+                  "a near miss is within this many times the farthest arrived pair's distance")
+      ->check(CLI::Range(1.0, 100.0))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (*run) return sparseplan::eval::Run(r);
   return sparseplan::eval::Calibrate(c);

@@ -1,7 +1,7 @@
 // The stop calibration on a small generated PointMaze dataset with the embedded model: pairs are split by
 // the env's success test on their recorded states, and with settling only states that stay within the
 // radius when left idle count as arrived (a point mass at speed coasts away), so settling can only move
-// pairs from "arrived" to "away"; the JSON records its settings.
+// pairs from "arrived" to "away"; the threshold is set among the near misses; the JSON records its settings.
 #include "bench/eval/calibration.h"
 
 #include <unistd.h>
@@ -48,6 +48,20 @@ TEST(CalibrateStopRuleTest, SettlingOnlyRemovesPairsThatCoastAway) {
   EXPECT_LT(arrived_settled, arrived_now) << "random-action frames move: some must coast out when idle";
   EXPECT_EQ((*settled)["settle_steps"], 125);
   EXPECT_GE(static_cast<double>((*settled)["threshold"]), 0.0);
+
+  // The threshold is set among near misses: not-arrived pairs within near_factor x the farthest arrived
+  // pair's distance. A factor that covers the whole maze takes every not-arrived pair (the rule before).
+  const int near = (*settled)["near_pairs"], away = (*settled)["away_pairs"];
+  EXPECT_GT(near, 0);
+  EXPECT_LE(near, away);
+  EXPECT_GT(static_cast<double>((*settled)["near_distance"]), 0.0);
+  EXPECT_LE(static_cast<double>((*settled)["near_distance"]), 2.0 * 0.5 + 1e-9) << "2 x at most the 0.5 radius";
+  o.near_factor = 100;
+  auto all = CalibrateStopRule(o);
+  ASSERT_TRUE(all.ok()) << all.status();
+  EXPECT_EQ(static_cast<int>((*all)["near_pairs"]), away);
+  EXPECT_EQ((*all)["arrived_pairs"], (*settled)["arrived_pairs"]) << "the same pairs, only the near set differs";
+  o.near_factor = 2;
 
   o.settle_steps = -1;
   auto negative = CalibrateStopRule(o);
