@@ -8,6 +8,7 @@
 #include "sim/experts.h"
 #include "sim/point_maze.h"
 #include "sim/random.h"
+#include "sim/wall.h"
 
 namespace sparseplan::client {
 namespace {
@@ -81,8 +82,11 @@ class WallController final : public GoalController {
       tx = std::abs(s[1] - door) > 0.25 ? side * 1.0 : goal_side * 1.0;
       ty = door;
     }
-    // A command of 1 moves 0.2 units per step: 5 x the error reaches the target in one step.
-    return {std::clamp(5.0 * (tx - s[0]), -1.0, 1.0), std::clamp(5.0 * (ty - s[1]), -1.0, 1.0)};
+    // A command of 1 moves max_speed x control_dt units per step (0.2 or 0.4 by layout): the error over
+    // that reach is the command that closes it in one step.
+    const auto* wall = dynamic_cast<const sim::Wall*>(&env);
+    const double gain = wall != nullptr ? 1.0 / (wall->max_speed() * env.control_dt()) : 5.0;
+    return {std::clamp(gain * (tx - s[0]), -1.0, 1.0), std::clamp(gain * (ty - s[1]), -1.0, 1.0)};
   }
 
  private:

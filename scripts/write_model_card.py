@@ -8,7 +8,7 @@ import os
 import re
 
 def limits(env, episodes, variant="", policy=""):
-    if env == "wall" and variant == "reference":
+    if env == "wall" and variant in ("", "reference"):
         kind = {"walk": "heading-walk", "random": "random-action"}.get(policy, policy)
         return [
             f"Trained on {kind} trajectories ({episodes} episodes x 100 steps) of the reference layout "
@@ -25,9 +25,9 @@ def limits(env, episodes, variant="", policy=""):
             "dynamics, the visual cost alone plans worse than with alpha 1: docs/RESULTS.md).",
         ],
         "wall": [
-            f"Trained on random-action trajectories ({episodes} episodes x 100 steps) with a door position drawn "
-            "per episode; crossings through the door are rare in random data, so long-horizon plans through it "
-            "are the weakest part of the model.",
+            f"Trained on random-action trajectories ({episodes} episodes x 100 steps) of the random-door layout "
+            "(a door position drawn per episode); crossings through the door are rare in random data, so "
+            "long-horizon plans through it are the weakest part of the model.",
             "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
         ],
         "pusht": [
@@ -115,14 +115,22 @@ def main():
     model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
     dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
     # The datagen flags beyond the defaults (a layout variant, a non-default policy), and the script's.
-    default_policy = "expert" if a.env in ("pusht", "blockpush") else "random"
+    default_policy = {"pusht": "expert", "blockpush": "expert", "wall": "walk"}.get(a.env, "random")
+    default_variant = {"pointmaze": "umaze", "wall": "reference"}.get(a.env, "")
     extra = {k: dataset.get(k, "") for k in ("variant", "policy")}
     if extra["policy"] == default_policy:
         extra["policy"] = ""
+    if extra["variant"] == default_variant:
+        extra["variant"] = ""
     layout = "".join(f" --{k} {v}" for k, v in extra.items() if v)
     script_env = "".join(f"{k.upper()}={v} " for k, v in extra.items() if v)
     enc, pred = model["encoder"], model["predictor"]
     trained = [m for m in ("grouped", "full", "cls") if m in validation]
+    # The script's settings that differ from its defaults, so the card's command remakes these models.
+    if trained != ["grouped", "full", "cls"]:
+        script_env += 'MODES="' + " ".join(trained) + '" '
+    if a.continue_steps == 0:
+        script_env += "CONTINUE_STEPS=0 "
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
              for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls")) if m in trained}
     training = {
@@ -160,6 +168,10 @@ def main():
     stop_path = os.path.join(a.models, a.env, "stop.json")
     if os.path.exists(stop_path):
         stop = json.load(open(stop_path))
+    # Calibrations since 2026-12-22 set the threshold among the near misses only (stop.json says how many).
+    near_text = (f", of which {stop['near_pairs']} near misses (within {stop['near_distance']:.2f} of the goal: "
+                 f"{stop.get('near_factor', 2):g}x the farthest arrived pair)" if "near_pairs" in stop else "")
+    near_among = " among the near misses" if "near_pairs" in stop else ""
     # The first run's curve (when its log is in this work folder), then the continued run's, at total steps.
     first_log = os.path.join(w, "pred-grouped", "train.log")
     curve = held_out_curve(first_log) if os.path.exists(first_log) else []
@@ -238,7 +250,7 @@ a longer run (`STEPS_PREDICTOR`) should lower it further.""" if len(curve) >= 2 
 `stop.json`: a robot stops on its own once the model's cost between its observed frame and the goal is
 below {stop.get('threshold', 0):.6g} (`sparseplan-eval calibrate`: that cost between encoded training frames and goals made of
 other training frames at rest; {stop.get('arrived_pairs', 0)} pairs within the success radius that stay there after
-{stop.get('settle_steps', 0)} idle steps, {stop.get('away_pairs', 0)} others; allowing {100 * stop.get('max_false_stop', 0):.0f}% false stops; 0 means no threshold
+{stop.get('settle_steps', 0)} idle steps, {stop.get('away_pairs', 0)} others{near_text}; allowing {100 * stop.get('max_false_stop', 0):.0f}% false stops{near_among}; 0 means no threshold
 separates them and the robot plans for its whole budget, holding the goal by planning).
 
 ## Planning cost

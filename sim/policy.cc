@@ -59,7 +59,8 @@ std::vector<double> HeadingWalkPolicy::Act(const Env& env) {
 }
 
 std::string DefaultPolicyKind(const std::string& env_name) {
-  return env_name == "pusht" || env_name == "blockpush" ? "expert" : "random";
+  if (env_name == "pusht" || env_name == "blockpush") return "expert";
+  return env_name == "wall" ? "walk" : "random";
 }
 
 absl::StatusOr<std::unique_ptr<Policy>> MakeDatasetPolicy(const std::string& env_name,

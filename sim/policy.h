@@ -67,12 +67,12 @@ double SampleVonMises(SimRandom& rng, double kappa);
 
 // The reference's data policy for `env_name`: kind "random", "walk" (HeadingWalkPolicy with its
 // defaults), "expert" (a noisy scripted expert, noise = action_noise std in action units), or "" for the
-// env's default (random for pointmaze and wall, expert for pusht and blockpush). InvalidArgument when
+// env's default (random for pointmaze, walk for wall, expert for pusht and blockpush). InvalidArgument when
 // the env has no expert.
 absl::StatusOr<std::unique_ptr<Policy>> MakeDatasetPolicy(const std::string& env_name,
                                                           const std::string& kind, double action_noise);
 
-// The kind MakeDatasetPolicy uses for "" ("random" or "expert").
+// The kind MakeDatasetPolicy uses for "" ("random", "walk" or "expert").
 std::string DefaultPolicyKind(const std::string& env_name);
 
 }  // namespace sparseplan::sim

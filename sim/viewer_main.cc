@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
   ViewerFlags f;
   CLI::App app{"Render an episode (live rollout or dataset) as a PNG contact sheet or an MP4."};
   app.add_option("--env", f.env, "Environment for a live rollout")->capture_default_str();
-  app.add_option("--variant", f.variant, "Env layout variant (pointmaze: umaze, medium; wall: random-door, reference)");
+  app.add_option("--variant", f.variant, "Env layout variant (pointmaze: umaze, medium; wall: reference, random-door)");
   app.add_option("--policy", f.policy, "random, walk (heading walk) or expert (default: the env's dataset policy)");
   app.add_option("--noise", f.noise, "Expert action noise")->capture_default_str();
   app.add_option("--seed", f.seed, "Episode seed")->capture_default_str();

@@ -20,10 +20,10 @@ std::pair<double, double> PointInRoom(SimRandom& rng, double side) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<Wall>> Wall::Create(const EnvOptions& options) {
-  const bool reference = options.variant == "reference";
-  if (!reference && !options.variant.empty() && options.variant != "random-door") {
+  const bool reference = options.variant.empty() || options.variant == "reference";
+  if (!reference && options.variant != "random-door") {
     return absl::InvalidArgumentError(
-        absl::StrCat("wall: unknown variant '", options.variant, "' (expected random-door or reference)"));
+        absl::StrCat("wall: unknown variant '", options.variant, "' (expected reference or random-door)"));
   }
   const double max_speed = reference ? 8.0 : 4.0;
   absl::StatusOr<ModelPtr> model = LoadEnvModel(options, "wall.xml");

@@ -6,10 +6,11 @@
 // The agent (radius 0.2) follows a velocity command through stiff velocity actuators, close to the
 // reference's kinematic pos += 2 px * action per step.
 // Layouts (EnvOptions::variant):
-//   "" or "random-door" (default): the door's centre is drawn per episode in [-1.8, 1.8]; an action of 1
-//       moves the agent 2 px per step and axis (4 units/s);
-//   "reference": the reference evaluation's layout: the door in the middle (y = 0) in every episode, and
-//       4 px per step and axis (8 units/s), the reach of the reference's unclipped pos += 2 px * action.
+//   "" or "reference" (default): the reference evaluation's layout: the door in the middle (y = 0) in
+//       every episode, and 4 px per step and axis (8 units/s), the reach of the reference's unclipped
+//       pos += 2 px * action;
+//   "random-door" (the layout before 2026-12-22): the door's centre is drawn per episode in [-1.8, 1.8],
+//       and an action of 1 moves the agent 2 px per step and axis (4 units/s).
 //   action  (2): velocity in x, y, in [-1, 1] (x max_speed() units/s per 0.05 s step)
 //   state   (5): x, y, vx, vy, door
 //   proprio (2): x, y
@@ -30,7 +31,7 @@ class Wall : public MujocoEnv {
   static constexpr double kDoorHalfWidth = 0.6;
   static constexpr double kMaxDoor = 1.8;  // |door centre| limit
 
-  // options.variant: "", "random-door" or "reference". Errors: unknown variant, missing or invalid asset.
+  // options.variant: "", "reference" or "random-door". Errors: unknown variant, missing or invalid asset.
   static absl::StatusOr<std::unique_ptr<Wall>> Create(const EnvOptions& options);
 
   int state_dim() const override { return 5; }
@@ -45,7 +46,7 @@ class Wall : public MujocoEnv {
   double door() const { return door_; }
   // Units per second of an action of 1 (4 or 8, by layout).
   double max_speed() const { return max_speed_; }
-  // Whether every episode has the door in the middle (the "reference" layout).
+  // Whether every episode has the door in the middle (the default "reference" layout).
   bool fixed_door() const { return fixed_door_; }
 
  private:

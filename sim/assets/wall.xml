@@ -1,6 +1,7 @@
 <!-- Wall: two rooms joined by a door, for a 2-d agent. Units: the camera sees [-3.25, 3.25]^2, so one
      unit is 10 px of the reference's 65 px frame. The door is a gap between two mocap wall segments that
-     the env moves per episode. -->
+     the env places per episode (in the middle in the default layout). The actuators' ctrlrange is set by
+     the env to its layout's speed (8 units/s by default, 4 for "random-door"). -->
 <mujoco model="wall">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.01" integrator="Euler" gravity="0 0 0">

@@ -47,7 +47,7 @@ TEST(ExpertsTest, OnlyPushingEnvsHaveExperts) {
   EXPECT_FALSE(MakeDatasetPolicy("wall", "expert", 0).ok());
   EXPECT_FALSE(MakeDatasetPolicy("pusht", "greedy", 0).ok());
   EXPECT_EQ(DefaultPolicyKind("pusht"), "expert");
-  EXPECT_EQ(DefaultPolicyKind("wall"), "random");
+  EXPECT_EQ(DefaultPolicyKind("wall"), "walk");
 }
 
 }  // namespace

@@ -18,8 +18,14 @@ EnvOptions Small() {
   return options;
 }
 
+EnvOptions RandomDoor() {
+  EnvOptions options = Small();
+  options.variant = "random-door";
+  return options;
+}
+
 TEST(WallTest, DoorVariesAndGoalsAreInTheOtherRoom) {
-  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(Small());
+  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(RandomDoor());
   ASSERT_TRUE(env.ok()) << env.status();
   double min_door = 10, max_door = -10;
   for (uint64_t seed = 0; seed < 30; ++seed) {
@@ -36,7 +42,7 @@ TEST(WallTest, DoorVariesAndGoalsAreInTheOtherRoom) {
 }
 
 TEST(WallTest, SuccessAndDistance) {
-  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(Small());
+  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(RandomDoor());
   ASSERT_TRUE(env.ok());
   ASSERT_TRUE((*env)->Reset(0).ok());
   const std::vector<double> goal = {1.0, 1.0, 0, 0, 0.5};
@@ -50,7 +56,7 @@ TEST(WallTest, SuccessAndDistance) {
 }
 
 TEST(WallTest, TheWallBlocksAndTheDoorLetsThrough) {
-  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(Small());
+  absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(RandomDoor());
   ASSERT_TRUE(env.ok());
   ASSERT_TRUE((*env)->Reset(0).ok());
   // Door at y = 1; start left of the wall at y = -1.5 (no door there) and push right.
@@ -75,6 +81,14 @@ TEST(WallTest, TheReferenceLayoutHasTheDoorInTheMiddleAndTwiceTheReach) {
   options.variant = "reference";
   absl::StatusOr<std::unique_ptr<Wall>> env = Wall::Create(options);
   ASSERT_TRUE(env.ok()) << env.status();
+  absl::StatusOr<std::unique_ptr<Wall>> by_default = Wall::Create(Small());
+  ASSERT_TRUE(by_default.ok()) << by_default.status();
+  EXPECT_TRUE((*by_default)->fixed_door()) << "the reference layout is the default";
+  EXPECT_EQ((*by_default)->max_speed(), 8.0);
+  absl::StatusOr<std::unique_ptr<Wall>> random_door = Wall::Create(RandomDoor());
+  ASSERT_TRUE(random_door.ok());
+  EXPECT_FALSE((*random_door)->fixed_door());
+  EXPECT_EQ((*random_door)->max_speed(), 4.0);
   EXPECT_TRUE((*env)->fixed_door());
   EXPECT_EQ((*env)->max_speed(), 8.0);
   for (uint64_t seed = 0; seed < 20; ++seed) {
