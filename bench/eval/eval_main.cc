@@ -189,9 +189,11 @@ int Run(const RunFlags& f) {
     }
   }
 
+  // "wall (random-door)": the env and, when one was asked for, its layout.
+  const std::string env_label = f.variant.empty() ? f.env : absl::StrCat(f.env, " (", f.variant, ")");
   if (!f.quiet) {
-    std::printf("sparseplan-eval: %s%s, %zu cell(s) x %d episodes, clock %s, %d worker(s) x %d thread(s); CPU: %s\n",
-                f.env.c_str(), f.variant.empty() ? "" : absl::StrCat(" (", f.variant, ")").c_str(), cells.size(), f.episodes, f.clock.c_str(), workers, threads, CpuFlags().c_str());
+    std::printf("sparseplan-eval: %s, %zu cell(s) x %d episodes, clock %s, %d worker(s) x %d thread(s); CPU: %s\n",
+                env_label.c_str(), cells.size(), f.episodes, f.clock.c_str(), workers, threads, CpuFlags().c_str());
     std::printf("protocol: MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, "
                 "at most %d MPC steps; selector %s; seeds: reset MixSeed(%llu, 2e), goal MixSeed(%llu, 2e+1)\n",
                 f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector.c_str(),
@@ -318,10 +320,10 @@ int Run(const RunFlags& f) {
                          goal_spec.start_offset_max, " of its steps")
           : std::string("random states");
   const std::string settings = absl::StrFormat(
-      "env %s%s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
+      "env %s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
       "most %d MPC steps; selector %s; starts %s; goals %s; %d episodes per cell (reset seed MixSeed(%llu, 2e), "
       "goal seed MixSeed(%llu, 2e+1), e = %d..%d); %d worker(s) x %d thread(s); CPU flags: %s",
-      f.env, f.variant.empty() ? "" : absl::StrCat(" (", f.variant, ")"), f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector,
+      env_label, f.clock, f.horizon, f.samples, f.topk, f.iterations, max_mpc, f.selector,
       f.reset_starts ? "Reset's" : "the reference evaluation's (Reset's where it has none)", goal_text, f.episodes,
       static_cast<unsigned long long>(f.seed), static_cast<unsigned long long>(f.seed), f.first_episode,
       f.first_episode + f.episodes - 1, workers,

@@ -31,9 +31,10 @@ class StoppingRule {
 
 // The stop threshold from calibration pairs of training frames: `arrived_costs` are the objective's cost
 // between frames whose true states lie within the success radius of each other, `away_costs` between
-// frames farther apart (the calibration passes the near misses only: CalibrateStopRule). Returns the largest threshold whose false-stop rate on `away_costs` is at most
-// `max_false_stop` while it still accepts at least half of `arrived_costs`, or 0 (stopping disabled) when
-// no threshold separates them that well. Both spans are copied and sorted internally.
+// frames farther apart (the calibration passes the near misses only: CalibrateStopRule). Returns the
+// largest threshold whose false-stop rate on `away_costs` is at most `max_false_stop` while it still
+// accepts at least half of `arrived_costs`, or 0 (stopping disabled) when no threshold separates them
+// that well. Both spans are copied and sorted internally.
 double CalibrateStopThreshold(std::span<const double> arrived_costs, std::span<const double> away_costs,
                               double max_false_stop = 0.02);
 

@@ -18,6 +18,13 @@ EnvOptions Small() {
   return options;
 }
 
+// Puts the agent at (x, y) (door at `door`, at rest), applies `action` for `steps` steps, returns the state.
+std::vector<double> Push(Wall& env, double x, double y, double door, std::vector<double> action, int steps) {
+  EXPECT_TRUE(env.SetState(std::vector<double>{x, y, 0, 0, door}).ok());
+  for (int t = 0; t < steps; ++t) EXPECT_TRUE(env.Step(action).ok());
+  return env.State();
+}
+
 EnvOptions RandomDoor() {
   EnvOptions options = Small();
   options.variant = "random-door";
@@ -60,18 +67,11 @@ TEST(WallTest, TheWallBlocksAndTheDoorLetsThrough) {
   ASSERT_TRUE(env.ok());
   ASSERT_TRUE((*env)->Reset(0).ok());
   // Door at y = 1; start left of the wall at y = -1.5 (no door there) and push right.
-  ASSERT_TRUE((*env)->SetState(std::vector<double>{-1.0, -1.5, 0, 0, 1.0}).ok());
-  for (int t = 0; t < 30; ++t) ASSERT_TRUE((*env)->Step(std::vector<double>{1.0, 0.0}).ok());
-  EXPECT_LT((*env)->State()[0], 0.0);
+  EXPECT_LT(Push(**env, -1.0, -1.5, 1.0, {1.0, 0.0}, 30)[0], 0.0);
   // In front of the door it passes.
-  ASSERT_TRUE((*env)->SetState(std::vector<double>{-1.0, 1.0, 0, 0, 1.0}).ok());
-  for (int t = 0; t < 30; ++t) ASSERT_TRUE((*env)->Step(std::vector<double>{1.0, 0.0}).ok());
-  EXPECT_GT((*env)->State()[0], 1.0);
+  EXPECT_GT(Push(**env, -1.0, 1.0, 1.0, {1.0, 0.0}, 30)[0], 1.0);
   // One step at full speed moves about 0.2 (2 px of 65).
-  ASSERT_TRUE((*env)->SetState(std::vector<double>{-2.0, 0.0, 0, 0, 1.0}).ok());
-  ASSERT_TRUE((*env)->Step(std::vector<double>{0.0, 1.0}).ok());
-  ASSERT_TRUE((*env)->Step(std::vector<double>{0.0, 1.0}).ok());
-  const double moved = (*env)->State()[1];
+  const double moved = Push(**env, -2.0, 0.0, 1.0, {0.0, 1.0}, 2)[1];
   EXPECT_GT(moved, 0.25);
   EXPECT_LT(moved, 0.45);
 }
@@ -98,19 +98,12 @@ TEST(WallTest, TheReferenceLayoutHasTheDoorInTheMiddleAndTwiceTheReach) {
     EXPECT_LT((*env)->State()[0] * goal[0], 0) << "goal in the agent's room";
   }
   // Two steps at full speed move about 0.8 (4 px of 65 per step): the actuators' range follows the layout.
-  ASSERT_TRUE((*env)->SetState(std::vector<double>{-2.0, 0.0, 0, 0, 0.0}).ok());
-  ASSERT_TRUE((*env)->Step(std::vector<double>{0.0, 1.0}).ok());
-  ASSERT_TRUE((*env)->Step(std::vector<double>{0.0, 1.0}).ok());
-  const double moved = (*env)->State()[1];
+  const double moved = Push(**env, -2.0, 0.0, 0.0, {0.0, 1.0}, 2)[1];
   EXPECT_GT(moved, 0.6);
   EXPECT_LT(moved, 0.85);
   // The middle door lets a straight push through; above it the wall blocks.
-  ASSERT_TRUE((*env)->SetState(std::vector<double>{-1.0, 0.0, 0, 0, 0.0}).ok());
-  for (int t = 0; t < 10; ++t) ASSERT_TRUE((*env)->Step(std::vector<double>{1.0, 0.0}).ok());
-  EXPECT_GT((*env)->State()[0], 1.0);
-  ASSERT_TRUE((*env)->SetState(std::vector<double>{-1.0, 1.2, 0, 0, 0.0}).ok());
-  for (int t = 0; t < 10; ++t) ASSERT_TRUE((*env)->Step(std::vector<double>{1.0, 0.0}).ok());
-  EXPECT_LT((*env)->State()[0], 0.0);
+  EXPECT_GT(Push(**env, -1.0, 0.0, 0.0, {1.0, 0.0}, 10)[0], 1.0);
+  EXPECT_LT(Push(**env, -1.0, 1.2, 0.0, {1.0, 0.0}, 10)[0], 0.0);
 }
 
 TEST(WallTest, UnknownVariantIsRejected) {
