@@ -121,7 +121,7 @@ absl::StatusOr<std::unique_ptr<GoalController>> MakeGoalController(const std::st
     return std::unique_ptr<GoalController>(new PointMazeController(layout, goal_state));
   }
   if (env_name == "wall") return std::unique_ptr<GoalController>(new WallController(goal_state));
-  absl::StatusOr<std::unique_ptr<sim::Expert>> expert = sim::MakeExpert(env_name, 0.0);
+  absl::StatusOr<std::unique_ptr<sim::Expert>> expert = sim::MakeExpert(env_name, {.action_noise = 0.0});
   if (!expert.ok()) return expert.status();
   (*expert)->Begin(env, goal_seed);
   return std::unique_ptr<GoalController>(new PusherController(std::move(*expert)));

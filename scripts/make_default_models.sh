@@ -10,14 +10,16 @@
 #        sizes its model was made with).
 #        MODES="grouped full cls" picks the predictors to train (the grouped model is the default bundle).
 #        VARIANT=layout (wall: reference) and POLICY=kind (random, walk, expert) pass to the datagen; the
-#        work folder is then <env>-<variant>. MODELS_OUT=folder receives the models (default models).
+#        work folder is then <env>-<variant>. EXPERT_NOISE and EXPERT_MAX_STEP set the scripted expert's
+#        action noise and largest step (pusht; datagen --noise, --expert-max-step); the work folder then
+#        ends in -noise<N>-step<S>. MODELS_OUT=folder receives the models (default models).
 #        CONTINUE_STEPS (default 15000): the grouped predictor then trains this many more steps from its
 #        first run's bundle (fresh AdamW, lr 5e-4 warmup + cosine); 0 ships the first run.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
 # about 3 min per 1000 steps (30 min at the default 10000, 45 min more for the continued grouped run), the
 # CLS predictor 2 min: ~2 h 10 min per env.
 set -euo pipefail
-case "${1:-}" in -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+case "${1:-}" in -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
 
 envs=("$@")
@@ -35,6 +37,11 @@ models_out="${MODELS_OUT:-models}"
 datagen_layout=()
 [ -z "$variant" ] || datagen_layout+=(--variant "$variant")
 [ -z "$policy" ] || datagen_layout+=(--policy "$policy")
+expert_noise="${EXPERT_NOISE:-}"
+expert_max_step="${EXPERT_MAX_STEP:-}"
+expert_suffix=""
+[ -z "$expert_noise" ] || { datagen_layout+=(--noise "$expert_noise"); expert_suffix+="-noise$expert_noise"; }
+[ -z "$expert_max_step" ] || { datagen_layout+=(--expert-max-step "$expert_max_step"); expert_suffix+="-step$expert_max_step"; }
 # Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
 # predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
 encoder_arch=(--image-size 64 --patch 8 --width 32 --depth 4 --heads 4 --mlp 128)
@@ -62,9 +69,9 @@ for env in "${envs[@]}"; do
     pusht) seed=3; alpha=1.0 ;;
     *) echo "make_default_models: unknown env '$env' (pointmaze, wall or pusht)" >&2; exit 2 ;;
   esac
-  w="$work/$env${variant:+-$variant}"
+  w="$work/$env${variant:+-$variant}$expert_suffix"
   mkdir -p "$w"
-  echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed${variant:+, layout $variant}${policy:+, policy $policy})"
+  echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed${variant:+, layout $variant}${policy:+, policy $policy}${expert_suffix:+, expert$expert_suffix})"
   timed datagen "$bin/sim/sparseplan-datagen" --env "$env" --out "$w/data" --episodes "$episodes" --steps 100 \
     --size 64 --seed "$seed" "${datagen_layout[@]}" --quiet
   echo "== $env: encoder (MAE, $steps_encoder steps)"

@@ -7,7 +7,7 @@ import json
 import os
 import re
 
-def limits(env, episodes, variant="", policy=""):
+def limits(env, episodes, variant="", policy="", noise=0.3, max_step=1.0):
     if env == "wall" and variant in ("", "reference"):
         kind = {"walk": "heading-walk", "random": "random-action"}.get(policy, policy)
         return [
@@ -31,7 +31,8 @@ def limits(env, episodes, variant="", policy=""):
             "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
         ],
         "pusht": [
-            f"Trained on noisy scripted-expert trajectories ({episodes} episodes x 100 steps, action noise 0.3), "
+            f"Trained on noisy scripted-expert trajectories ({episodes} episodes x 100 steps, action noise {noise:g}, "
+            f"largest step {max_step:g}: segment goals from an expert with other settings are out of distribution), "
             "a tenth of the reference's 20000; pushes the expert never makes (other contact faces, large "
             "rotations) are out of distribution.",
             "64 px frames and 8 px patches: the T block spans a few patches and its angle, which success "
@@ -124,6 +125,10 @@ def main():
         extra["variant"] = ""
     layout = "".join(f" --{k} {v}" for k, v in extra.items() if v)
     script_env = "".join(f"{k.upper()}={v} " for k, v in extra.items() if v)
+    if dataset.get("policy") == "expert":  # the expert's settings, always spelled out
+        noise, max_step = dataset["action_noise"], dataset.get("expert_max_step", 1.0)
+        layout += f" --noise {noise:g} --expert-max-step {max_step:g}"
+        script_env += f"EXPERT_NOISE={noise:g} EXPERT_MAX_STEP={max_step:g} "
     enc, pred = model["encoder"], model["predictor"]
     trained = [m for m in ("grouped", "full", "cls") if m in validation]
     # The script's settings that differ from its defaults, so the card's command remakes these models.
@@ -261,7 +266,8 @@ no other work on the machine).""" if cem_full and cem_half else
        "Time per MPC step at each drop ratio: docs/RESULTS.md (measured by `sparseplan-eval` in the closed loop).") + f"""
 
 ## Known limits
-""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""), dataset.get("policy", ""))) + """
+""" + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""), dataset.get("policy", ""),
+                                           dataset.get("action_noise", 0.3), dataset.get("expert_max_step", 1.0))) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).

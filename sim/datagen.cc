@@ -25,7 +25,8 @@ constexpr int64_t kTargetShardBytes = 256ll << 20;
 // Settings that must match for a resumed run to continue a dataset.
 bool SameSettings(const DatasetInfo& a, const DatasetInfo& b) {
   return a.env == b.env && a.variant == b.variant && a.policy == b.policy &&
-         a.action_noise == b.action_noise && a.image_size == b.image_size &&
+         a.action_noise == b.action_noise && a.expert_max_step == b.expert_max_step &&
+         a.image_size == b.image_size &&
          a.num_episodes == b.num_episodes && a.episode_length == b.episode_length &&
          a.episodes_per_shard == b.episodes_per_shard && a.frameskip == b.frameskip && a.seed == b.seed;
 }
@@ -98,7 +99,7 @@ absl::StatusOr<DatagenResult> RunDatagen(const DatagenOptions& options) {
   absl::StatusOr<std::unique_ptr<Env>> probe = MakeEnv(options.env, env_options);
   if (!probe.ok()) return probe.status();
   if (absl::StatusOr<std::unique_ptr<Policy>> p =
-          MakeDatasetPolicy(options.env, options.policy, options.action_noise);
+          MakeDatasetPolicy(options.env, options.policy, options.expert);
       !p.ok()) {
     return p.status();
   }
@@ -107,7 +108,8 @@ absl::StatusOr<DatagenResult> RunDatagen(const DatagenOptions& options) {
   info.env = options.env;
   info.variant = options.variant;
   info.policy = options.policy.empty() ? DefaultPolicyKind(options.env) : options.policy;
-  info.action_noise = info.policy == "expert" ? options.action_noise : 0.0;
+  info.action_noise = info.policy == "expert" ? options.expert.action_noise : 0.0;
+  info.expert_max_step = info.policy == "expert" ? options.expert.max_step : 0.0;
   info.image_size = options.image_size;
   info.action_dim = (*probe)->action_dim();
   info.state_dim = (*probe)->state_dim();
@@ -170,7 +172,7 @@ absl::StatusOr<DatagenResult> RunDatagen(const DatagenOptions& options) {
   auto worker = [&] {
     absl::StatusOr<std::unique_ptr<Env>> env = MakeEnv(options.env, env_options);
     absl::StatusOr<std::unique_ptr<Policy>> policy =
-        MakeDatasetPolicy(options.env, options.policy, options.action_noise);
+        MakeDatasetPolicy(options.env, options.policy, options.expert);
     if (!env.ok() || !policy.ok()) {
       std::lock_guard<std::mutex> lock(mu);
       if (first_error.ok()) first_error = env.ok() ? policy.status() : env.status();

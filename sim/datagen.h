@@ -12,6 +12,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "sim/policy.h"
 
 namespace sparseplan::sim {
 
@@ -27,7 +28,7 @@ struct DatagenOptions {
   uint64_t seed = 0;
   int threads = 0;              // 0: one per hardware thread
   std::string policy = "";      // "random", "expert" or "" (the env's reference policy)
-  double action_noise = 0.3;    // expert action noise std (action units)
+  ExpertOptions expert;         // policy "expert": its noise and speed (sim/policy.h)
   std::string assets_dir = "";  // EnvOptions::assets_dir
   // Called after each finished episode with (episodes done, total), from worker threads but never
   // concurrently. Optional.

@@ -86,7 +86,11 @@ int main(int argc, char** argv) {
   app.add_option("--threads", options.threads, "Worker threads (0: all cores)")->capture_default_str();
   app.add_option("--policy", options.policy,
                  "random, walk (heading walk) or expert (default: random for pointmaze, walk for wall, expert for pusht and blockpush)");
-  app.add_option("--noise", options.action_noise, "Expert action noise std")->capture_default_str();
+  app.add_option("--noise", options.expert.action_noise, "Expert action noise std (action units)")
+      ->capture_default_str();
+  app.add_option("--expert-max-step", options.expert.max_step,
+                 "Expert's largest pusher target offset per step (table units, 1 = 100 px)")
+      ->capture_default_str();
   app.add_option("--assets", options.assets_dir,
                  "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS or the source tree)");
   app.add_flag("--verify", verify, "Only re-read and check every shard of --out");

@@ -26,6 +26,7 @@ std::string DatasetInfoToJson(const DatasetInfo& info) {
             {"variant", info.variant},
             {"policy", info.policy},
             {"action_noise", info.action_noise},
+            {"expert_max_step", info.expert_max_step},
             {"image_size", info.image_size},
             {"action_dim", info.action_dim},
             {"state_dim", info.state_dim},
@@ -59,6 +60,9 @@ absl::StatusOr<DatasetInfo> DatasetInfoFromJson(const std::string& text, const s
     info.variant = j.at("variant").get<std::string>();
     info.policy = j.at("policy").get<std::string>();
     info.action_noise = j.at("action_noise").get<double>();
+    // Datasets written before the field existed: the expert's only speed then (1.0), none for others.
+    info.expert_max_step = j.contains("expert_max_step") ? j.at("expert_max_step").get<double>()
+                                                         : (info.policy == "expert" ? 1.0 : 0.0);
     info.image_size = j.at("image_size").get<int>();
     info.action_dim = j.at("action_dim").get<int>();
     info.state_dim = j.at("state_dim").get<int>();

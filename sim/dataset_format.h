@@ -41,7 +41,8 @@ struct DatasetInfo {
   std::string env;          // registry name
   std::string variant;      // EnvOptions::variant
   std::string policy;       // "random" or "expert"
-  double action_noise = 0;  // std of the Gaussian noise added to expert actions
+  double action_noise = 0;     // std of the Gaussian noise added to expert actions
+  double expert_max_step = 0;  // the expert's largest target offset per step (0: not an expert)
   int image_size = 0;       // H = W
   int action_dim = 0;       // A
   int state_dim = 0;        // S

@@ -23,7 +23,8 @@ PlanarObject Cube(double x, double y, double angle) {
 // PushT: push the T to its goal pose, then park the pusher at its goal position.
 class PushTExpert : public Expert {
  public:
-  explicit PushTExpert(double noise) : Expert(noise, PlanarPushPlanner::Options{.rotation_weight = 0.5}) {}
+  explicit PushTExpert(const ExpertOptions& options)
+      : Expert(options, PlanarPushPlanner::Options{.rotation_weight = 0.5}) {}
 
  private:
   void ResetController() override { parking_ = false; }
@@ -53,8 +54,8 @@ class PushTExpert : public Expert {
 // was knocked out), the other block being an obstacle.
 class BlockPushExpert : public Expert {
  public:
-  explicit BlockPushExpert(double noise)
-      : Expert(noise, PlanarPushPlanner::Options{.rotation_weight = 0.0}) {}
+  explicit BlockPushExpert(const ExpertOptions& options)
+      : Expert(options, PlanarPushPlanner::Options{.rotation_weight = 0.0}) {}
 
  private:
   void ResetController() override { current_ = -1; }
@@ -87,6 +88,9 @@ class BlockPushExpert : public Expert {
 
 }  // namespace
 
+Expert::Expert(const ExpertOptions& options, const PlanarPushPlanner::Options& planner)
+    : options_(options), planner_(planner) {}
+
 void Expert::Begin(const Env& env, uint64_t seed) {
   goal_ = env.SampleGoalState(MixSeed(seed, 0));
   rng_ = SimRandom(MixSeed(seed, 1));
@@ -98,14 +102,26 @@ std::vector<double> Expert::Act(const Env& env) {
   const std::vector<double> s = env.State();
   double tx, ty;
   Target(s, &tx, &ty);
-  std::vector<double> action = {(tx - s[0]) / PusherEnv::kActionScale, (ty - s[1]) / PusherEnv::kActionScale};
-  for (double& a : action) a = std::clamp(a + (noise_ > 0 ? noise_ * rng_.Normal() : 0.0), -1.0, 1.0);
+  double dx = tx - s[0], dy = ty - s[1];
+  if (const double norm = std::hypot(dx, dy); norm > options_.max_step) {
+    dx *= options_.max_step / norm;
+    dy *= options_.max_step / norm;
+  }
+  std::vector<double> action = {dx / PusherEnv::kActionScale, dy / PusherEnv::kActionScale};
+  const double noise = options_.action_noise;
+  for (double& a : action) a = std::clamp(a + (noise > 0 ? noise * rng_.Normal() : 0.0), -1.0, 1.0);
   return action;
 }
 
-absl::StatusOr<std::unique_ptr<Expert>> MakeExpert(const std::string& env_name, double action_noise) {
-  if (env_name == "pusht") return std::unique_ptr<Expert>(new PushTExpert(action_noise));
-  if (env_name == "blockpush") return std::unique_ptr<Expert>(new BlockPushExpert(action_noise));
+absl::StatusOr<std::unique_ptr<Expert>> MakeExpert(const std::string& env_name, const ExpertOptions& options) {
+  if (!(options.action_noise >= 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("expert action_noise: ", options.action_noise, ", must be >= 0"));
+  }
+  if (!(options.max_step > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("expert max_step: ", options.max_step, ", must be > 0"));
+  }
+  if (env_name == "pusht") return std::unique_ptr<Expert>(new PushTExpert(options));
+  if (env_name == "blockpush") return std::unique_ptr<Expert>(new BlockPushExpert(options));
   return absl::InvalidArgumentError(absl::StrCat("env '", env_name, "' has no scripted expert"));
 }
 

@@ -18,14 +18,13 @@ class Expert : public Policy {
  public:
   // Samples the episode's goal (env.SampleGoalState) and resets the controller.
   void Begin(const Env& env, uint64_t seed) override;
-  // The controller's action plus noise, clipped to the bounds.
+  // The controller's target offset, shortened to options.max_step, plus noise, clipped to the bounds.
   std::vector<double> Act(const Env& env) override;
   // The goal of the current episode (a state vector).
   const std::vector<double>& goal() const { return goal_; }
 
  protected:
-  Expert(double action_noise, const PlanarPushPlanner::Options& options)
-      : noise_(action_noise), planner_(options) {}
+  Expert(const ExpertOptions& options, const PlanarPushPlanner::Options& planner);
   // The pusher target for the current state.
   virtual void Target(const std::vector<double>& state, double* tx, double* ty) = 0;
   virtual void ResetController() {}
@@ -33,15 +32,15 @@ class Expert : public Policy {
   PlanarPushPlanner& planner() { return planner_; }
 
  private:
-  double noise_;
+  ExpertOptions options_;
   PlanarPushPlanner planner_;
   SimRandom rng_{0};
   std::vector<double> goal_;
 };
 
-// The expert for `env_name` ("pusht", "blockpush"); `action_noise` is the std of noise added to each
-// action component. InvalidArgument for envs without an expert.
-absl::StatusOr<std::unique_ptr<Expert>> MakeExpert(const std::string& env_name, double action_noise);
+// The expert for `env_name` ("pusht", "blockpush") acting with `options`. InvalidArgument for envs without
+// an expert and for options out of range (noise < 0, max_step <= 0), naming the field.
+absl::StatusOr<std::unique_ptr<Expert>> MakeExpert(const std::string& env_name, const ExpertOptions& options);
 
 }  // namespace sparseplan::sim
 

@@ -64,14 +64,15 @@ std::string DefaultPolicyKind(const std::string& env_name) {
 }
 
 absl::StatusOr<std::unique_ptr<Policy>> MakeDatasetPolicy(const std::string& env_name,
-                                                          const std::string& kind, double action_noise) {
+                                                          const std::string& kind,
+                                                          const ExpertOptions& expert) {
   const std::string k = kind.empty() ? DefaultPolicyKind(env_name) : kind;
   if (k == "random") return std::unique_ptr<Policy>(std::make_unique<RandomPolicy>());
   if (k == "walk") return std::unique_ptr<Policy>(std::make_unique<HeadingWalkPolicy>());
   if (k == "expert") {
-    absl::StatusOr<std::unique_ptr<Expert>> expert = MakeExpert(env_name, action_noise);
-    if (!expert.ok()) return expert.status();
-    return std::unique_ptr<Policy>(*std::move(expert));
+    absl::StatusOr<std::unique_ptr<Expert>> made = MakeExpert(env_name, expert);
+    if (!made.ok()) return made.status();
+    return std::unique_ptr<Policy>(*std::move(made));
   }
   return absl::InvalidArgumentError(absl::StrCat("policy '", kind, "' (expected random, walk or expert)"));
 }

@@ -65,12 +65,19 @@ class HeadingWalkPolicy : public Policy {
 // rejection sampler), in (-pi, pi]; kappa 0 is uniform.
 double SampleVonMises(SimRandom& rng, double kappa);
 
+// The knobs of a scripted expert's data (sim/experts.h): how noisy and how fast it acts.
+struct ExpertOptions {
+  double action_noise = 0.3;  // std of the Gaussian noise added to each action component (action units)
+  double max_step = 1.0;      // largest pusher target offset per step (table units, 1 = 100 px)
+};
+
 // The reference's data policy for `env_name`: kind "random", "walk" (HeadingWalkPolicy with its
-// defaults), "expert" (a noisy scripted expert, noise = action_noise std in action units), or "" for the
+// defaults), "expert" (a scripted expert acting with `expert`: sim/experts.h), or "" for the
 // env's default (random for pointmaze, walk for wall, expert for pusht and blockpush). InvalidArgument when
 // the env has no expert.
 absl::StatusOr<std::unique_ptr<Policy>> MakeDatasetPolicy(const std::string& env_name,
-                                                          const std::string& kind, double action_noise);
+                                                          const std::string& kind,
+                                                          const ExpertOptions& expert = {});
 
 // The kind MakeDatasetPolicy uses for "" ("random", "walk" or "expert").
 std::string DefaultPolicyKind(const std::string& env_name);

@@ -38,6 +38,7 @@
 #include "nlohmann/json.hpp"
 #include "sim/datagen.h"
 #include "sim/env_registry.h"
+#include "sim/policy.h"
 #include "sim/random.h"
 
 namespace sparseplan::eval {
@@ -63,6 +64,7 @@ struct RunFlags {
   bool reset_starts = false;
   bool no_queued_actions = false;
   int goal_segment_steps = 25;
+  sim::ExpertOptions goal_expert;  // the segments' expert: as in the datasets
   float alpha = -1.0f;
   double stop_cost = -1;  // < 0: MODEL/stop.json when present; 0: no stopping
   int workers = 0, threads = 0;
@@ -134,6 +136,7 @@ int Run(const RunFlags& f) {
   const int max_mpc = f.max_mpc_steps > 0 ? f.max_mpc_steps : DefaultMaxMpcSteps(f.env);
   GoalSpec goal_spec;
   goal_spec.segment_steps = f.goal_segment_steps;
+  goal_spec.policy = f.goal_expert;
   // The reference evaluation's segments begin at a random offset into a dataset trajectory (the datasets'
   // trajectories are sim::DatagenOptions::steps long); with --reset-starts they begin at the reset.
   if (!f.reset_starts) {
@@ -317,7 +320,11 @@ int Run(const RunFlags& f) {
   const std::string goal_text =
       goal_spec.source == GoalSource::kSegment
           ? absl::StrCat("from ", goal_spec.segment_steps, "-step segments of the dataset policy, begun after 0..",
-                         goal_spec.start_offset_max, " of its steps")
+                         goal_spec.start_offset_max, " of its steps",
+                         sim::DefaultPolicyKind(f.env) == "expert"
+                             ? absl::StrCat(" (expert noise ", goal_spec.policy.action_noise, ", largest step ",
+                                            goal_spec.policy.max_step, ")")
+                             : "")
           : std::string("random states");
   const std::string settings = absl::StrFormat(
       "env %s; clock %s; MPC-CEM horizon %d, %d samples, top %d, %d iterations, all planned steps executed, at "
@@ -340,6 +347,8 @@ int Run(const RunFlags& f) {
                   {"goal_segment_steps", goal_spec.source == GoalSource::kSegment ? goal_spec.segment_steps : 0},
                   {"segment_start_offset_max",
                    goal_spec.source == GoalSource::kSegment ? goal_spec.start_offset_max : 0},
+                  {"segment_expert_noise", goal_spec.policy.action_noise},
+                  {"segment_expert_max_step", goal_spec.policy.max_step},
                   {"selector", f.selector},
                   {"episodes", f.episodes}, {"first_episode", f.first_episode}, {"seed", f.seed},
                   {"alpha", f.alpha}, {"workers", workers}, {"threads", threads}, {"cpu_flags", CpuFlags()},
@@ -410,6 +419,15 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   run->add_option("--goal-segment-steps", r.goal_segment_steps, "env steps of a segment goal")
       ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  run->add_option("--goal-expert-noise", r.goal_expert.action_noise,
+                  "segment goals: the expert's action noise std (as its datasets: sparseplan-datagen --noise)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  run->add_option("--goal-expert-max-step", r.goal_expert.max_step,
+                  "segment goals: the expert's largest target offset per step (sparseplan-datagen "
+                  "--expert-max-step)")
+      ->check(CLI::Range(1e-6, 100.0))
       ->capture_default_str();
   run->add_option("--max-mpc-steps", r.max_mpc_steps, "planning calls per episode (0: 15, or 10 for wall/blockpush)")
       ->capture_default_str();

@@ -30,7 +30,7 @@ absl::StatusOr<std::vector<double>> MakeGoalState(sim::Env& env, const GoalSpec&
   if (spec.segment_steps < 1) {
     return absl::InvalidArgumentError(absl::StrCat("goal segment_steps: ", spec.segment_steps, ", must be >= 1"));
   }
-  absl::StatusOr<std::unique_ptr<sim::Policy>> policy = sim::MakeDatasetPolicy(env.name(), "", spec.policy_noise);
+  absl::StatusOr<std::unique_ptr<sim::Policy>> policy = sim::MakeDatasetPolicy(env.name(), "", spec.policy);
   if (!policy.ok()) return policy.status();
   if (spec.start_offset_max < 0) {
     return absl::InvalidArgumentError(

@@ -12,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "sim/env.h"
+#include "sim/policy.h"
 
 namespace sparseplan::eval {
 
@@ -20,7 +21,7 @@ enum class GoalSource { kRandomState, kSegment };
 struct GoalSpec {
   GoalSource source = GoalSource::kRandomState;
   int segment_steps = 25;     // kSegment: env steps of the dataset policy (5 planned steps x frameskip 5)
-  double policy_noise = 0.3;  // kSegment: the expert's action noise, as in the datasets (sim/datagen.h)
+  sim::ExpertOptions policy;  // kSegment: the expert's noise and speed, as in the datasets (sim/datagen.h)
   // kSegment: the segment begins after a uniform 0..start_offset_max steps of the same policy run, as the
   // reference evaluation's segments begin at a random offset into a dataset trajectory (0: at the reset).
   int start_offset_max = 0;

@@ -47,7 +47,7 @@ TEST(GoalSourceTest, SegmentIsWhereTheDatasetPolicyTakesTheStart) {
   EXPECT_GT(env->DistanceToGoal(*goal), 0.0) << "the expert moved in 25 steps";
   // The same policy and seed from the same start, stepped here, end at the same state.
   auto replay = ResetEnv("pusht", 4);
-  auto policy = sim::MakeDatasetPolicy("pusht", "", spec.policy_noise);
+  auto policy = sim::MakeDatasetPolicy("pusht", "", spec.policy);
   ASSERT_TRUE(policy.ok()) << policy.status();
   (*policy)->Begin(*replay, 77);
   for (int i = 0; i < 25; ++i) ASSERT_TRUE(replay->Step((*policy)->Act(*replay)).ok());
@@ -69,7 +69,7 @@ TEST(GoalSourceTest, SegmentsBeginAtARandomOffsetIntoTheDatasetPolicysRun) {
     ASSERT_TRUE(goal.ok()) << goal.status();
     // The same run, stepped here: the start is one of its first 76 states, the goal 25 steps after it.
     auto replay = ResetEnv("pusht", 9);
-    auto policy = sim::MakeDatasetPolicy("pusht", "", spec.policy_noise);
+    auto policy = sim::MakeDatasetPolicy("pusht", "", spec.policy);
     ASSERT_TRUE(policy.ok()) << policy.status();
     (*policy)->Begin(*replay, seed);
     std::vector<std::vector<double>> run{replay->State()};
@@ -110,6 +110,16 @@ TEST(GoalSourceTest, NamesAndDefaults) {
   auto refused = MakeGoalState(*env, zero, 1);
   ASSERT_FALSE(refused.ok());
   EXPECT_THAT(std::string(refused.status().message()), HasSubstr("segment_steps: 0"));
+}
+
+TEST(GoalSourceTest, SegmentExpertOptionsOutOfRangeAreRefused) {
+  GoalSpec spec;
+  spec.source = GoalSource::kSegment;
+  spec.policy.max_step = 0;
+  auto env = ResetEnv("pusht", 4);
+  absl::StatusOr<std::vector<double>> goal = MakeGoalState(*env, spec, 1);
+  EXPECT_EQ(goal.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(goal.status().message().find("max_step"), std::string::npos) << goal.status();
 }
 
 }  // namespace

@@ -7,7 +7,9 @@
 #include <set>
 #include <string>
 
+#include "nlohmann/json.hpp"
 #include "sim/datagen.h"
+#include "sim/dataset_format.h"
 #include "sim/dataset_reader.h"
 #include "sim/env_registry.h"
 #include "sim/random.h"
@@ -213,6 +215,33 @@ TEST(DatasetTest, ShuffledOrderIsADeterministicPermutation) {
   // Raw action 1 is frame 0's second action in w0 and frame 0's first action in w1.
   EXPECT_EQ(w0.actions[2], w1.actions[0]);
   EXPECT_EQ(w0.actions[3], w1.actions[1]);
+}
+
+// The expert's speed travels with its dataset; dataset.json files written before the field existed read as
+// the only expert speed there was then (1.0), and as none for other policies.
+TEST(DatasetTest, ExpertMaxStepRoundTripsAndDefaultsForOlderFiles) {
+  DatasetInfo info;
+  info.env = "pusht";
+  info.policy = "expert";
+  info.action_noise = 0.1;
+  info.expert_max_step = 0.3;
+  info.image_size = 64;
+  info.action_dim = 2;
+  info.state_dim = 7;
+  info.proprio_dim = 4;
+  info.episodes_per_shard = 1;
+  absl::StatusOr<DatasetInfo> back = DatasetInfoFromJson(DatasetInfoToJson(info), "dataset.json");
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->expert_max_step, 0.3);
+  EXPECT_EQ(back->action_noise, 0.1);
+  for (const char* policy : {"expert", "random"}) {
+    info.policy = policy;
+    nlohmann::json old = nlohmann::json::parse(DatasetInfoToJson(info));
+    old.erase("expert_max_step");
+    absl::StatusOr<DatasetInfo> read = DatasetInfoFromJson(old.dump(), "dataset.json");
+    ASSERT_TRUE(read.ok()) << read.status();
+    EXPECT_EQ(read->expert_max_step, std::string(policy) == "expert" ? 1.0 : 0.0) << policy;
+  }
 }
 
 }  // namespace

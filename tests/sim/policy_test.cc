@@ -85,10 +85,10 @@ TEST(HeadingWalkTest, IsDeterministicPerSeedAndTheDatasetKind) {
     differs = differs || x != z;
   }
   EXPECT_TRUE(differs);
-  absl::StatusOr<std::unique_ptr<Policy>> walk = MakeDatasetPolicy("wall", "walk", 0.0);
+  absl::StatusOr<std::unique_ptr<Policy>> walk = MakeDatasetPolicy("wall", "walk");
   ASSERT_TRUE(walk.ok()) << walk.status();
   EXPECT_NE(dynamic_cast<HeadingWalkPolicy*>(walk->get()), nullptr);
-  EXPECT_EQ(MakeDatasetPolicy("wall", "spiral", 0.0).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(MakeDatasetPolicy("wall", "spiral").status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace
