@@ -18,6 +18,10 @@ namespace sparseplan::eval {
 using nlohmann::json;
 
 absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
+  if (f.pairs < 2 || f.max_pairs < f.pairs || f.min_near < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("--pairs ", f.pairs, ", --max-pairs ", f.max_pairs, ", --min-near ",
+                                                   f.min_near, ": need 2 <= pairs <= max_pairs and min_near >= 0"));
+  }
   if (f.settle_steps < 0) {
     return absl::InvalidArgumentError(absl::StrCat("--settle-steps: ", f.settle_steps, " must be >= 0"));
   }
@@ -51,7 +55,17 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   double farthest_arrived = 0;
   sim::Window a, b;
   const int F = (*reader)->num_frames();
-  for (int i = 0; i < f.pairs; ++i) {
+  // Near misses among the pairs so far (their radius follows the farthest arrived pair).
+  auto near_count = [&] {
+    int64_t count = 0;
+    for (double d : away_distance) count += d <= f.near_factor * farthest_arrived ? 1 : 0;
+    return count;
+  };
+  int drawn = 0;
+  for (int i = 0; i < f.max_pairs; ++i) {
+    // Rounds of f.pairs until the near misses are enough for the false-stop quantile.
+    if (i > 0 && i % f.pairs == 0 && near_count() >= f.min_near) break;
+    drawn = i + 1;
     (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &a);
     const bool same = i % 2 == 0;
     if (!same) (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &b);
@@ -103,18 +117,18 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     }
     return q;
   };
-  json out = {{"threshold", threshold}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
+  json out = {{"threshold", threshold}, {"pairs", drawn}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
               {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
               {"near_pairs", near.size()}, {"near_distance", near_distance}, {"near_factor", f.near_factor},
               {"near_cost_quantiles", quantiles(near)},
-              {"max_false_stop", f.max_false_stop}, {"settle_steps", f.settle_steps}, {"data", f.data},
+              {"min_near", f.min_near}, {"max_false_stop", f.max_false_stop}, {"settle_steps", f.settle_steps}, {"data", f.data},
               {"pairs_seed", f.seed},
               {"rule", "stop once the cost between the newest observed frame and the goal is below threshold; calibrated on "
                        "training frame pairs "
                        "(cost between an encoded frame and a goal made of another frame's image with its state at rest, split by "
                        "the env's success test on their recorded states, still met after settle_steps idle steps); at most "
                        "max_false_stop of the near misses (not arrived, within near_factor x the farthest arrived pair's "
-                       "distance) below it"}};
+                       "distance) below it; pairs drawn in rounds of the pairs option until min_near near misses (or max_pairs)"}};
   return out;
 }
 

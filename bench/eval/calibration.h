@@ -15,7 +15,9 @@ struct CalibrationOptions {
   std::string env = "pointmaze";
   std::string model;  // bundle folder
   std::string data;   // training dataset folder (sparseplan-datagen)
-  int pairs = 2000;
+  int pairs = 2000;       // pairs per round: rounds are drawn until min_near near misses or max_pairs
+  int min_near = 100;     // near misses the false-stop quantile needs (0: one round)
+  int max_pairs = 50000;  // the most pairs drawn
   uint64_t seed = 7;
   float alpha = -1.0f;  // proprio weight; < 0: the model's
   // Allowed fraction of near-miss pairs (not arrived, but within near_factor x the farthest arrived pair's
@@ -30,7 +32,8 @@ struct CalibrationOptions {
   int settle_steps = 125;
 };
 
-// Scores pairs of training frames with the model's objective: half 15 env steps apart in one episode
+// Scores pairs of training frames with the model's objective (rounds of options.pairs, until
+// options.min_near near misses or options.max_pairs): half 15 env steps apart in one episode
 // (often within the success radius), half from two random windows (mostly far apart), split by the env's
 // own success test on their recorded states (after settle_steps idle steps); then CalibrateStopThreshold
 // over the arrived pairs and the near misses (all pairs not arrived when there are none). Returns

@@ -446,7 +446,11 @@ int main(int argc, char** argv) {
   cal->add_option("--env", c.env, "env of the dataset")->capture_default_str();
   cal->add_option("--model", c.model, "model bundle folder")->required();
   cal->add_option("--data", c.data, "training dataset folder (sparseplan-datagen)")->required();
-  cal->add_option("--pairs", c.pairs, "frame pairs to score")->capture_default_str();
+  cal->add_option("--pairs", c.pairs, "frame pairs to score per round")->capture_default_str();
+  cal->add_option("--min-near", c.min_near,
+                  "more rounds of --pairs until this many near misses are among them (0: one round)")
+      ->capture_default_str();
+  cal->add_option("--max-pairs", c.max_pairs, "the most frame pairs drawn in all rounds")->capture_default_str();
   cal->add_option("--alpha", c.alpha, "proprio weight (< 0: the model's)")->capture_default_str();
   cal->add_option("--settle-steps", c.settle_steps,
                   "an arrived pair's state must still meet the goal after this many idle env steps")

@@ -34,6 +34,7 @@ TEST(CalibrateStopRuleTest, SettlingOnlyRemovesPairsThatCoastAway) {
   o.model = std::string(SPARSEPLAN_SOURCE_DIR) + "/models/pointmaze";
   o.data = d.out_dir;
   o.pairs = 400;
+  o.min_near = 0;  // one round
   o.settle_steps = 0;
   auto now = CalibrateStopRule(o);
   ASSERT_TRUE(now.ok()) << now.status();
@@ -62,6 +63,24 @@ TEST(CalibrateStopRuleTest, SettlingOnlyRemovesPairsThatCoastAway) {
   EXPECT_EQ(static_cast<int>((*all)["near_pairs"]), away);
   EXPECT_EQ((*all)["arrived_pairs"], (*settled)["arrived_pairs"]) << "the same pairs, only the near set differs";
   o.near_factor = 2;
+
+  // Too few near misses for the false-stop quantile: more rounds of the same size, never past max_pairs.
+  o.min_near = near + 1;
+  o.max_pairs = 4000;
+  auto more = CalibrateStopRule(o);
+  ASSERT_TRUE(more.ok()) << more.status();
+  const int drawn = (*more)["pairs"];
+  EXPECT_GT(drawn, 400);
+  EXPECT_LE(drawn, 4000);
+  EXPECT_EQ(drawn % 400, 0) << "whole rounds";
+  EXPECT_EQ(static_cast<int>((*more)["arrived_pairs"]) + static_cast<int>((*more)["away_pairs"]), drawn);
+  EXPECT_TRUE(static_cast<int>((*more)["near_pairs"]) >= near + 1 || drawn == 4000) << *more;
+  o.max_pairs = 100;
+  auto few = CalibrateStopRule(o);
+  ASSERT_FALSE(few.ok());
+  EXPECT_NE(std::string(few.status().message()).find("--max-pairs"), std::string::npos) << few.status();
+  o.max_pairs = 50000;
+  o.min_near = 0;
 
   o.settle_steps = -1;
   auto negative = CalibrateStopRule(o);
