@@ -65,10 +65,12 @@ class HeadingWalkPolicy : public Policy {
 // rejection sampler), in (-pi, pi]; kappa 0 is uniform.
 double SampleVonMises(SimRandom& rng, double kappa);
 
-// The knobs of a scripted expert's data (sim/experts.h): how noisy and how fast it acts.
+// The knobs of a scripted expert's data (sim/experts.h): how noisy and how fast it acts. The defaults give
+// the reference's PushT demonstrations' action scale (std about 0.2, i.e. 20 px per step); the first
+// PushT datasets used noise 0.3 and steps up to 1.0 (std 0.44).
 struct ExpertOptions {
-  double action_noise = 0.3;  // std of the Gaussian noise added to each action component (action units)
-  double max_step = 1.0;      // largest pusher target offset per step (table units, 1 = 100 px)
+  double action_noise = 0.1;  // std of the Gaussian noise added to each action component (action units)
+  double max_step = 0.3;      // largest pusher target offset per step (table units, 1 = 100 px)
 };
 
 // The reference's data policy for `env_name`: kind "random", "walk" (HeadingWalkPolicy with its

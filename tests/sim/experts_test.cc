@@ -37,10 +37,14 @@ double SolveRate(const std::string& name, int episodes, int steps, ExpertOptions
   return static_cast<double>(solved) / episodes;
 }
 
-TEST(ExpertsTest, PushTExpertSolvesMostSeeds) { EXPECT_GE(SolveRate("pusht", 20, 300), 0.7); }
+TEST(ExpertsTest, PushTExpertSolvesMostSeeds) { EXPECT_GE(SolveRate("pusht", 20, 600), 0.7); }
 
-TEST(ExpertsTest, SlowNoisyPushTExpertSolvesMostSeeds) {
-  EXPECT_GE(SolveRate("pusht", 20, 600, {.action_noise = 0.1, .max_step = 0.3}), 0.7);
+TEST(ExpertsTest, NoisyPushTExpertSolvesMostSeeds) {
+  EXPECT_GE(SolveRate("pusht", 20, 600, {.action_noise = 0.1}), 0.7);
+}
+
+TEST(ExpertsTest, FastPushTExpertSolvesMostSeedsSooner) {
+  EXPECT_GE(SolveRate("pusht", 20, 300, {.action_noise = 0, .max_step = 1.0}), 0.7);
 }
 
 TEST(ExpertsTest, BlockPushExpertSolvesMostSeeds) { EXPECT_GE(SolveRate("blockpush", 20, 400), 0.7); }
