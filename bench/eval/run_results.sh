@@ -30,7 +30,7 @@ for env in "${envs[@]}"; do
   if [[ " $parts " == *" table "* ]]; then
     "$bin" run --env "$env" --model "models/$env" --planner model --drop-ratios 0,0.1,0.2,0.3,0.5,0.7,0.9 \
       --episodes "${TABLE_EPISODES:-20}" --out "$out/$env-table-grouped" --quiet
-    siblings=()  # the baselines that exist (PushT ships only the grouped model so far)
+    siblings=()  # the baselines that exist
     for m in "models/$env-full" "models/$env-cls"; do [ -s "$m/model.json" ] && siblings+=(--model "$m"); done
     if [ ${#siblings[@]} -gt 0 ]; then
       "$bin" run --env "$env" "${siblings[@]}" --planner model \
