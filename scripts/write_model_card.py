@@ -7,7 +7,7 @@ import json
 import os
 import re
 
-def limits(env, episodes, variant="", policy="", noise=0.3, max_step=1.0):
+def limits(env, episodes, variant, policy, noise, max_step):
     if env == "wall" and variant in ("", "reference"):
         kind = {"walk": "heading-walk", "random": "random-action"}.get(policy, policy)
         return [
@@ -125,8 +125,9 @@ def main():
         extra["variant"] = ""
     layout = "".join(f" --{k} {v}" for k, v in extra.items() if v)
     script_env = "".join(f"{k.upper()}={v} " for k, v in extra.items() if v)
-    if dataset.get("policy") == "expert":  # the expert's settings, always spelled out
-        noise, max_step = dataset["action_noise"], dataset.get("expert_max_step", 1.0)
+    # The expert's settings (files from before expert_max_step existed: the only speed then, 1.0).
+    noise, max_step = dataset["action_noise"], dataset.get("expert_max_step", 1.0)
+    if dataset.get("policy") == "expert":  # spelled out always
         layout += f" --noise {noise:g} --expert-max-step {max_step:g}"
         script_env += f"EXPERT_NOISE={noise:g} EXPERT_MAX_STEP={max_step:g} "
     enc, pred = model["encoder"], model["predictor"]
@@ -267,7 +268,7 @@ no other work on the machine).""" if cem_full and cem_half else
 
 ## Known limits
 """ + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""), dataset.get("policy", ""),
-                                           dataset.get("action_noise", 0.3), dataset.get("expert_max_step", 1.0))) + """
+                                           noise, max_step)) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).

@@ -31,8 +31,7 @@ struct ViewerFlags {
   int size = 224;
   int columns = 4;
   uint64_t seed = 0;
-  double noise = 0.0;
-  double max_step = sparseplan::sim::ExpertOptions{}.max_step;
+  sparseplan::sim::ExpertOptions expert{.action_noise = 0.0};
   double fps = 10;
   std::string assets;
   std::string out;
@@ -46,7 +45,7 @@ absl::Status FromRollout(const ViewerFlags& f, std::vector<Frame>* frames, std::
   absl::StatusOr<std::unique_ptr<sparseplan::sim::Env>> env = sparseplan::sim::MakeEnv(f.env, options);
   if (!env.ok()) return env.status();
   absl::StatusOr<std::unique_ptr<sparseplan::sim::Policy>> policy =
-      sparseplan::sim::MakeDatasetPolicy(f.env, f.policy, {.action_noise = f.noise, .max_step = f.max_step});
+      sparseplan::sim::MakeDatasetPolicy(f.env, f.policy, f.expert);
   if (!policy.ok()) return policy.status();
   absl::StatusOr<sparseplan::sim::Observation> obs = (*env)->Reset(f.seed);
   if (!obs.ok()) return obs.status();
@@ -91,8 +90,8 @@ int main(int argc, char** argv) {
   app.add_option("--env", f.env, "Environment for a live rollout")->capture_default_str();
   app.add_option("--variant", f.variant, "Env layout variant (pointmaze: umaze, medium; wall: reference, random-door)");
   app.add_option("--policy", f.policy, "random, walk (heading walk) or expert (default: the env's dataset policy)");
-  app.add_option("--noise", f.noise, "Expert action noise")->capture_default_str();
-  app.add_option("--expert-max-step", f.max_step, "Expert's largest pusher target offset per step")
+  app.add_option("--noise", f.expert.action_noise, "Expert action noise")->capture_default_str();
+  app.add_option("--expert-max-step", f.expert.max_step, "Expert's largest pusher target offset per step")
       ->capture_default_str();
   app.add_option("--seed", f.seed, "Episode seed")->capture_default_str();
   app.add_option("--dataset", f.dataset, "Read the episode from this dataset instead of simulating");

@@ -55,16 +55,18 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   double farthest_arrived = 0;
   sim::Window a, b;
   const int F = (*reader)->num_frames();
-  // Near misses among the pairs so far (their radius follows the farthest arrived pair).
-  auto near_count = [&] {
-    int64_t count = 0;
-    for (double d : away_distance) count += d <= f.near_factor * farthest_arrived ? 1 : 0;
-    return count;
+  // The costs of the near misses among the pairs so far (their radius follows the farthest arrived pair).
+  auto near_misses = [&] {
+    std::vector<double> costs;
+    for (size_t i = 0; i < away.size(); ++i) {
+      if (away_distance[i] <= f.near_factor * farthest_arrived) costs.push_back(away[i]);
+    }
+    return costs;
   };
   int drawn = 0;
   for (int i = 0; i < f.max_pairs; ++i) {
     // Rounds of f.pairs until the near misses are enough for the false-stop quantile.
-    if (i > 0 && i % f.pairs == 0 && near_count() >= f.min_near) break;
+    if (i > 0 && i % f.pairs == 0 && static_cast<int>(near_misses().size()) >= f.min_near) break;
     drawn = i + 1;
     (*reader)->ReadWindow(static_cast<int64_t>(rng.UniformInt(n)), &a);
     const bool same = i % 2 == 0;
@@ -104,10 +106,7 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     }
   }
   const double near_distance = f.near_factor * farthest_arrived;
-  std::vector<double> near;
-  for (size_t i = 0; i < away.size(); ++i) {
-    if (away_distance[i] <= near_distance) near.push_back(away[i]);
-  }
+  const std::vector<double> near = near_misses();
   const double threshold = CalibrateStopThreshold(arrived, near.empty() ? away : near, f.max_false_stop);
   auto quantiles = [](std::vector<double> v) {
     std::sort(v.begin(), v.end());
