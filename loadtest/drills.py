@@ -13,12 +13,13 @@
          of calls), and no other code appear.
   neighbours  8 Stream robots (sparseplan-loadgen --mode stream, ranking 8 candidates per observation) run
          alone, then beside a slow consumer (a Stream that sends observations and never reads the answers)
-         and a misbehaving client (undecodable requests and invalid Streams, --bad-rate calls per second):
+         and a misbehaving client (sparseplan-misbehave: undecodable Rank calls and Streams that open
+         nothing, --bad-rate calls per second in all):
          the robots' p99 beside them must stay within 10% of their p99 alone. The robots send back to back
          (saturating the engine); --robot-period-ms P paces each to one observation per P ms (625: the
-         default sparseplan-robot at 20 Hz, 25-action chunks, observing when half a chunk is left). (Every
-         client runs on the server's machine here, so the misbehaving client's own CPU counts against the
-         robots too.)
+         default sparseplan-robot at 20 Hz, 25-action chunks, observing when half a chunk is left). Every
+         client runs on the server's machine here, so the clients' own CPU counts against the robots too;
+         the summary gives the server's and the misbehaving client's CPU seconds during the run beside.
   drain  Closed-loop Rank load (sparseplan-loadgen) runs; the server gets SIGTERM mid-run. Every call
          must end OK or UNAVAILABLE (admitted calls answered, new ones refused), never with another code,
          and the server must exit 0.
@@ -28,8 +29,9 @@ Prints one JSON summary and exits 1 when a check fails.
 Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4] [--failover]
        drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3] [--repeat 1]
        drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
-       drills.py neighbours --server BIN --loadgen BIN --protoc BIN --grpc-python-plugin BIN --proto-dir DIR
-                 [--seconds 10] [--bad-rate 200] [--robot-period-ms 0]
+       drills.py neighbours --server BIN --loadgen BIN [--misbehave BIN] [--protoc BIN]
+                 [--grpc-python-plugin BIN] [--proto-dir DIR] [--seconds 10] [--bad-rate 200] [--robot-period-ms 0]
+                 [--max-ratio 1.1]
 """
 import argparse
 import json
@@ -215,6 +217,18 @@ def drill_overload(args, work):
                 ok_p99_ms=over["latency_ms"]["p99"], deadline_ms=args.deadline_ms, codes=codes, problems=problems)
 
 
+def process_cpu_s(pid):
+    """User + system CPU seconds process `pid` has used so far (/proc/PID/stat)."""
+    with open("/proc/%d/stat" % pid) as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def misbehave_binary(args):
+    """--misbehave, or sparseplan-misbehave beside --loadgen."""
+    return args.misbehave or os.path.join(os.path.dirname(os.path.abspath(args.loadgen)), "sparseplan-misbehave")
+
+
 def drill_neighbours(args, work):
     import threading
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -250,47 +264,36 @@ def drill_neighbours(args, work):
             time.sleep(0.1)  # about one robot's rate
 
     slow = stub.Stream(slow_messages())  # the answers are never read
-    raw_rank = channel.unary_unary("/sparseplan.v1.Planner/Rank")
-    bad_count = [0]
-
-    def misbehave():
-        period = 4 * 2.0 / args.bad_rate  # 4 threads, 2 calls per round
-        next_round = time.monotonic()
-        while not stop.is_set():
-            try:
-                raw_rank(b"\xff\xfe garbage", timeout=5)
-            except grpc.RpcError:
-                bad_count[0] += 1
-            try:
-                for _ in stub.Stream(iter([planner_pb2.StreamRequest()]), timeout=5):
-                    pass
-            except grpc.RpcError:
-                bad_count[0] += 1
-            next_round += period
-            time.sleep(max(0.0, next_round - time.monotonic()))
-
-    threads = [threading.Thread(target=misbehave, daemon=True) for _ in range(4 if args.bad_rate > 0 else 0)]
-    for t in threads:
-        t.start()
+    misbehave = None
+    if args.bad_rate > 0:  # a C++ client, so that its own CPU takes little from the robots on this machine
+        misbehave = subprocess.Popen([misbehave_binary(args), "--target", "127.0.0.1:%d" % port, "--rate",
+                                      str(args.bad_rate), "--duration-s", "0"], stdout=subprocess.PIPE, text=True)
     time.sleep(1.0)
+    server_cpu0 = process_cpu_s(server.pid)
     beside = run_robots()
+    server_cpu = process_cpu_s(server.pid) - server_cpu0
     stop.set()
     slow.cancel()
-    for t in threads:
-        t.join(timeout=10)
+    bad = dict(calls=0, cpu_s=0.0, codes={})
+    if misbehave is not None:
+        misbehave.send_signal(signal.SIGTERM)
+        bad = json.loads(misbehave.communicate(timeout=30)[0])
     channel.close()
     stop_server(server)
     p99_alone, p99_beside = alone["latency_ms"]["p99"], beside["latency_ms"]["p99"]
     problems = []
-    if p99_beside > 1.1 * p99_alone:
-        problems.append("robots' p99 %.1f ms beside the neighbours is over 1.1 x %.1f ms alone" % (p99_beside,
-                                                                                              p99_alone))
+    if args.max_ratio > 0 and p99_beside > args.max_ratio * p99_alone:
+        problems.append("robots' p99 %.1f ms beside the neighbours is over %g x %.1f ms alone" % (
+            p99_beside, args.max_ratio, p99_alone))
+    if args.bad_rate > 0 and (bad["calls"] == 0 or set(bad["codes"]) != {"3"}):
+        problems.append("malformed calls were not all answered INVALID_ARGUMENT: %s" % bad["codes"])
     if beside["ok"] == 0 or beside["requests"] != beside["ok"]:
         problems.append("robots' calls failed beside the neighbours: %s" % beside.get("codes"))
     return dict(drill="neighbours", p50_alone_ms=alone["latency_ms"]["p50"], p99_alone_ms=p99_alone,
                 p50_beside_ms=beside["latency_ms"]["p50"], p99_beside_ms=p99_beside,
-                ratio_p99=round(p99_beside / max(p99_alone, 1e-9), 3), bad_calls=bad_count[0],
-                bad_rate=args.bad_rate, robot_period_ms=args.robot_period_ms,
+                ratio_p99=round(p99_beside / max(p99_alone, 1e-9), 3), bad_calls=bad["calls"],
+                bad_codes=bad["codes"], bad_client_cpu_s=round(bad["cpu_s"], 2),
+                server_cpu_s_beside=round(server_cpu, 2), bad_rate=args.bad_rate, robot_period_ms=args.robot_period_ms,
                 robot_rps_alone=alone["throughput_rps"], robot_rps_beside=beside["throughput_rps"],
                 problems=problems)
 
@@ -304,6 +307,7 @@ def main():
     ap.add_argument("--server", required=True)
     ap.add_argument("--robot")
     ap.add_argument("--loadgen")
+    ap.add_argument("--misbehave", help="neighbours: the misbehaving client (default: sparseplan-misbehave beside --loadgen)")
     ap.add_argument("--robots", type=int, default=4)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--kill-after-s", type=float, default=4)
@@ -314,6 +318,8 @@ def main():
                     help="drain: run it N times, SIGTERM spread over one second after --term-after-s")
     ap.add_argument("--deadline-ms", type=int, default=250)
     ap.add_argument("--candidates", type=int, default=64)
+    ap.add_argument("--max-ratio", type=float, default=1.1,
+                    help="neighbours: largest robots' p99 beside / alone (0: not checked, e.g. on a shared CI machine)")
     ap.add_argument("--bad-rate", type=float, default=200,
                     help="neighbours: malformed calls per second (0: no misbehaving client, the slow consumer only)")
     ap.add_argument("--robot-period-ms", type=float, default=0,

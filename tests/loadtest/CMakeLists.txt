@@ -34,7 +34,15 @@ add_test(NAME loadtest_drill_failover
 add_test(NAME loadtest_drill_drain
   COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py drain --server $<TARGET_FILE:sparseplan-server>
           --loadgen $<TARGET_FILE:sparseplan-loadgen>)
-set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_drain PROPERTIES TIMEOUT 240 LABELS loadtest
+# The neighbours drill's pipeline: 8 Stream robots beside a slow consumer and sparseplan-misbehave; every
+# robot call OK and every malformed call INVALID_ARGUMENT. Its latency ratio is a benchmark
+# (docs/BENCHMARKS.md), not checked on a CI machine shared with other tests (--max-ratio 0).
+add_test(NAME loadtest_drill_neighbours
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py neighbours --server $<TARGET_FILE:sparseplan-server>
+          --loadgen $<TARGET_FILE:sparseplan-loadgen> --misbehave $<TARGET_FILE:sparseplan-misbehave> --seconds 3
+          --max-ratio 0)
+set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_drain loadtest_drill_neighbours
+                     PROPERTIES TIMEOUT 240 LABELS loadtest
                      ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 # RUN_SERIAL for the kill drills: 4 robots plan in real time against 10 s reply timeouts; on a slow 2-core
 # machine a CPU-heavy test beside them (seen: train_training_test) delayed the first chunks past 10 s.
