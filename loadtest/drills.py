@@ -2,7 +2,7 @@
 """Fault drills against the real sparseplan-server, scripted.
 
   kill   Robots (sparseplan-robot, PointMaze at 20 Hz, each its own session) stream; the server is killed
-         with SIGKILL mid-episode and restarted on the same port a second later (with --failover: two
+         with SIGKILL mid-episode (once every robot has executed --kill-at-step actions) and restarted on the same port a second later (with --failover: two
          servers run, the robots are given both, and the first is killed and not restarted). Every robot
          must reconnect, re-open its session and finish its episode, and its action log must hold each
          timestep exactly once: no action executed twice, none skipped.
@@ -20,13 +20,16 @@
          default sparseplan-robot at 20 Hz, 25-action chunks, observing when half a chunk is left). Every
          client runs on the server's machine here, so the clients' own CPU counts against the robots too;
          the summary gives the server's and the misbehaving client's CPU seconds during the run beside.
+  crowd  --robots sparseplan-robots (default flags) start at once against a fresh server: their first plans
+         share the engine, and no robot may give up on a reply (reply timeout, then a reconnect).
   drain  Closed-loop Rank load (sparseplan-loadgen) runs; the server gets SIGTERM mid-run. Every call
          must end OK or UNAVAILABLE (admitted calls answered, new ones refused), never with another code,
          and the server must exit 0.
 
 Prints one JSON summary and exits 1 when a check fails.
 
-Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-after-s 4] [--failover]
+Usage: drills.py kill  --server BIN --robot BIN [--robots 4] [--steps 200] [--kill-at-step 40] [--failover]
+       drills.py crowd --server BIN --robot BIN [--robots 4] [--steps 200]
        drills.py drain --server BIN --loadgen BIN [--seconds 8] [--term-after-s 3] [--repeat 1]
        drills.py overload --server BIN --loadgen BIN [--seconds 8] [--deadline-ms 250] [--candidates 64]
        drills.py neighbours --server BIN --loadgen BIN [--misbehave BIN] [--protoc BIN]
@@ -52,6 +55,15 @@ def free_port():
         return s.getsockname()[1]
 
 
+def logged_actions(path):
+    """Complete action lines in a robot's action log so far (0 before it exists)."""
+    try:
+        with open(path) as f:
+            return sum(1 for line in f if line.endswith("\n") and not line.startswith("#"))
+    except FileNotFoundError:
+        return 0
+
+
 def read_action_log(path):
     """(episode, timestep) -> how many actions were logged for it."""
     counts = {}
@@ -66,19 +78,18 @@ def read_action_log(path):
 
 
 def drill_kill(args, work):
-    # Four robots' first plans at once (each asking for 0.7 of the reply timeout, with no queue yet) still
-    # outlast the default 10 s reply timeout on a slow 2-core machine (seen 2026-12-20: every robot gave
-    # up on its first chunk). The drill tests reconnection and exactly-once actions, so its robots wait 60 s
-    # for a reply; their first budget (42 s) is then above the default 8 s work limit, so its servers run
-    # without the limit (which has its own tests).
-    unlimited = ["--max-request-seconds", "0"]
+    # The robots and servers run with their defaults: four first plans at once (no queue yet, each asking
+    # for 0.7 of the 10 s reply timeout) each come within their budget because the server ends a CEM
+    # search early once another iteration would end past it (before that, on a slow 2-core machine every
+    # robot gave up on its first chunk and the drill needed 60 s reply timeouts). --stop-cost 0: a robot
+    # that arrived would stop observing, so the robots plan to the end and the kill meets them streaming.
     port = free_port()
-    server, _ = start_server(args.server, work, "server", port, unlimited)
+    server, _ = start_server(args.server, work, "server", port)
     targets = "127.0.0.1:%d" % port
     other = None
     if args.failover:
         other_port = free_port()
-        other, _ = start_server(args.server, work, "other", other_port, unlimited)
+        other, _ = start_server(args.server, work, "other", other_port)
         targets += ",127.0.0.1:%d" % other_port
     robots = []
     for i in range(args.robots):
@@ -88,15 +99,19 @@ def drill_kill(args, work):
         proc = subprocess.Popen([args.robot, "--target", targets, "--episodes", "1",
                                  "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
                                  "drill-%d" % i, "--action-log", log, "--json", "--quiet",
-                                 "--reconnect-timeout-s", "30", "--reply-timeout-s", "60"], stdout=out, stderr=err)
+                                 "--reconnect-timeout-s", "30", "--stop-cost", "0"], stdout=out, stderr=err)
         robots.append((proc, log, out.name, err.name))
-    time.sleep(args.kill_after_s)
+    # Mid-episode: once every robot has executed --kill-at-step actions (its first plan can take seconds).
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and any(logged_actions(log) < args.kill_at_step for _, log, _, _ in robots):
+        time.sleep(0.05)
+    killed_at_steps = [logged_actions(log) for _, log, _, _ in robots]
     server.send_signal(signal.SIGKILL)
     server.wait()
     killed_at = time.monotonic()
     if other is None:
         time.sleep(1.0)
-        server, _ = start_server(args.server, work, "server", port, unlimited)
+        server, _ = start_server(args.server, work, "server", port)
     else:
         server = other  # no restart: the robots must move to the other server
     restarted_after = time.monotonic() - killed_at
@@ -130,9 +145,44 @@ def drill_kill(args, work):
         problems.append("the surviving server exited %d" % exit_code)
     # Held steps (underruns: the robot holds still while no chunk is queued) are expected while the
     # server is down; they are logged as actions of their own, so the log still has every timestep once.
-    return dict(drill="kill", failover=bool(args.failover), robots=per_robot,
+    return dict(drill="kill", failover=bool(args.failover), robots=per_robot, killed_at_steps=killed_at_steps,
                 serving_again_after_s=round(restarted_after, 2),
                 held_steps=held, steps=args.robots * args.steps, problems=problems)
+
+
+def drill_crowd(args, work):
+    # N robots start at once against a fresh server, with their defaults: each first observation (no
+    # queue yet) asks for its plan within 0.7 of the 10 s reply timeout while the others' first plans
+    # share the engine. No robot may give up on a reply (each reconnect is a reply timeout here).
+    server, port = start_server(args.server, work, "server")
+    robots = []
+    for i in range(args.robots):
+        out = os.path.join(work, "robot-%d.json" % i)
+        err = os.path.join(work, "robot-%d.log" % i)
+        robots.append((subprocess.Popen([args.robot, "--target", "127.0.0.1:%d" % port, "--episodes", "1",
+                                         "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
+                                         "crowd-%d" % i, "--json", "--quiet"],
+                                        stdout=open(out, "wb"), stderr=open(err, "wb")), out, err))
+    problems, per_robot = [], []
+    for i, (proc, out, err) in enumerate(robots):
+        try:
+            code = proc.wait(timeout=args.steps / 20.0 + 120)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = -9
+        try:
+            summary = json.load(open(out)).get("summary", {})
+        except ValueError:
+            summary = {}
+        per_robot.append(dict(robot=i, exit=code, reconnects=summary.get("reconnects"),
+                              underruns=summary.get("underruns"), reached=summary.get("reached")))
+        if code != 0:
+            problems.append("robot %d exited %d (see %s)" % (i, code, err))
+        if summary.get("reconnects", 1) != 0:
+            problems.append("robot %d gave up on a reply %s times (see %s)" % (i, summary.get("reconnects"), err))
+    stop_server(server)
+    return dict(drill="crowd", robots=per_robot, underruns=sum(r["underruns"] or 0 for r in per_robot),
+                steps=args.robots * args.steps, problems=problems)
 
 
 def drill_drain(args, work):
@@ -300,7 +350,7 @@ def drill_neighbours(args, work):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("drill", choices=["kill", "drain", "overload", "neighbours"])
+    ap.add_argument("drill", choices=["kill", "crowd", "drain", "overload", "neighbours"])
     ap.add_argument("--protoc", default="/usr/bin/protoc")
     ap.add_argument("--grpc-python-plugin", default="/usr/bin/grpc_python_plugin")
     ap.add_argument("--proto-dir", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "proto"))
@@ -310,7 +360,8 @@ def main():
     ap.add_argument("--misbehave", help="neighbours: the misbehaving client (default: sparseplan-misbehave beside --loadgen)")
     ap.add_argument("--robots", type=int, default=4)
     ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--kill-after-s", type=float, default=4)
+    ap.add_argument("--kill-at-step", type=int, default=40,
+                    help="kill: SIGKILL once every robot has executed this many actions")
     ap.add_argument("--failover", action="store_true", help="kill: two servers, no restart")
     ap.add_argument("--seconds", type=float, default=8)
     ap.add_argument("--term-after-s", type=float, default=3)
@@ -327,10 +378,10 @@ def main():
                          "the default sparseplan-robot at 20 Hz)")
     args = ap.parse_args()
     work = tempfile.mkdtemp(prefix="sparseplan-drill-")
-    if args.drill == "kill":
+    if args.drill in ("kill", "crowd"):
         if not args.robot:
-            sys.exit("drills kill: --robot is required")
-        result = drill_kill(args, work)
+            sys.exit("drills %s: --robot is required" % args.drill)
+        result = (drill_kill if args.drill == "kill" else drill_crowd)(args, work)
     else:
         if not args.loadgen:
             sys.exit("drills %s: --loadgen is required" % args.drill)

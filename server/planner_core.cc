@@ -250,6 +250,12 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     im.chosen_by_budget = true;
   }
   im.cem_iterations = candidates ? 0 : cem.iterations;
+  // The budget above is met by prediction; work that arrives later shares the engine and slows this
+  // search. CEM is an anytime search: the CEM loop below returns the plan so far once another iteration
+  // would end past the budget, so the answer keeps its time even when the prediction did not.
+  const absl::Time budget_end = settings.has_budget && !im.single_token
+                                    ? absl::Now() + absl::Milliseconds(settings.latency_budget_ms)
+                                    : absl::InfiniteFuture();
   if (im.single_token) {
     im.subset = FullSubset(1);
   } else {
@@ -313,13 +319,17 @@ absl::StatusOr<Imagined> PlannerCore::Imagine(const std::shared_ptr<const Hosted
     // refused for queue length, so admitted work completes.
     const bool continuation = search.iteration() > 0;
     const bool more = search.iteration() + 1 < cem.iterations;
+    const absl::Time started = absl::Now();
     if (absl::Status st = RunJob(hosted, problem, call, continuation, more, expected, timings, &im.batched_with);
         !st.ok()) {
       return st;
     }
     im.predictor_calls += cem.horizon;
     search.Update(costs);
+    const absl::Time now = absl::Now();
+    if (!search.done() && now + (now - started) > budget_end) break;  // the next iteration would end late
   }
+  im.cem_iterations = search.iteration();
   im.plan = search.mean();
   im.best_costs = search.best_costs();
   if (absl::Status st = CheckFinite(im.best_costs, "iteration"); !st.ok()) return st;

@@ -34,6 +34,11 @@ add_test(NAME loadtest_drill_failover
 add_test(NAME loadtest_drill_drain
   COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py drain --server $<TARGET_FILE:sparseplan-server>
           --loadgen $<TARGET_FILE:sparseplan-loadgen>)
+# Eight robots (default flags) start at once: no robot gives up on a reply while their first plans share
+# the engine (each budgeted CEM search ends when another iteration would end past its budget).
+add_test(NAME loadtest_drill_crowd
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py crowd --server $<TARGET_FILE:sparseplan-server>
+          --robot $<TARGET_FILE:sparseplan-robot> --robots 8 --steps 100)
 # The neighbours drill's pipeline: 8 Stream robots beside a slow consumer and sparseplan-misbehave; every
 # robot call OK and every malformed call INVALID_ARGUMENT. Its latency ratio is a benchmark
 # (docs/BENCHMARKS.md), not checked on a CI machine shared with other tests (--max-ratio 0).
@@ -41,9 +46,9 @@ add_test(NAME loadtest_drill_neighbours
   COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/loadtest/drills.py neighbours --server $<TARGET_FILE:sparseplan-server>
           --loadgen $<TARGET_FILE:sparseplan-loadgen> --misbehave $<TARGET_FILE:sparseplan-misbehave> --seconds 3
           --max-ratio 0)
-set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_drain loadtest_drill_neighbours
-                     PROPERTIES TIMEOUT 240 LABELS loadtest
+set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_crowd loadtest_drill_drain
+                     loadtest_drill_neighbours PROPERTIES TIMEOUT 240 LABELS loadtest
                      ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
 # RUN_SERIAL for the kill drills: 4 robots plan in real time against 10 s reply timeouts; on a slow 2-core
 # machine a CPU-heavy test beside them (seen: train_training_test) delayed the first chunks past 10 s.
-set_tests_properties(loadtest_drill_kill loadtest_drill_failover PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(loadtest_drill_kill loadtest_drill_failover loadtest_drill_crowd PROPERTIES RUN_SERIAL TRUE)
