@@ -13,6 +13,8 @@
 #        work folder is then <env>-<variant>. EXPERT_NOISE and EXPERT_MAX_STEP set the scripted expert's
 #        action noise and largest step (pusht; datagen --noise, --expert-max-step); the work folder then
 #        ends in -noise<N>-step<S>. MODELS_OUT=folder receives the models (default models).
+#        PREDICTOR_DEPTH (default 3) and PREDICTOR_MLP (default 128) size the patch-token predictors; other
+#        sizes train into run folders pred-<mode>-d<DEPTH>m<MLP> (beside the default ones).
 #        CONTINUE_STEPS (default 15000): the grouped predictor then trains this many more steps from its
 #        first run's bundle (fresh AdamW, lr 5e-4 warmup + cosine); 0 ships the first run.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
@@ -45,7 +47,11 @@ expert_suffix=""
 # Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
 # predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
 encoder_arch=(--image-size 64 --patch 8 --width 32 --depth 4 --heads 4 --mlp 128)
-predictor_arch=(--depth 3 --heads 4 --dim-head 16 --mlp 128 --num-hist 3)
+predictor_depth="${PREDICTOR_DEPTH:-3}"
+predictor_mlp="${PREDICTOR_MLP:-128}"
+predictor_arch=(--depth "$predictor_depth" --heads 4 --dim-head 16 --mlp "$predictor_mlp" --num-hist 3)
+runs_suffix=""
+[ "$predictor_depth-$predictor_mlp" = "3-128" ] || runs_suffix="-d${predictor_depth}m${predictor_mlp}"
 
 if [ ! -x "$bin/train/sparseplan-train" ] || [ ! -x "$bin/sim/sparseplan-datagen" ] || \
    [ ! -x "$bin/bench/eval/sparseplan-eval" ]; then
@@ -84,19 +90,19 @@ for env in "${envs[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     echo "== $env: predictor $mode ($steps_predictor steps)"
     timed "predictor-$mode" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
-      --encoder "$w/encoder" --out "$w/pred-$mode" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
+      --encoder "$w/encoder" --out "$w/pred-$mode$runs_suffix" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
       --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000
   done
   if [[ " ${modes[*]} " == *" grouped "* ]] && [ "$continue_steps" -gt 0 ]; then
     echo "== $env: predictor grouped, continued ($continue_steps more steps)"
     timed "predictor-grouped-continued" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
-      --encoder "$w/encoder" --out "$w/pred-grouped-cont" --mode grouped --name "$env" "${predictor_arch[@]}" \
+      --encoder "$w/encoder" --out "$w/pred-grouped-cont$runs_suffix" --mode grouped --name "$env" "${predictor_arch[@]}" \
       --alpha "$alpha" --steps "$continue_steps" --lr 5e-4 --seed "$((seed + 10))" --eval-every 1000 \
-      --init "$w/pred-grouped/bundle"
+      --init "$w/pred-grouped$runs_suffix/bundle"
   fi
   # The bundle each mode ships: the grouped model's continued run when there is one.
-  shipped() { if [ "$1" = grouped ] && [ -s "$w/pred-grouped-cont/bundle/model.json" ]; then
-                echo "$w/pred-grouped-cont/bundle"; else echo "$w/pred-$1/bundle"; fi; }
+  shipped() { if [ "$1" = grouped ] && [ -s "$w/pred-grouped-cont$runs_suffix/bundle/model.json" ]; then
+                echo "$w/pred-grouped-cont$runs_suffix/bundle"; else echo "$w/pred-$1$runs_suffix/bundle"; fi; }
   echo "== $env: validation"
   bundles=()  # every predictor trained so far (this run's or an earlier run's), for the card's comparison
   for mode in grouped full cls; do
@@ -117,6 +123,6 @@ for env in "${envs[@]}"; do
   done
   /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models "$models_out" \
     --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor" \
-    --continue-steps "$continue_steps"
+    --continue-steps "$continue_steps" --runs-suffix "$runs_suffix"
 done
 du -ch "$models_out"/*/weights.safetensors | tail -1

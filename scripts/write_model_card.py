@@ -102,6 +102,8 @@ def main():
     ap.add_argument("--steps-predictor", type=int, required=True)
     ap.add_argument("--continue-steps", type=int, default=0,
                     help="steps of the grouped predictor's continued run (pred-grouped-cont), 0: none")
+    ap.add_argument("--runs-suffix", default="",
+                    help="the predictor run folders' suffix (pred-<mode><suffix>; non-default predictor sizes)")
     a = ap.parse_args()
 
     w = a.work
@@ -111,8 +113,9 @@ def main():
         path = os.path.join(w, name)
         return json.load(open(path))["mpc_step"] if os.path.exists(path) else None
     cem_full, cem_half = cem("cem_full.json"), cem("cem_half.json")
-    continued = a.continue_steps > 0 and os.path.exists(os.path.join(w, "pred-grouped-cont", "bundle", "model.json"))
-    grouped_run = "pred-grouped-cont" if continued else "pred-grouped"
+    cont_run = "pred-grouped-cont" + a.runs_suffix
+    continued = a.continue_steps > 0 and os.path.exists(os.path.join(w, cont_run, "bundle", "model.json"))
+    grouped_run = cont_run if continued else "pred-grouped" + a.runs_suffix
     model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
     dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
     # The datagen flags beyond the defaults (a layout variant, a non-default policy), and the script's.
@@ -137,6 +140,8 @@ def main():
         script_env += 'MODES="' + " ".join(trained) + '" '
     if a.continue_steps == 0:
         script_env += "CONTINUE_STEPS=0 "
+    if (pred["depth"], pred["mlp_width"]) != (3, 128):  # the script's default predictor size
+        script_env += f"PREDICTOR_DEPTH={pred['depth']} PREDICTOR_MLP={pred['mlp_width']} "
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
              for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls")) if m in trained}
     training = {
@@ -179,10 +184,10 @@ def main():
                  f"{stop.get('near_factor', 2):g}x the farthest arrived pair)" if "near_pairs" in stop else "")
     near_among = " among the near misses" if "near_pairs" in stop else ""
     # The first run's curve (when its log is in this work folder), then the continued run's, at total steps.
-    first_log = os.path.join(w, "pred-grouped", "train.log")
+    first_log = os.path.join(w, "pred-grouped" + a.runs_suffix, "train.log")
     curve = held_out_curve(first_log) if os.path.exists(first_log) else []
     if continued:
-        curve += [(a.steps_predictor + s, v) for s, v in held_out_curve(os.path.join(w, "pred-grouped-cont", "train.log"))]
+        curve += [(a.steps_predictor + s, v) for s, v in held_out_curve(os.path.join(w, cont_run, "train.log"))]
     total = sum(times.values())
     # Siblings that exist but were not trained in this work folder are an earlier generation; missing ones
     # were never made.

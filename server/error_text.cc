@@ -5,18 +5,35 @@
 
 namespace sparseplan::server {
 
-std::string ErrorValue(std::string_view value) {
-  std::string out = "'";
-  const std::string_view shown = value.substr(0, kMaxEchoedBytes);
+namespace {
+
+// Appends the first max_bytes of text, escaped, then "... (N bytes)" when text was longer; `quote` is
+// escaped too (and written around the text when not 0).
+void AppendBounded(std::string_view text, size_t max_bytes, char quote, std::string* out) {
+  if (quote != 0) out->push_back(quote);
+  const std::string_view shown = text.substr(0, max_bytes);
   for (unsigned char c : shown) {
-    if (c >= 0x20 && c < 0x7f && c != '\\' && c != '\'') {
-      out.push_back(static_cast<char>(c));
+    if (c >= 0x20 && c < 0x7f && c != '\\' && c != quote) {
+      out->push_back(static_cast<char>(c));
     } else {
-      absl::StrAppendFormat(&out, "\\x%02x", c);
+      absl::StrAppendFormat(out, "\\x%02x", c);
     }
   }
-  out.push_back('\'');
-  if (value.size() > shown.size()) absl::StrAppend(&out, "... (", value.size(), " bytes)");
+  if (quote != 0) out->push_back(quote);
+  if (text.size() > shown.size()) absl::StrAppend(out, "... (", text.size(), " bytes)");
+}
+
+}  // namespace
+
+std::string ErrorValue(std::string_view value) {
+  std::string out;
+  AppendBounded(value, kMaxEchoedBytes, '\'', &out);
+  return out;
+}
+
+std::string BoundedMessage(std::string_view message) {
+  std::string out;
+  AppendBounded(message, kMaxQuotedMessageBytes, 0, &out);
   return out;
 }
 

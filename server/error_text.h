@@ -19,6 +19,13 @@ inline constexpr size_t kMaxEchoedBytes = 64;
 // to their first kMaxEchoedBytes bytes and followed by "... (N bytes)".
 std::string ErrorValue(std::string_view value);
 
+inline constexpr size_t kMaxQuotedMessageBytes = 256;
+
+// A library's error message that may quote client input (protobuf's JSON parser names the unknown key
+// or the bad value in full): bytes outside printable ASCII written as \xNN, cut to its first
+// kMaxQuotedMessageBytes bytes and followed by "... (N bytes)". No quotes added.
+std::string BoundedMessage(std::string_view message);
+
 }  // namespace sparseplan::server
 
 #endif  // SPARSEPLAN_SERVER_ERROR_TEXT_H_

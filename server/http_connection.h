@@ -27,6 +27,8 @@ struct Connection {
   bool want_write = false;   // TLS: the handshake or a read waits for the socket to be writable
   std::string buf;           // bytes read and not yet consumed by a request
   bool started = false;      // a head (or the TLS handshake) is under way: header_timeout_s applies
+  bool awaiting_body = false;  // a sound head is complete and its body is arriving: read_timeout_s applies
+  size_t body_scanned = 0;     // a chunked body's scan so far (BufferedBodyLength)
   absl::Time deadline;
   std::string peer_ip, local_ip;
   int peer_port = 0, local_port = 0;

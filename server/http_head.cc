@@ -1,6 +1,8 @@
 #include "server/http_head.h"
 
 #include <algorithm>
+#include <optional>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/ascii.h"
@@ -80,6 +82,73 @@ absl::Status CheckRequestHead(std::string_view head_text, size_t max_body_bytes)
                                                      " bytes (--max-message-bytes)"));
   }
   return absl::OkStatus();
+}
+
+namespace {
+
+// The value of header `name` in a head ("" when absent); the first line (request line) is skipped.
+absl::string_view HeaderValue(absl::string_view head, absl::string_view name) {
+  bool first = true;
+  for (absl::string_view line : absl::StrSplit(head, '\n')) {
+    if (std::exchange(first, false)) continue;
+    line = absl::StripTrailingAsciiWhitespace(line);
+    const size_t colon = line.find(':');
+    if (colon != absl::string_view::npos && absl::EqualsIgnoreCase(line.substr(0, colon), name)) {
+      return absl::StripAsciiWhitespace(line.substr(colon + 1));
+    }
+  }
+  return {};
+}
+
+// The length of a complete chunked body at the start of `rest`, nullopt while incomplete; the scan
+// starts at *scanned (a chunk's size line) and leaves there the start of the first incomplete chunk.
+std::optional<size_t> ChunkedLength(absl::string_view rest, size_t* scanned) {
+  size_t at = *scanned;
+  for (;;) {
+    const size_t eol = rest.find('\n', at);
+    if (eol == absl::string_view::npos) return std::nullopt;
+    absl::string_view size_line = rest.substr(at, eol - at);
+    size_line = size_line.substr(0, std::min(size_line.find(';'), size_line.size()));  // chunk extensions
+    size_line = absl::StripAsciiWhitespace(size_line);
+    size_t size = 0;
+    if (size_line.empty() || size_line.size() > 15) return rest.size();  // malformed: the parser refuses it
+    for (char c : size_line) {
+      const int digit = absl::ascii_isdigit(c) ? c - '0' : absl::ascii_isxdigit(c) ? (absl::ascii_tolower(c) - 'a' + 10) : -1;
+      if (digit < 0) return rest.size();
+      size = size * 16 + static_cast<size_t>(digit);
+    }
+    at = eol + 1;
+    if (size == 0) {  // trailers, then an empty line
+      for (;;) {
+        const size_t end = rest.find('\n', at);
+        if (end == absl::string_view::npos) return std::nullopt;
+        const bool empty = absl::StripTrailingAsciiWhitespace(rest.substr(at, end - at)).empty();
+        at = end + 1;
+        if (empty) return at;
+      }
+    }
+    at += size;  // the data, then its line end
+    const size_t end = rest.find('\n', at);
+    if (at > rest.size() || end == absl::string_view::npos) return std::nullopt;
+    at = end + 1;
+    *scanned = at;
+  }
+}
+
+}  // namespace
+
+std::optional<size_t> BufferedBodyLength(std::string_view head_text, std::string_view rest_text, size_t* scanned) {
+  const absl::string_view head(head_text.data(), head_text.size());
+  const absl::string_view rest(rest_text.data(), rest_text.size());
+  if (absl::EqualsIgnoreCase(HeaderValue(head, "Transfer-Encoding"), "chunked")) {
+    size_t from_start = 0;
+    return ChunkedLength(rest, scanned != nullptr ? scanned : &from_start);
+  }
+  const absl::string_view length = HeaderValue(head, "Content-Length");
+  if (length.empty()) return 0;
+  const size_t n = std::stoull(std::string(length));  // checked by CheckRequestHead
+  if (rest.size() < n) return std::nullopt;
+  return n;
 }
 
 }  // namespace sparseplan::server

@@ -29,6 +29,10 @@
 namespace sparseplan::server {
 namespace {
 
+// A chunked body's framing (size lines, line ends) on top of max_body_bytes of data before the listener
+// refuses it unread further: 64 KiB plus 1/64 of the limit (chunks of 1 KiB and more fit).
+size_t ChunkFramingSlack(size_t max_body_bytes) { return (64 << 10) + max_body_bytes / 64; }
+
 std::string OpenSslError() {
   const unsigned long e = ERR_get_error();
   if (e == 0) return "unknown error";
@@ -212,11 +216,28 @@ struct HttpListener::Impl {
       }
       return true;
     }
-    if (absl::Status st = CheckRequestHead(std::string_view(c->buf).substr(0, head), options.max_body_bytes);
-        !st.ok()) {
+    const std::string_view head_text = std::string_view(c->buf).substr(0, head);
+    if (absl::Status st = CheckRequestHead(head_text, options.max_body_bytes); !st.ok()) {
       Refuse(std::move(c), st, HeadRefusalHttp(st));
       return false;
     }
+    // The body is read here too, so a client that trickles it holds no worker either.
+    if (!BufferedBodyLength(head_text, std::string_view(c->buf).substr(head), &c->body_scanned).has_value()) {
+      if (c->buf.size() - head > options.max_body_bytes + ChunkFramingSlack(options.max_body_bytes)) {  // a chunked body too long
+        Refuse(std::move(c),
+               absl::ResourceExhaustedError(absl::StrCat("request body: larger than the limit of ",
+                                                         options.max_body_bytes, " bytes")),
+               413);
+        return false;
+      }
+      if (!c->awaiting_body) {
+        c->awaiting_body = true;
+        c->deadline = absl::Now() + absl::Seconds(options.read_timeout_s);
+      }
+      return true;
+    }
+    c->awaiting_body = false;
+    c->body_scanned = 0;
     auto shared = std::make_shared<std::unique_ptr<Connection>>(std::move(c));
     workers->enqueue([this, shared] { Serve(std::move(*shared)); });
     return false;
@@ -255,7 +276,12 @@ struct HttpListener::Impl {
           if (!Progress(c)) continue;
         }
         if (now >= c->deadline) {
-          if (c->handshaken && !c->buf.empty()) {
+          if (c->awaiting_body) {
+            Refuse(std::move(c),
+                   absl::DeadlineExceededError(absl::StrCat("request body: not complete within ",
+                                                            options.read_timeout_s, " s of its head")),
+                   408);
+          } else if (c->handshaken && !c->buf.empty()) {
             Refuse(std::move(c),
                    absl::DeadlineExceededError(absl::StrCat("request head: not complete within ",
                                                             options.header_timeout_s, " s")),
@@ -323,19 +349,22 @@ struct HttpListener::Impl {
       if (!ok || close_after || client_closes) break;
       // TLS may hold decrypted bytes the socket will not signal: take them now.
       if (c->ssl != nullptr && SSL_pending(c->ssl) > 0 && ReadAvailable(*c) < 0) break;
+      // A pipelined next request is served here only when its head and body are all read already;
+      // otherwise the poll thread waits for the rest (or refuses a bad head).
       const size_t head = RequestHeadLength(c->buf);
-      if (head == 0) {
-        absl::MutexLock lock(&mu);
-        if (stopping) break;
-        returned.push_back(std::move(c));
-        Wake();
-        return;
+      if (head > 0) {
+        const std::string_view head_text = std::string_view(c->buf).substr(0, head);
+        if (absl::Status st = CheckRequestHead(head_text, options.max_body_bytes); !st.ok()) {
+          Refuse(std::move(c), st, HeadRefusalHttp(st));
+          return;
+        }
+        if (BufferedBodyLength(head_text, std::string_view(c->buf).substr(head)).has_value()) continue;
       }
-      if (absl::Status st = CheckRequestHead(std::string_view(c->buf).substr(0, head), options.max_body_bytes);
-          !st.ok()) {
-        Refuse(std::move(c), st, HeadRefusalHttp(st));
-        return;
-      }
+      absl::MutexLock lock(&mu);
+      if (stopping) break;
+      returned.push_back(std::move(c));
+      Wake();
+      return;
     }
     Drop(std::move(c));
   }

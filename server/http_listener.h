@@ -6,10 +6,11 @@
 // connection that is handshaking, sending a head or idle between keep-alive requests, under a deadline
 // (header_timeout_s from the first byte, keep_alive_timeout_s while idle), so slow or idle clients
 // hold no worker thread. A complete head is checked (CheckRequestHead: framing, Content-Length against
-// max_body_bytes) and refused from there with 400/413 before a worker or any body byte is spent; a
-// good one goes to a worker, which reads the body (within read_timeout_s), routes and answers, then
-// keeps what it read past the request (a pipelined next request is answered in order) and hands the
-// connection back to the poll thread.
+// max_body_bytes) and refused from there with 400/413 before a worker or any body byte is spent. The
+// poll thread then reads the body too (Content-Length or chunked, within read_timeout_s of the head; 408
+// after it), so a client that trickles its body holds no worker either; a complete request goes to a
+// worker, which routes and answers from what was read, answers a pipelined next request that is also
+// complete, and hands the connection back to the poll thread.
 //
 // httplib.h stays out of this header on purpose: Debian's cpp-httplib is a compiled library built with
 // CPPHTTPLIB_OPENSSL_SUPPORT (and more), and every file that includes httplib.h must see the same
@@ -43,7 +44,7 @@ struct HttpListenerOptions {
   size_t max_body_bytes = 64 << 20;  // larger request bodies are refused with HTTP 413, unread
   double header_timeout_s = 10;      // from a head's first byte (or a TLS connection's start) to its end
   double keep_alive_timeout_s = 5;   // an idle connection between requests is closed after this
-  double read_timeout_s = 30;        // a request's body must arrive within this after its head
+  double read_timeout_s = 30;        // a request's body must arrive within this after its head (408)
   int max_connections = 1024;        // open connections; beyond it new ones are closed at once
   size_t max_head_bytes = 64 << 10;  // a longer request head is refused with HTTP 431
   int max_requests_per_connection = 1000;

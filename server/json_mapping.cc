@@ -3,6 +3,7 @@
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
 #include "nlohmann/json.hpp"
+#include "server/error_text.h"
 #include "server/status_mapping.h"
 
 namespace sparseplan::server {
@@ -15,7 +16,7 @@ absl::Status ParseJsonBody(const std::string& body, google::protobuf::Message* m
   options.ignore_unknown_fields = false;
   const auto status = google::protobuf::util::JsonStringToMessage(body, message, options);
   if (status.ok()) return absl::OkStatus();
-  return absl::InvalidArgumentError(absl::StrCat("request body: ", status.message().as_string()));
+  return absl::InvalidArgumentError(absl::StrCat("request body: ", BoundedMessage(status.message().as_string())));
 }
 
 absl::StatusOr<std::string> PrintJson(const google::protobuf::Message& message) {

@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.1, 3600.0))
       ->capture_default_str();
   app.add_option("--http-read-timeout-s", o.http_read_timeout_s,
-                 "JSON gateway: a request body must arrive within this after its head")
+                 "JSON gateway: a request body must arrive within this after its head (else 408)")
       ->check(CLI::Range(0.1, 3600.0))
       ->capture_default_str();
   app.add_option("--http-keep-alive-timeout-s", o.http_keep_alive_timeout_s,

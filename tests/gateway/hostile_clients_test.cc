@@ -123,6 +123,47 @@ TEST_F(HostileClientsTest, TricklingHeadsHoldNoWorkerAndGet408AtTheDeadline) {
   EXPECT_NE(answer.find("not complete within 4 s"), std::string::npos) << answer;
 }
 
+TEST_F(HostileClientsTest, TricklingBodiesHoldNoWorkerAndGet408AtTheDeadline) {
+  HttpListenerOptions options;
+  options.threads = 2;
+  options.read_timeout_s = 3;
+  Start(options);
+  // 20 connections send a whole head at once, then their 200-byte bodies one byte every 100 ms.
+  const std::string head = "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 200\r\n\r\n";
+  std::vector<std::unique_ptr<Raw>> slow;
+  for (int i = 0; i < 20; ++i) {
+    slow.push_back(std::make_unique<Raw>(port()));
+    ASSERT_TRUE(slow.back()->Send(head));
+  }
+  std::atomic<bool> stop{false};
+  std::thread trickle([&] {
+    for (int b = 0; b < 200 && !stop; ++b) {
+      for (auto& s : slow) s->Send("x");
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
+  // Meanwhile normal requests, a chunked body among them, are served at once (2 workers).
+  double worst = 0;
+  for (int i = 0; i < 20; ++i) {
+    const auto t0 = Clock::now();
+    const auto r = testing::Get("http://127.0.0.1:" + std::to_string(port()) + "/hello?i=" + std::to_string(i));
+    worst = std::max(worst, std::chrono::duration<double>(Clock::now() - t0).count());
+    EXPECT_EQ(r.status, 200) << r.error;
+  }
+  Raw chunked(port());
+  ASSERT_TRUE(chunked.Send("POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
+                           "4\r\nabcd\r\n3;ext=1\r\nefg\r\n0\r\n\r\n"));
+  const std::string echoed = chunked.Read(3000);
+  EXPECT_NE(echoed.find("abcdefg"), std::string::npos) << echoed;
+  EXPECT_LT(worst, 2.0) << "a normal request waited behind connections trickling their bodies";
+  // At the body deadline each trickling connection is answered 408 and closed.
+  const std::string answer = slow.front()->Read(8000);
+  stop = true;
+  trickle.join();
+  EXPECT_EQ(answer.rfind("HTTP/1.1 408 ", 0), 0u) << answer;
+  EXPECT_NE(answer.find("request body: not complete within 3 s"), std::string::npos) << answer;
+}
+
 TEST_F(HostileClientsTest, BadFramingIsRefusedFromTheHeadBeforeAnyBody) {
   HttpListenerOptions options;
   options.max_body_bytes = 1024;
@@ -196,6 +237,25 @@ TEST(HttpHeadTest, ChecksFramingHeaders) {
                           "GET /\r\n\r\n", "GET / SPDY/3\r\n\r\n"}) {
     EXPECT_EQ(CheckRequestHead(bad, 1 << 20).code(), absl::StatusCode::kInvalidArgument) << bad;
   }
+}
+
+TEST(HttpHeadTest, FindsWhereABodyEnds) {
+  const std::string fixed = "POST / HTTP/1.1\r\nContent-Length: 4\r\n\r\n";
+  EXPECT_EQ(BufferedBodyLength(fixed, "abc"), std::nullopt);
+  EXPECT_EQ(BufferedBodyLength(fixed, "abcdGET"), 4u);
+  EXPECT_EQ(BufferedBodyLength("GET / HTTP/1.1\r\nHost: x\r\n\r\n", "GET / HTTP"), 0u);
+  const std::string chunked = "POST / HTTP/1.1\r\ntransfer-encoding: Chunked\r\n\r\n";
+  const std::string body = "4\r\nab\r\n\r\nA;x=y\r\n0123456789\r\n0\r\nTrailer: t\r\n\r\n";
+  EXPECT_EQ(BufferedBodyLength(chunked, body + "next"), body.size());
+  // Every proper prefix is incomplete, and a scan resumed piece by piece gives the same end.
+  size_t scanned = 0;
+  for (size_t n = 0; n < body.size(); ++n) {
+    EXPECT_EQ(BufferedBodyLength(chunked, body.substr(0, n)), std::nullopt) << n;
+    EXPECT_EQ(BufferedBodyLength(chunked, body.substr(0, n), &scanned), std::nullopt) << n;
+  }
+  EXPECT_EQ(BufferedBodyLength(chunked, body, &scanned), body.size());
+  // Malformed size lines count as complete: the handler's parser refuses them.
+  EXPECT_EQ(BufferedBodyLength(chunked, "zz\r\nab"), 6u);
 }
 
 }  // namespace

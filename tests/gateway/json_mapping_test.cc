@@ -37,6 +37,21 @@ TEST(JsonMappingTest, RejectsBadBodiesNamingTheProblem) {
   EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument) << st;
 }
 
+TEST(JsonMappingTest, BadBodiesEchoBoundedPrintableText) {
+  v1::RankRequest request;
+  // A 10 KB unknown key: the parser's message names it; what comes back is cut, with the size.
+  const std::string key(10240, 'k');
+  absl::Status st = ParseJsonBody("{\"" + key + "\": 1}", &request);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_LT(st.message().size(), 400u) << st.message().size();
+  EXPECT_NE(st.message().find("kkkk"), absl::string_view::npos) << st;
+  EXPECT_NE(st.message().find(" bytes)"), absl::string_view::npos) << st;
+  // Bytes that are not UTF-8 inside a string: refused, and the message stays printable ASCII.
+  st = ParseJsonBody(std::string("{\"sessionId\": \"ab\xff\xfe\"}"), &request);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument) << st;
+  for (char c : st.message()) EXPECT_TRUE(c >= 0x20 && c < 0x7f) << st;
+}
+
 TEST(JsonMappingTest, PrintsDefaultsToo) {
   v1::RankResponse response;
   response.add_ranked()->set_cost(1.5f);  // index 0, a default
