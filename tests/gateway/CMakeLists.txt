@@ -14,6 +14,11 @@ foreach(name gateway_api_test gateway_ops_test)
   set_tests_properties(${name} PROPERTIES TIMEOUT 300)
 endforeach()
 
+# The bad-input table over HTTP (the table: tests/server/bad_input_table.h).
+sparseplan_test(gateway_bad_input_test SOURCES gateway_bad_input_test.cc
+  LIBS sparseplan_server_lib gateway_test_support sparseplan_request_testing LABELS "server;gateway")
+set_tests_properties(gateway_bad_input_test PROPERTIES TIMEOUT 300)
+
 # In process: the metrics registry, the JSON forms and the HTTP listener.
 sparseplan_test(gateway_unit_test SOURCES metrics_test.cc json_mapping_test.cc http_listener_test.cc
   hostile_clients_test.cc

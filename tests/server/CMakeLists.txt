@@ -2,12 +2,18 @@
 # Each test starts its own server process on 127.0.0.1:0, so ctest may run them in parallel.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 
-# Shared harness: the server process runner and request builders. The binary's path is compiled in.
-add_library(sparseplan_server_testing STATIC server_process.cc request_builders.cc)
+# Request builders and the bad-input table (also used by the gateway's tests, which have their own
+# server process runner).
+add_library(sparseplan_request_testing STATIC request_builders.cc bad_input_table.cc)
+target_include_directories(sparseplan_request_testing PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_request_testing PUBLIC sparseplan_proto gRPC::grpc++ opencv_core opencv_imgproc
+  opencv_imgcodecs)
+# Shared harness: the server process runner (the binary's path is compiled in) and the builders.
+add_library(sparseplan_server_testing STATIC server_process.cc)
 target_include_directories(sparseplan_server_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(sparseplan_server_testing PRIVATE
   SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
-target_link_libraries(sparseplan_server_testing PUBLIC sparseplan_proto gRPC::grpc++ absl::status absl::statusor
+target_link_libraries(sparseplan_server_testing PUBLIC sparseplan_request_testing sparseplan_proto gRPC::grpc++ absl::status absl::statusor
   absl::strings absl::synchronization opencv_core opencv_imgproc opencv_imgcodecs)
 add_dependencies(sparseplan_server_testing sparseplan-server)
 
