@@ -8,9 +8,8 @@
          timestep exactly once: no action executed twice, none skipped.
   overload  The knee (closed-loop Rank throughput with 8 robots) is measured, then open-loop Rank arrivals at
          twice that rate with a latency budget (the calls' deadline is 10 ms less): admitted calls must finish
-         within the budget (p99), the others be refused
-         at once with RESOURCE_EXHAUSTED (a few DEADLINE_EXCEEDED from mispredictions are tolerated, at most 5%
-         of calls), and no other code appear.
+         within the budget (p99, an expired call counting as over it: at most 1% of admitted calls may
+         expire), the others be refused at once with RESOURCE_EXHAUSTED, and no other code appear.
   neighbours  8 Stream robots (sparseplan-loadgen --mode stream, ranking 8 candidates per observation) run
          alone, then beside a slow consumer (a Stream that sends observations and never reads the answers)
          and a misbehaving client (sparseplan-misbehave: undecodable Rank calls and Streams that open
@@ -257,14 +256,18 @@ def drill_overload(args, work):
     others = {c: n for c, n in codes.items() if c not in ("0", "4", "8")}
     if others:
         problems.append("codes other than OK / RESOURCE_EXHAUSTED / DEADLINE_EXCEEDED: %s" % others)
-    if codes.get("4", 0) > 0.05 * total:
-        problems.append("%d of %d calls expired instead of being refused" % (codes.get("4", 0), total))
-    if over["ok"] == 0 or over["latency_ms"]["p99"] > args.deadline_ms:
-        problems.append("admitted calls' p99 %.1f ms is over the %d ms budget" % (over["latency_ms"]["p99"],
-                                                                                args.deadline_ms))
+    # Admitted calls are the OK ones and those that expired (admitted, then late; a call refused for its
+    # deadline before any work would also end DEADLINE_EXCEEDED and is counted here too, conservatively).
+    # An expired call has no answer: it counts as over the budget, so the admitted calls' p99 is within
+    # the budget only when at most 1% of them expired and the OK calls' p99 is within it.
+    expired, admitted = codes.get("4", 0), codes.get("0", 0) + codes.get("4", 0)
+    if over["ok"] == 0 or expired > 0.01 * admitted or over["latency_ms"]["p99"] > args.deadline_ms:
+        problems.append("admitted calls' p99 is over the %d ms budget: %d of %d expired, OK calls' p99 %.1f ms" % (
+            args.deadline_ms, expired, admitted, over["latency_ms"]["p99"]))
     return dict(drill="overload", knee_rps=capacity, knee_p99_ms=knee["latency_ms"]["p99"],
                 offered_rps=2 * capacity, ok_rps=over["throughput_rps"], ok_p50_ms=over["latency_ms"]["p50"],
-                ok_p99_ms=over["latency_ms"]["p99"], deadline_ms=args.deadline_ms, codes=codes, problems=problems)
+                ok_p99_ms=over["latency_ms"]["p99"], admitted=admitted, expired=expired, deadline_ms=args.deadline_ms,
+                codes=codes, problems=problems)
 
 
 def process_cpu_s(pid):

@@ -1,5 +1,6 @@
 // sparseplan-loadgen: drives a planning server with many simulated robots and reports latency
-// percentiles, throughput and errors by code.
+// percentiles (p50 / p90 / p99 / p99.9 of OK calls, from a high-resolution histogram:
+// loadtest/latency_histogram.h), throughput and errors by code.
 //
 // Closed loop (default): each of --robots robots sends its next request as soon as the previous one
 // answered (a robot replanning as fast as it can). Open loop (--rate R): requests arrive as a Poisson
@@ -36,6 +37,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "CLI/CLI.hpp"
+#include "loadtest/latency_histogram.h"
 #include "absl/strings/str_format.h"
 #include "absl/synchronization/mutex.h"
 #include "nlohmann/json.hpp"
@@ -331,12 +333,13 @@ nlohmann::json RunLoad(const Flags& f, const std::shared_ptr<grpc::Channel>& cha
   for (auto& t : threads) t.join();
   const double wall = std::chrono::duration<double>(std::min(Clock::now(), stop_at) - measure_from).count();
 
-  std::vector<double> ok_latency, queue_ms, total_ms, decode_ms, encode_ms, imagine_ms, batched;
+  sparseplan::loadtest::LatencyHistogram ok_latency;
+  std::vector<double> queue_ms, total_ms, decode_ms, encode_ms, imagine_ms, batched;
   std::map<std::string, int> by_code;
   for (const Sample& s : results.samples) {
     by_code[std::to_string(s.code)]++;
     if (s.code == 0) {
-      ok_latency.push_back(s.latency_ms);
+      ok_latency.Record(s.latency_ms);
       queue_ms.push_back(s.server_queue_ms);
       total_ms.push_back(s.server_total_ms);
       decode_ms.push_back(s.server_decode_ms);
@@ -354,13 +357,13 @@ nlohmann::json RunLoad(const Flags& f, const std::shared_ptr<grpc::Channel>& cha
                         {"drop_ratio", f.drop_ratio},
                         {"seconds", wall},
                         {"requests", results.samples.size()},
-                        {"ok", ok_latency.size()},
-                        {"throughput_rps", ok_latency.size() / std::max(wall, 1e-9)},
-                        {"latency_ms",
-                         {{"p50", Percentile(ok_latency, 50)},
-                          {"p90", Percentile(ok_latency, 90)},
-                          {"p99", Percentile(ok_latency, 99)},
-                          {"p999", Percentile(ok_latency, 99.9)}}},
+                        {"ok", ok_latency.count()},
+                        {"throughput_rps", static_cast<double>(ok_latency.count()) / std::max(wall, 1e-9)},
+                        {"latency_ms",  // OK calls, from the histogram (within 0.4%)
+                         {{"p50", ok_latency.Percentile(50)},
+                          {"p90", ok_latency.Percentile(90)},
+                          {"p99", ok_latency.Percentile(99)},
+                          {"p999", ok_latency.Percentile(99.9)}}},
                         {"server_queue_ms_p50", Percentile(queue_ms, 50)},
                         {"server_ms_p50",
                          {{"decode", Percentile(decode_ms, 50)},
@@ -415,7 +418,7 @@ int Sweep(Flags f, const std::shared_ptr<grpc::Channel>& channel, const ModelSha
   }
   cv::putText(img, absl::StrFormat("offered load (requests/s, 0..%.1f)", max_rate), {left + 150, H - 15},
               cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
-  cv::putText(img, absl::StrFormat("%s latency: p50 (blue), p99 (red); not OK share (gray, dashed)", f.mode),
+  cv::putText(img, absl::StrFormat("%s latency p50 (blue), p99 (red); gray dashed: not-OK share, 0..1 bottom to top", f.mode),
               {left, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
   struct Series {
     const char* key;

@@ -1,4 +1,5 @@
 # loadtest/: the load generator (every mode) against the real server, and the benchmark's summary script.
+sparseplan_test(loadtest_latency_histogram_test SOURCES latency_histogram_test.cc LABELS loadtest)
 add_test(NAME loadtest_loadgen_test
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/loadgen_test.py
           --server $<TARGET_FILE:sparseplan-server> --loadgen $<TARGET_FILE:sparseplan-loadgen>
