@@ -53,8 +53,8 @@ absl::Status Batcher::Schedule(RolloutJob job) {
   const double correction = cost.correction();
   // A job splits only when its mean prediction exceeds max_chunk_seconds (smaller jobs stay whole and
   // batch with others), into equal slices of its candidates, at least one per compute thread (RunRollouts
-  // runs a call's candidates side by side on the pool), each taking at most about max_chunk_seconds in 19
-  // of 20 calls: a slice's own prediction (each chunk is one engine call and pays its fixed cost, so not a
+  // runs a call's candidates side by side on the pool), each taking at most about max_chunk_seconds in 99
+  // of 100 calls: a slice's own prediction (each chunk is one engine call and pays its fixed cost, so not a
   // share of the job's) times the cost model's high-percentile correction must fit.
   int chunks = 1;
   if (options_.max_chunk_seconds > 0 && job.problem.final_tokens == nullptr &&

@@ -47,7 +47,7 @@ struct BatcherOptions {
   int64_t max_queue_delay_us = 1000;
   int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
   // Jobs predicted (by the model's cost model) to take longer run as chunks of at most about this
-  // engine time in 19 of 20 calls (sized by the cost model's 95th-percentile correction, not its mean):
+  // engine time in 99 of 100 calls (sized by the cost model's 99th-percentile correction, not its mean):
   // the bound on how long one engine call can delay others and on how late a cancellation takes effect.
   double max_chunk_seconds = 0.05;
 };

@@ -123,7 +123,7 @@ double CostModel::chunk_correction() const {
   if (chunk_count_ < kMinChunkSamples) return correction_;
   const int n = static_cast<int>(std::min<int64_t>(chunk_count_, kChunkWindow));
   std::array<double, kChunkWindow> sorted = chunk_ratios_;
-  const int rank = std::min(n - 1, static_cast<int>(std::ceil(0.95 * n)) - 1);
+  const int rank = std::min(n - 1, static_cast<int>(std::ceil(0.99 * n)) - 1);
   std::nth_element(sorted.begin(), sorted.begin() + rank, sorted.begin() + n);
   return std::max(correction_, sorted[rank]);
 }

@@ -44,9 +44,9 @@ class CostModel {
 
   // Feeds the measurement of an engine call that ran chunks of split jobs (as well as Observe).
   void ObserveChunk(double predicted_uncorrected, double measured_seconds);
-  // The 95th percentile of measured / predicted over the last kChunkWindow chunk calls: raw predicted
-  // seconds times this is what a chunk takes in 19 of 20 calls. correction() until kMinChunkSamples
-  // calls are seen, and never below it.
+  // The 99th percentile of measured / predicted over the last kChunkWindow chunk calls (over a full
+  // window of 64: the slowest): raw predicted seconds times this is what a chunk takes in 99 of 100
+  // calls. correction() until kMinChunkSamples calls are seen, and never below it.
   double chunk_correction() const;
   static constexpr int kChunkWindow = 64;
   static constexpr int kMinChunkSamples = 8;

@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 10000000));
   app.add_option("--max-queued-jobs", o.batcher.max_queued_jobs, "admission bound")->check(CLI::Range(1, 1 << 20));
   app.add_option("--max-chunk-ms", max_chunk_ms,
-                 "jobs predicted longer run as chunks of at most about this engine time in 19 of 20 calls "
+                 "jobs predicted longer run as chunks of at most about this engine time in 99 of 100 calls "
                  "(cancellation and fair sharing act between chunks; 0: never split)")
       ->check(CLI::Range(0.0, 60000.0))
       ->capture_default_str();

@@ -393,8 +393,8 @@ TEST(CostModelTest, ChunksAreSizedByTheSlowTailNotTheMean) {
   // Before enough chunk calls: the mean correction.
   for (int i = 0; i < CostModel::kMinChunkSamples - 1; ++i) cost.ObserveChunk(1.0, 3.0);
   EXPECT_DOUBLE_EQ(cost.chunk_correction(), cost.correction());
-  // 20 calls per block: 18 at the predicted time, one 1.5x and one 2x slower. The 95th percentile
-  // (the 19th of 20) is the 1.5x call, while the mean ratio is 1.075.
+  // 20 calls per block: 18 at the predicted time, one 1.5x and one 2x slower. The 99th percentile of
+  // the 60 (the slowest) is a 2x call, while the mean ratio is 1.075.
   CostModel tail(3, 0.0, 1e-6, 0.0);
   for (int block = 0; block < 3; ++block) {
     for (int i = 0; i < 20; ++i) {
@@ -403,7 +403,7 @@ TEST(CostModelTest, ChunksAreSizedByTheSlowTailNotTheMean) {
       tail.ObserveChunk(1.0, measured);
     }
   }
-  EXPECT_NEAR(tail.chunk_correction(), 1.5, 1e-12);
+  EXPECT_NEAR(tail.chunk_correction(), 2.0, 1e-12);
   // Only the last kChunkWindow calls count: after 64 calls at 1.2x the tail is 1.2.
   for (int i = 0; i < CostModel::kChunkWindow; ++i) tail.ObserveChunk(1.0, 1.2);
   EXPECT_NEAR(tail.chunk_correction(), std::max(1.2, tail.correction()), 1e-12);
