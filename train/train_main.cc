@@ -136,6 +136,8 @@ int Run(int argc, char** argv) {
   validate->add_option("--seed", val.seed, "subset seed")->capture_default_str();
   validate->add_option("--rollout-steps", val.rollout_steps,
                        "open-loop horizon of the second error table (0: teacher-forced only)")->capture_default_str();
+  validate->add_flag("--shuffle-actions", val.shuffle_actions,
+                     "diagnostic: give each window another window's actions (how much the predictor uses them)");
   validate->add_option("--out", val_out, "also write the report as JSON here");
 
   CLI11_PARSE(app, argc, argv);

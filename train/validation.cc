@@ -85,6 +85,7 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
       for (auto& s : starts) s = val.starts[rng() % val.starts.size()];
       torch::Tensor index = RandomSubset(P, kept, rng);
       WindowBatch w = GatherWindows(cache, config, starts, nh, fs, cls);
+      if (o.shuffle_actions) w.actions = w.actions.roll(1, 0);
       torch::Tensor visual = w.visual.index_select(2, index);  // (B, nh + 1, S, E)
       torch::Tensor tokens = MakeTokens(store, visual, w.proprio, w.actions);
       torch::Tensor in = tokens.slice(1, 0, nh).reshape({B, nh * kept, -1});
@@ -104,6 +105,7 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
         for (auto& s : starts) s = val_open.starts[open_rng() % val_open.starts.size()];
         torch::Tensor index = RandomSubset(P, kept, open_rng);
         WindowBatch w = GatherWindows(cache, config, starts, nh + H - 1, fs, cls);
+        if (o.shuffle_actions) w.actions = w.actions.roll(1, 0);
         torch::Tensor visual = w.visual.index_select(2, index);  // (B, nh + H, S, E)
         torch::Tensor tokens = MakeTokens(store, visual, w.proprio, w.actions);
         torch::Tensor window = tokens.slice(1, 0, nh);

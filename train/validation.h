@@ -30,6 +30,9 @@ struct ValidationOptions {
   double val_fraction = 0.1;   // must match training's split
   uint64_t seed = 7;
   int rollout_steps = 5;       // open-loop horizon; 0: teacher-forced errors only
+  // Diagnostic: each window is given another window's actions (the batch rolled by one), so the errors
+  // show how much the predictor uses its actions (errors equal to the real actions' mean it ignores them).
+  bool shuffle_actions = false;
 };
 
 struct ValidationRow {
