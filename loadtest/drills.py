@@ -76,6 +76,30 @@ def read_action_log(path):
     return counts
 
 
+def start_robot(args, work, i, targets, prefix, extra=()):
+    """sparseplan-robot i (one episode of --steps, seed 100 + i, session prefix PREFIX-i, JSON summary)
+    against `targets`; returns (process, summary path, log path)."""
+    out = os.path.join(work, "robot-%d.json" % i)
+    err = os.path.join(work, "robot-%d.log" % i)
+    proc = subprocess.Popen([args.robot, "--target", targets, "--episodes", "1", "--steps", str(args.steps),
+                             "--seed", str(100 + i), "--session-prefix", "%s-%d" % (prefix, i), "--json",
+                             "--quiet"] + list(extra), stdout=open(out, "wb"), stderr=open(err, "wb"))
+    return proc, out, err
+
+
+def finish_robot(proc, out, timeout):
+    """Waits for a robot (killed after `timeout` s: exit -9); returns (exit code, its JSON summary or {})."""
+    try:
+        code = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        code = -9
+    try:
+        return code, json.load(open(out)).get("summary", {})
+    except ValueError:
+        return code, {}
+
+
 def drill_kill(args, work):
     # The robots and servers run with their defaults: four first plans at once (no queue yet, each asking
     # for 0.7 of the 10 s reply timeout) each come within their budget because the server ends a CEM
@@ -93,13 +117,9 @@ def drill_kill(args, work):
     robots = []
     for i in range(args.robots):
         log = os.path.join(work, "actions-%d.tsv" % i)
-        out = open(os.path.join(work, "robot-%d.json" % i), "wb")
-        err = open(os.path.join(work, "robot-%d.log" % i), "wb")
-        proc = subprocess.Popen([args.robot, "--target", targets, "--episodes", "1",
-                                 "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
-                                 "drill-%d" % i, "--action-log", log, "--json", "--quiet",
-                                 "--reconnect-timeout-s", "30", "--stop-cost", "0"], stdout=out, stderr=err)
-        robots.append((proc, log, out.name, err.name))
+        proc, out, err = start_robot(args, work, i, targets, "drill",
+                                     ["--action-log", log, "--reconnect-timeout-s", "30", "--stop-cost", "0"])
+        robots.append((proc, log, out, err))
     # Mid-episode: once every robot has executed --kill-at-step actions (its first plan can take seconds).
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and any(logged_actions(log) < args.kill_at_step for _, log, _, _ in robots):
@@ -116,18 +136,10 @@ def drill_kill(args, work):
     restarted_after = time.monotonic() - killed_at
     problems, per_robot, held = [], [], 0
     for i, (proc, log, out, err) in enumerate(robots):
-        try:
-            code = proc.wait(timeout=args.steps / 20.0 + 90)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            code = -9
+        code, summary = finish_robot(proc, out, args.steps / 20.0 + 90)
         counts = read_action_log(log)
         missing = [t for t in range(args.steps) if (0, t) not in counts]
         twice = sorted(t for (e, t), n in counts.items() if n > 1)
-        try:
-            summary = json.load(open(out)).get("summary", {})
-        except ValueError:
-            summary = {}
         reconnects = summary.get("reconnects", 0)
         per_robot.append(dict(robot=i, exit=code, actions=sum(counts.values()), missing=len(missing),
                               twice=len(twice), reconnects=reconnects, underruns=summary.get("underruns"),
@@ -154,25 +166,10 @@ def drill_crowd(args, work):
     # queue yet) asks for its plan within 0.7 of the 10 s reply timeout while the others' first plans
     # share the engine. No robot may give up on a reply (each reconnect is a reply timeout here).
     server, port = start_server(args.server, work, "server")
-    robots = []
-    for i in range(args.robots):
-        out = os.path.join(work, "robot-%d.json" % i)
-        err = os.path.join(work, "robot-%d.log" % i)
-        robots.append((subprocess.Popen([args.robot, "--target", "127.0.0.1:%d" % port, "--episodes", "1",
-                                         "--steps", str(args.steps), "--seed", str(100 + i), "--session-prefix",
-                                         "crowd-%d" % i, "--json", "--quiet"],
-                                        stdout=open(out, "wb"), stderr=open(err, "wb")), out, err))
+    robots = [start_robot(args, work, i, "127.0.0.1:%d" % port, "crowd") for i in range(args.robots)]
     problems, per_robot = [], []
     for i, (proc, out, err) in enumerate(robots):
-        try:
-            code = proc.wait(timeout=args.steps / 20.0 + 120)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            code = -9
-        try:
-            summary = json.load(open(out)).get("summary", {})
-        except ValueError:
-            summary = {}
+        code, summary = finish_robot(proc, out, args.steps / 20.0 + 120)
         per_robot.append(dict(robot=i, exit=code, reconnects=summary.get("reconnects"),
                               underruns=summary.get("underruns"), reached=summary.get("reached")))
         if code != 0:

@@ -1,9 +1,8 @@
 // The bad-input table (tests/server/bad_input_table.h) over the JSON gateway: every Rank and Plan row,
 // its request printed as JSON and POSTed, must get the row's code in a google.rpc.Status body, the HTTP
-// status that code maps to, and the row's message. Rows that JSON cannot carry (a string that is not
-// UTF-8: JSON strings are Unicode) are skipped here; the gateway's own refusal of such bodies is in
-// json_mapping_test. Stream is gRPC-only (the gateway answers 501). After the table, valid Rank and Plan
-// requests still succeed.
+// status that code maps to, and the row's message. Every such row can be written as JSON (a string that
+// is not UTF-8 could not: the gateway's refusal of such bodies is in json_mapping_test). Stream is
+// gRPC-only (the gateway answers 501). After the table, valid Rank and Plan requests still succeed.
 #include <string>
 
 #include "absl/status/status.h"
@@ -33,17 +32,13 @@ class GatewayBadInputTest : public ::testing::TestWithParam<Row> {
     delete server_;
     server_ = nullptr;
   }
-  // The row's request as JSON on its route; status -1 with the reason when JSON cannot carry it.
+  // The row's request as JSON on its route (a request JSON cannot carry fails the test).
   static HttpResponse Send(Rpc rpc, const Inputs& in) {
     std::string body;
     const google::protobuf::Message& message =
         rpc == Rpc::kRank ? static_cast<const google::protobuf::Message&>(in.rank) : in.plan;
-    if (auto st = google::protobuf::util::MessageToJsonString(message, &body); !st.ok()) {
-      HttpResponse r;
-      r.status = -1;
-      r.error = st.ToString();
-      return r;
-    }
+    const auto st = google::protobuf::util::MessageToJsonString(message, &body);
+    EXPECT_TRUE(st.ok()) << "not expressible as JSON: " << st.ToString();
     return Post(server_->http_url(rpc == Rpc::kRank ? "/v1/planner:rank" : "/v1/planner:plan"), body);
   }
 
@@ -57,7 +52,6 @@ TEST_P(GatewayBadInputTest, IsRefusedWithTheFieldNamed) {
   Inputs inputs;
   row.mutate(inputs);
   const HttpResponse r = Send(row.rpc, inputs);
-  if (r.status == -1) GTEST_SKIP() << "not expressible as JSON: " << r.error;
   EXPECT_EQ(r.status, server::ToHttpStatus(static_cast<absl::StatusCode>(row.code))) << r.body << r.error;
   const nlohmann::json j = nlohmann::json::parse(r.body, nullptr, /*allow_exceptions=*/false);
   ASSERT_FALSE(j.is_discarded()) << "not JSON: " << r.body;

@@ -86,6 +86,18 @@ class HostileClientsTest : public ::testing::Test {
     listener_ = std::move(*listener);
   }
   int port() const { return listener_->port(); }
+  // `n` GET /hello requests one after another, each answered 200 with its own body; the slowest's seconds.
+  double ServeNormalRequests(int n) const {
+    double worst = 0;
+    for (int i = 0; i < n; ++i) {
+      const auto t0 = Clock::now();
+      const auto r = testing::Get("http://127.0.0.1:" + std::to_string(port()) + "/hello?i=" + std::to_string(i));
+      worst = std::max(worst, std::chrono::duration<double>(Clock::now() - t0).count());
+      EXPECT_EQ(r.status, 200) << r.error;
+      EXPECT_EQ(r.body, "hi " + std::to_string(i));
+    }
+    return worst;
+  }
   std::unique_ptr<HttpListener> listener_;
 };
 
@@ -106,14 +118,7 @@ TEST_F(HostileClientsTest, TricklingHeadsHoldNoWorkerAndGet408AtTheDeadline) {
     }
   });
   // Meanwhile normal requests are served at once (2 workers; 50 trickling connections).
-  double worst = 0;
-  for (int i = 0; i < 20; ++i) {
-    const auto t0 = Clock::now();
-    const auto r = testing::Get("http://127.0.0.1:" + std::to_string(port()) + "/hello?i=" + std::to_string(i));
-    worst = std::max(worst, std::chrono::duration<double>(Clock::now() - t0).count());
-    EXPECT_EQ(r.status, 200) << r.error;
-    EXPECT_EQ(r.body, "hi " + std::to_string(i));
-  }
+  const double worst = ServeNormalRequests(20);
   EXPECT_LT(worst, 2.0) << "a normal request waited behind trickling connections";
   // At the head deadline each trickling connection is answered 408 and closed.
   const std::string answer = slow.front()->Read(8000);
@@ -143,13 +148,7 @@ TEST_F(HostileClientsTest, TricklingBodiesHoldNoWorkerAndGet408AtTheDeadline) {
     }
   });
   // Meanwhile normal requests, a chunked body among them, are served at once (2 workers).
-  double worst = 0;
-  for (int i = 0; i < 20; ++i) {
-    const auto t0 = Clock::now();
-    const auto r = testing::Get("http://127.0.0.1:" + std::to_string(port()) + "/hello?i=" + std::to_string(i));
-    worst = std::max(worst, std::chrono::duration<double>(Clock::now() - t0).count());
-    EXPECT_EQ(r.status, 200) << r.error;
-  }
+  const double worst = ServeNormalRequests(20);
   Raw chunked(port());
   ASSERT_TRUE(chunked.Send("POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
                            "4\r\nabcd\r\n3;ext=1\r\nefg\r\n0\r\n\r\n"));
