@@ -46,8 +46,9 @@ add_executable(sparseplan cli_main.cc)
 target_link_libraries(sparseplan PRIVATE sparseplan_client CLI11::CLI11)
 
 if(SPARSEPLAN_BUILD_SIM)
-  # The simulated robot: MuJoCo envs as RobotIo, scripted experts as proposal policies.
-  add_library(sparseplan_client_sim sim_robot.cc expert_proposals.cc episode_media.cc)
+  # The simulated robot: MuJoCo envs as RobotIo, scripted experts as proposal policies, and the robot run
+  # (episodes against a server and their report) that sparseplan-robot's main calls.
+  add_library(sparseplan_client_sim sim_robot.cc expert_proposals.cc episode_media.cc robot_run.cc)
   target_link_libraries(sparseplan_client_sim PUBLIC sparseplan_client sparseplan_sim
     PRIVATE sparseplan_sim_viewer opencv_core opencv_imgproc)
   add_executable(sparseplan-robot robot_main.cc)

@@ -1,10 +1,14 @@
 # loadtest/: load generator for the planning server (closed-loop robots or open-loop Poisson arrivals).
 find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# The load generator as a library (synthetic robots, measured runs, rate sweeps); its main parses flags.
+add_library(sparseplan_loadgen loadgen.cc loadgen_options.cc synthetic_robot.cc sweep_plot.cc)
+target_include_directories(sparseplan_loadgen PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_loadgen
+  PUBLIC sparseplan_proto gRPC::grpc++ nlohmann_json::nlohmann_json absl::status absl::statusor
+  PRIVATE absl::strings absl::str_format opencv_core opencv_imgproc opencv_imgcodecs)
 add_executable(sparseplan-loadgen loadgen_main.cc)
-target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_proto gRPC::grpc++ CLI11::CLI11 nlohmann_json::nlohmann_json
-  absl::synchronization absl::time absl::str_format opencv_core opencv_imgproc opencv_imgcodecs)
-target_include_directories(sparseplan-loadgen PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_loadgen CLI11::CLI11 absl::synchronization)
 
 # In-process: engine time per job vs jobs per RunRollouts call (the ceiling of batching's gain).
 add_executable(sparseplan-batch-scaling batch_scaling_main.cc)

@@ -1,5 +1,6 @@
 # loadtest/: the load generator (every mode) against the real server, and the benchmark's summary script.
 sparseplan_test(loadtest_latency_histogram_test SOURCES latency_histogram_test.cc LABELS loadtest)
+sparseplan_test(loadtest_loadgen_options_test SOURCES loadgen_options_test.cc LIBS sparseplan_loadgen LABELS loadtest)
 add_test(NAME loadtest_loadgen_test
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/loadgen_test.py
           --server $<TARGET_FILE:sparseplan-server> --loadgen $<TARGET_FILE:sparseplan-loadgen>
