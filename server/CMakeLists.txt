@@ -30,6 +30,10 @@ target_sources(sparseplan_server_lib PRIVATE metrics.cc metrics_endpoint.cc http
 target_link_libraries(sparseplan_server_lib PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
 
 find_package(CLI11 CONFIG REQUIRED)
+# The binary's command line and --config file (server/server_flags.h): a library, so its test calls it.
+add_library(sparseplan_server_flags server_flags.cc)
+target_link_libraries(sparseplan_server_flags PUBLIC sparseplan_server_lib PRIVATE CLI11::CLI11
+  nlohmann_json::nlohmann_json)
 add_executable(sparseplan-server server_main.cc)
-target_link_libraries(sparseplan-server PRIVATE sparseplan_server_lib CLI11::CLI11)
+target_link_libraries(sparseplan-server PRIVATE sparseplan_server_flags)
 target_compile_definitions(sparseplan-server PRIVATE SPARSEPLAN_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -46,6 +46,10 @@ endfunction()
 # In process: the batcher's admission and expiry rules on a tiny model.
 sparseplan_test(server_batcher_test SOURCES batcher_test.cc LIBS sparseplan_server_lib LABELS server)
 sparseplan_test(server_reply_gate_test SOURCES reply_gate_test.cc LIBS sparseplan_server_lib LABELS server)
+# In process: the binary's flags and --config file; and the binary's exit status for usage errors.
+sparseplan_test(server_flags_test SOURCES server_flags_test.cc LIBS sparseplan_server_flags LABELS server)
+target_compile_definitions(server_flags_test PRIVATE SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
+add_dependencies(server_flags_test sparseplan-server)
 
 sparseplan_server_test(server_rpc_test rpc_test.cc sparseplan_reflection_client sparseplan_core)
 sparseplan_server_test(server_stream_resume_test stream_resume_test.cc)
