@@ -33,6 +33,7 @@ add_library(sparseplan_client
   grpc_stream_transport.cc
   proposal_source.cc
   async_robot.cc
+  percentile.cc
   float_array_json.cc
   report_json.cc
 )

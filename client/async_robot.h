@@ -130,9 +130,6 @@ struct EpisodeReport {
   double seconds = 0;  // episode duration on the robot's clock
 };
 
-// Percentile `p` in [0, 100] of `values` (nearest rank); 0 for no values.
-double Percentile(std::vector<double> values, double p);
-
 // Runs episodes; one at a time, on the calling thread. Borrows everything it is given.
 class AsyncRobot {
  public:

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "client/percentile.h"
+
 namespace sparseplan::client {
 
 nlohmann::json LatencySummary(const std::vector<double>& v) {

@@ -13,6 +13,7 @@
 #include "client/episode_media.h"
 #include "client/expert_proposals.h"
 #include "client/grpc_stream_transport.h"
+#include "client/percentile.h"
 #include "client/report_json.h"
 #include "client/sim_robot.h"
 #include "nlohmann/json.hpp"

@@ -6,7 +6,7 @@ add_library(sparseplan_loadgen loadgen.cc loadgen_options.cc synthetic_robot.cc 
 target_include_directories(sparseplan_loadgen PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_loadgen
   PUBLIC sparseplan_proto gRPC::grpc++ nlohmann_json::nlohmann_json absl::status absl::statusor
-  PRIVATE absl::strings absl::str_format opencv_core opencv_imgproc opencv_imgcodecs)
+  PRIVATE sparseplan_client absl::strings absl::str_format opencv_core opencv_imgproc opencv_imgcodecs)
 add_executable(sparseplan-loadgen loadgen_main.cc)
 target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_loadgen CLI11::CLI11 absl::synchronization)
 

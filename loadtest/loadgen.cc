@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <cmath>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -15,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/percentile.h"
 #include "loadtest/latency_histogram.h"
 #include "loadtest/sweep_plot.h"
 #include "sparseplan/v1/models.grpc.pb.h"
@@ -23,6 +23,7 @@ namespace sparseplan::loadtest {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using client::Percentile;
 
 // Every robot thread's samples.
 struct Results {
@@ -33,14 +34,6 @@ struct Results {
     samples.push_back(s);
   }
 };
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t i =
-      std::min(v.size() - 1, static_cast<size_t>(std::ceil(p / 100.0 * v.size())) - (p > 0 ? 1 : 0));
-  return v[i];
-}
 
 // Open-loop runs at each rate of o.sweep_rates, one after another: a progress line each on `err`, the JSON
 // array on `out` and, with o.plot, its plot.

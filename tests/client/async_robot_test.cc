@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "client/percentile.h"
 #include "tests/client/fakes.h"
 
 namespace sparseplan::client {
