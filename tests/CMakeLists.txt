@@ -10,6 +10,7 @@ if(SPARSEPLAN_BUILD_SIM)
   add_subdirectory(sim)
 endif()
 if(SPARSEPLAN_BUILD_SERVER)
+  add_subdirectory(support)  # the child-process / test-server harness of every test that starts a binary
   add_subdirectory(server)
 endif()
 if(SPARSEPLAN_BUILD_SERVER)

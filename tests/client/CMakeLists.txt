@@ -7,17 +7,11 @@ sparseplan_test(client_planner_client_test SOURCES planner_client_test.cc LIBS s
 sparseplan_test(client_proposal_source_test SOURCES proposal_source_test.cc LIBS sparseplan_client_sim LABELS client)
 sparseplan_test(client_float_array_json_test SOURCES float_array_json_test.cc LIBS sparseplan_client LABELS client)
 
-# End-to-end: the binaries' paths are compiled in ($SPARSEPLAN_{SERVER,ROBOT,CLI}_BINARY override them).
-add_library(sparseplan_client_e2e STATIC child_process.cc)
-target_include_directories(sparseplan_client_e2e PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(sparseplan_client_e2e PUBLIC absl::status absl::statusor absl::strings)
-target_compile_definitions(sparseplan_client_e2e PRIVATE
-  SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>"
-  SPARSEPLAN_ROBOT_BINARY="$<TARGET_FILE:sparseplan-robot>"
-  SPARSEPLAN_CLI_BINARY="$<TARGET_FILE:sparseplan>")
-add_dependencies(sparseplan_client_e2e sparseplan-server sparseplan-robot sparseplan)
+# End-to-end, through the process harness (tests/support; it builds the server, these the other binaries).
 sparseplan_test(client_robot_e2e_test SOURCES robot_e2e_test.cc
-  LIBS sparseplan_client_e2e nlohmann_json::nlohmann_json LABELS client e2e)
+  LIBS sparseplan_test_support nlohmann_json::nlohmann_json LABELS client e2e)
 sparseplan_test(client_cli_e2e_test SOURCES cli_e2e_test.cc
-  LIBS sparseplan_client_e2e sparseplan_client nlohmann_json::nlohmann_json LABELS client e2e)
+  LIBS sparseplan_test_support sparseplan_client nlohmann_json::nlohmann_json LABELS client e2e)
+add_dependencies(client_robot_e2e_test sparseplan-robot)
+add_dependencies(client_cli_e2e_test sparseplan-robot sparseplan)
 set_tests_properties(client_robot_e2e_test client_cli_e2e_test PROPERTIES TIMEOUT 180)

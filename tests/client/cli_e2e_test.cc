@@ -8,12 +8,23 @@
 
 #include "client/image_codec.h"
 #include "nlohmann/json.hpp"
-#include "tests/client/child_process.h"
+#include "tests/support/child_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::client::testing {
 namespace {
 
 using nlohmann::json;
+
+// The process harness (tests/support).
+using ::sparseplan::testing::CliBinary;
+using ::sparseplan::testing::ReadFile;
+using ::sparseplan::testing::RobotBinary;
+using ::sparseplan::testing::RunResult;
+using ::sparseplan::testing::RunToExit;
+using ::sparseplan::testing::ServerBinary;
+using ::sparseplan::testing::ServerProcess;
+using ::sparseplan::testing::TempDir;
 
 TEST(HelpTest, EveryBinaryExplainsItself) {
   for (const std::string& binary : {ServerBinary(), RobotBinary(), CliBinary()}) {
@@ -34,7 +45,7 @@ TEST(HelpTest, EveryBinaryExplainsItself) {
 class CliTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    auto s = ServerProcess::Start({"--quiet", "--api-key", "plan-key", "--admin-key", "admin-key"});
+    auto s = ServerProcess::Start({.args = {"--quiet", "--api-key", "plan-key", "--admin-key", "admin-key"}});
     ASSERT_TRUE(s.ok()) << s.status();
     server_ = std::move(*s);
     WritePng(dir_.File("obs0.png"), 200);
@@ -62,7 +73,7 @@ class CliTest : public ::testing::Test {
   }
 
   RunResult Cli(std::vector<std::string> args, const std::string& key = "plan-key") {
-    args.insert(args.end(), {"--target", server_->target()});
+    args.insert(args.end(), {"--target", server_->address()});
     if (!key.empty()) args.insert(args.end(), {"--api-key", key});
     auto r = RunToExit(CliBinary(), args, std::chrono::seconds(30));
     EXPECT_TRUE(r.ok()) << r.status();
@@ -163,12 +174,12 @@ openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out c
 )";
   ASSERT_EQ(std::system(("sh '" + script + "' > '" + dir.File("log") + "' 2>&1").c_str()), 0)
       << ReadFile(dir.File("log"));
-  auto server = ServerProcess::Start({"--quiet", "--tls-cert", dir.File("server.pem"), "--tls-key",
-                                      dir.File("server.key"), "--tls-client-ca", dir.File("ca.pem"),
-                                      "--tls-require-client-cert"});
+  auto server = ServerProcess::Start(
+      {.args = {"--quiet", "--tls-cert", dir.File("server.pem"), "--tls-key", dir.File("server.key"),
+                "--tls-client-ca", dir.File("ca.pem"), "--tls-require-client-cert"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto ok = RunToExit(CliBinary(),
-                      {"health", "--target", (*server)->target(), "--tls-ca", dir.File("ca.pem"),
+                      {"health", "--target", (*server)->address(), "--tls-ca", dir.File("ca.pem"),
                        "--tls-cert", dir.File("client.pem"), "--tls-key", dir.File("client.key")},
                       std::chrono::seconds(30));
   ASSERT_TRUE(ok.ok());
@@ -176,7 +187,7 @@ openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out c
   EXPECT_EQ(ok->out, "SERVING\n");
   auto anonymous = RunToExit(
       CliBinary(),
-      {"health", "--target", (*server)->target(), "--tls-ca", dir.File("ca.pem"), "--deadline-s", "3"},
+      {"health", "--target", (*server)->address(), "--tls-ca", dir.File("ca.pem"), "--deadline-s", "3"},
       std::chrono::seconds(30));
   ASSERT_TRUE(anonymous.ok());
   EXPECT_EQ(anonymous->exit_code, 1);

@@ -13,12 +13,21 @@
 #include <thread>
 
 #include "nlohmann/json.hpp"
-#include "tests/client/child_process.h"
+#include "tests/support/child_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::client::testing {
 namespace {
 
 using nlohmann::json;
+
+// The process harness (tests/support).
+using ::sparseplan::testing::ChildProcess;
+using ::sparseplan::testing::ReadFile;
+using ::sparseplan::testing::RobotBinary;
+using ::sparseplan::testing::RunToExit;
+using ::sparseplan::testing::ServerProcess;
+using ::sparseplan::testing::TempDir;
 
 // Small, fast planning: the default model is small and the machine shared.
 const std::vector<std::string> kFastPlanning = {"--horizon", "2", "--samples",    "12",
@@ -59,14 +68,13 @@ json ParseJson(const std::string& text) {
 }
 
 TEST(RobotE2eTest, CemEpisodesComplete) {
-  auto server = ServerProcess::Start({"--quiet"});
+  auto server = ServerProcess::Start({.args = {"--quiet"}});
   ASSERT_TRUE(server.ok()) << server.status();
   TempDir dir;
-  auto r = RunToExit(
-      RobotBinary(),
-      RobotArgs((*server)->target(),
-                {"--episodes", "2", "--steps", "40", "--drop-ratio", "0.5", "--action-log", dir.File("a.tsv")}),
-      std::chrono::seconds(60));
+  auto r = RunToExit(RobotBinary(),
+                     RobotArgs((*server)->address(), {"--episodes", "2", "--steps", "40", "--drop-ratio",
+                                                      "0.5", "--action-log", dir.File("a.tsv")}),
+                     std::chrono::seconds(60));
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_EQ(r->exit_code, 0) << r->err;
   json j = ParseJson(r->out);
@@ -90,9 +98,9 @@ TEST(RobotE2eTest, CemEpisodesComplete) {
 // Default flags: every observation after the first asks for its plan within the time its queue lasts,
 // and the server picks the drop ratio (and CEM iterations) to fit.
 TEST(RobotE2eTest, DefaultFlagsLetTheServerFitTheQueueBudget) {
-  auto server = ServerProcess::Start({"--quiet"});
+  auto server = ServerProcess::Start({.args = {"--quiet"}});
   ASSERT_TRUE(server.ok()) << server.status();
-  auto r = RunToExit(RobotBinary(), RobotArgs((*server)->target(), {"--episodes", "1", "--steps", "40"}),
+  auto r = RunToExit(RobotBinary(), RobotArgs((*server)->address(), {"--episodes", "1", "--steps", "40"}),
                      std::chrono::seconds(60));
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_EQ(r->exit_code, 0) << r->err;
@@ -110,12 +118,13 @@ TEST(RobotE2eTest, DefaultFlagsLetTheServerFitTheQueueBudget) {
 // model ranks first, the robot replays the expert open-loop between observations. That reaches the goal
 // only if every chunk row lands on exactly its timestep: a check of the numbering end to end.
 TEST(RobotE2eTest, ProposalEpisodesExecuteTheBestRankedCandidate) {
-  auto server = ServerProcess::Start({"--quiet"});
+  auto server = ServerProcess::Start({.args = {"--quiet"}});
   ASSERT_TRUE(server.ok()) << server.status();
-  auto r = RunToExit(RobotBinary(),
-                     RobotArgs((*server)->target(), {"--episodes", "2", "--steps", "100", "--proposals",
-                                                     "expert", "--candidates", "6", "--proposal-noise", "0"}),
-                     std::chrono::seconds(60));
+  auto r =
+      RunToExit(RobotBinary(),
+                RobotArgs((*server)->address(), {"--episodes", "2", "--steps", "100", "--proposals", "expert",
+                                                 "--candidates", "6", "--proposal-noise", "0"}),
+                std::chrono::seconds(60));
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_EQ(r->exit_code, 0) << r->err;
   json j = ParseJson(r->out);
@@ -163,23 +172,25 @@ bool WaitForLog(const std::string& path, std::chrono::seconds timeout,
 TEST(RobotE2eTest, ServerKilledAndRestartedMidEpisodeAndNoActionRunsTwice) {
   auto server = ServerProcess::Start({});
   ASSERT_TRUE(server.ok()) << server.status();
-  const int port = (*server)->port();
+  const int port = (*server)->grpc_port();
   TempDir dir;
   const std::string log = dir.File("actions.tsv");
   // A long episode that the test ends (SIGTERM) once the robot plans with the restarted server.
   auto robot = ChildProcess::Start(
-      RobotBinary(),
-      RobotArgs((*server)->target(), {"--episodes", "1", "--steps", "4000", "--action-log", log,
-                                      "--session-prefix", "resume-test", "--reconnect-timeout-s", "30"}),
-      dir.path(), "robot");
+      {.binary = RobotBinary(),
+       .args = RobotArgs((*server)->address(),
+                         {"--episodes", "1", "--steps", "4000", "--action-log", log, "--session-prefix",
+                          "resume-test", "--reconnect-timeout-s", "30"}),
+       .log_dir = dir.path(),
+       .name = "robot"});
   ASSERT_TRUE(robot.ok()) << robot.status();
   ASSERT_TRUE(WaitForLog(log, std::chrono::seconds(30), [](const auto& l) { return l.size() >= 40; }))
       << (*robot)->Stderr();
-  (*server)->process().Signal(SIGKILL);
-  ASSERT_TRUE((*server)->process().Wait(std::chrono::seconds(5)).has_value());
+  (*server)->Signal(SIGKILL);
+  ASSERT_TRUE((*server)->WaitExit(std::chrono::seconds(5)).has_value());
   const int64_t killed_at = ReadLog(log).back().timestep;
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  auto restarted = ServerProcess::Start({}, port);
+  auto restarted = ServerProcess::Start({.listen = "127.0.0.1:" + std::to_string(port)});
   ASSERT_TRUE(restarted.ok()) << restarted.status();
   // Resumed: actions from chunks planned after the restart, then a few more.
   ASSERT_TRUE(WaitForLog(log, std::chrono::seconds(30), [killed_at](const auto& l) {
@@ -200,7 +211,7 @@ TEST(RobotE2eTest, ServerKilledAndRestartedMidEpisodeAndNoActionRunsTwice) {
   for (const LogLine& x : lines) timesteps.push_back(x.timestep);
   ExpectEachTimestepOnce(timesteps, static_cast<int64_t>(lines.size()));
   // The restarted server served the resumed session (the same id, re-opened with goal and history).
-  const std::string restarted_log = (*restarted)->process().Stderr();
+  const std::string restarted_log = (*restarted)->Log();
   EXPECT_NE(restarted_log.find("\"session\":\"resume-test-0-0\""), std::string::npos) << restarted_log;
 }
 
@@ -232,12 +243,12 @@ openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out c
 TEST(RobotE2eTest, TlsWithApiKeyWorksAndAWrongKeyFailsFast) {
   Certificates certs;
   ASSERT_TRUE(certs.Make()) << certs.Log();
-  auto server = ServerProcess::Start({"--quiet", "--tls-cert", certs.File("server.pem"), "--tls-key",
-                                      certs.File("server.key"), "--api-key", "k-right"});
+  auto server = ServerProcess::Start({.args = {"--quiet", "--tls-cert", certs.File("server.pem"), "--tls-key",
+                                               certs.File("server.key"), "--api-key", "k-right"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto ok = RunToExit(RobotBinary(),
-                      RobotArgs((*server)->target(), {"--episodes", "1", "--steps", "20", "--tls-ca",
-                                                      certs.File("ca.pem"), "--api-key", "k-right"}),
+                      RobotArgs((*server)->address(), {"--episodes", "1", "--steps", "20", "--tls-ca",
+                                                       certs.File("ca.pem"), "--api-key", "k-right"}),
                       std::chrono::seconds(60));
   ASSERT_TRUE(ok.ok()) << ok.status();
   ASSERT_EQ(ok->exit_code, 0) << ok->err;
@@ -247,7 +258,7 @@ TEST(RobotE2eTest, TlsWithApiKeyWorksAndAWrongKeyFailsFast) {
        {std::vector<std::string>{"--api-key", "k-wrong"}, std::vector<std::string>{}}) {
     std::vector<std::string> extra = {"--episodes", "1", "--steps", "20", "--tls-ca", certs.File("ca.pem")};
     extra.insert(extra.end(), key.begin(), key.end());
-    auto bad = RunToExit(RobotBinary(), RobotArgs((*server)->target(), extra), std::chrono::seconds(30));
+    auto bad = RunToExit(RobotBinary(), RobotArgs((*server)->address(), extra), std::chrono::seconds(30));
     ASSERT_TRUE(bad.ok()) << bad.status();
     EXPECT_NE(bad->exit_code, 0);
     EXPECT_LT(bad->seconds, 5.0);
@@ -256,7 +267,7 @@ TEST(RobotE2eTest, TlsWithApiKeyWorksAndAWrongKeyFailsFast) {
   }
   // Plaintext against the TLS port fails too, quickly and without hanging.
   auto plain =
-      RunToExit(RobotBinary(), RobotArgs((*server)->target(), {"--episodes", "1", "--api-key", "k-right"}),
+      RunToExit(RobotBinary(), RobotArgs((*server)->address(), {"--episodes", "1", "--api-key", "k-right"}),
                 std::chrono::seconds(30));
   ASSERT_TRUE(plain.ok()) << plain.status();
   EXPECT_NE(plain->exit_code, 0);

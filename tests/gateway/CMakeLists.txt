@@ -2,21 +2,22 @@
 # sparseplan-server binary on loopback with libcurl (and a gRPC client for transport parity).
 find_package(CURL REQUIRED)
 
-add_library(gateway_test_support STATIC server_process.cc http_client.cc api_requests.cc)
+# The HTTP client and request bodies; the tests that start the server add its harness (tests/support).
+add_library(gateway_test_support STATIC http_client.cc api_requests.cc)
 target_include_directories(gateway_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(gateway_test_support PUBLIC CURL::libcurl nlohmann_json::nlohmann_json absl::statusor
   absl::strings GTest::gtest)
-target_compile_definitions(gateway_test_support PRIVATE SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
-add_dependencies(gateway_test_support sparseplan-server)
 
 foreach(name gateway_api_test gateway_ops_test)
-  sparseplan_test(${name} SOURCES ${name}.cc LIBS gateway_test_support sparseplan_proto LABELS "server;gateway")
+  sparseplan_test(${name} SOURCES ${name}.cc LIBS gateway_test_support sparseplan_test_support sparseplan_proto
+    LABELS "server;gateway")
   set_tests_properties(${name} PROPERTIES TIMEOUT 300)
 endforeach()
 
 # The bad-input table over HTTP (the table: tests/server/bad_input_table.h).
 sparseplan_test(gateway_bad_input_test SOURCES gateway_bad_input_test.cc
-  LIBS sparseplan_server_lib gateway_test_support sparseplan_request_testing LABELS "server;gateway")
+  LIBS sparseplan_server_lib gateway_test_support sparseplan_test_support sparseplan_request_testing
+  LABELS "server;gateway")
 set_tests_properties(gateway_bad_input_test PROPERTIES TIMEOUT 300)
 
 # In process: the metrics registry, the JSON forms and the HTTP listener.

@@ -13,7 +13,7 @@
 #include "sparseplan/v1/planner.grpc.pb.h"
 #include "tests/gateway/api_requests.h"
 #include "tests/gateway/http_client.h"
-#include "tests/gateway/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -43,7 +43,9 @@ class GatewayApiTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     auto server = ServerProcess::Start(
-        WithArgs({"--api-key", kPlanningKey, "--admin-key", kAdminKey, "--max-message-bytes", "131072"}));
+        {.args = {"--api-key", kPlanningKey, "--admin-key", kAdminKey, "--max-message-bytes", "131072"},
+         .http = true,
+         .threads = 1});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server).release();
   }

@@ -11,8 +11,8 @@
 #include "nlohmann/json.hpp"
 #include "server/status_mapping.h"
 #include "tests/gateway/http_client.h"
-#include "tests/gateway/server_process.h"
 #include "tests/server/bad_input_table.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -20,7 +20,7 @@ namespace {
 class GatewayBadInputTest : public ::testing::TestWithParam<Row> {
  protected:
   static void SetUpTestSuite() {
-    auto server = ServerProcess::Start(WithArgs({"--no-calibrate", "--quiet"}));
+    auto server = ServerProcess::Start({.args = {"--quiet"}, .http = true, .threads = 1});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server).release();
   }

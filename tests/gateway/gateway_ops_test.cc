@@ -16,7 +16,7 @@
 #include "sparseplan/v1/planner.grpc.pb.h"
 #include "tests/gateway/api_requests.h"
 #include "tests/gateway/http_client.h"
-#include "tests/gateway/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -53,9 +53,7 @@ grpc::Status RankOverGrpc(const ServerProcess& server, const json& body) {
 
 TEST(MetricsTest, CountsRequestsAndObservesHistograms) {
   // Listener settings through --config, to cover the config keys of the new flags.
-  ServerProcessOptions options;
-  options.via_config = true;
-  auto server = ServerProcess::Start(options);
+  auto server = ServerProcess::Start({.http = true, .threads = 1, .via_config = true});
   ASSERT_TRUE(server.ok()) << server.status();
   const ServerProcess& s = **server;
   constexpr int kHttpRanks = 3;
@@ -101,7 +99,7 @@ TEST(MetricsTest, CountsRequestsAndObservesHistograms) {
 }
 
 TEST(ProbeTest, ReadyzTurns503OnSigtermWhileStillServing) {
-  auto server = ServerProcess::Start(WithArgs({"--drain-delay-s", "3"}));
+  auto server = ServerProcess::Start({.args = {"--drain-delay-s", "3"}, .http = true, .threads = 1});
   ASSERT_TRUE(server.ok()) << server.status();
   ServerProcess& s = **server;
   HttpResponse r = Get(s.metrics_url("/healthz"));
@@ -121,12 +119,12 @@ TEST(ProbeTest, ReadyzTurns503OnSigtermWhileStillServing) {
   // Within the drain delay: live, and still answering calls (load balancers are catching up).
   EXPECT_EQ(Get(s.metrics_url("/healthz")).status, 200);
   EXPECT_EQ(Get(s.http_url("/v1/models")).status, 200);
-  EXPECT_EQ(s.WaitExit(30), 0) << s.Log();
+  EXPECT_EQ(s.WaitExit(std::chrono::seconds(30)), 0) << s.Log();
   EXPECT_NE(s.Log().find("sparseplan-server: stopped"), std::string::npos) << s.Log();
 }
 
 TEST(DrainTest, NewHttpCallsGet503WhileDraining) {
-  auto server = ServerProcess::Start(WithArgs({"--drain-grace-s", "3"}));
+  auto server = ServerProcess::Start({.args = {"--drain-grace-s", "3"}, .http = true, .threads = 1});
   ASSERT_TRUE(server.ok()) << server.status();
   ServerProcess& s = **server;
   // An open stream keeps the gRPC drain waiting for its grace period, so the drain is observable.
@@ -157,18 +155,20 @@ TEST(DrainTest, NewHttpCallsGet503WhileDraining) {
   }
   const grpc::Status finished = stream->Finish();
   EXPECT_FALSE(finished.ok());
-  EXPECT_EQ(s.WaitExit(30), 0) << s.Log();
+  EXPECT_EQ(s.WaitExit(std::chrono::seconds(30)), 0) << s.Log();
 }
 
 TEST(TlsTest, GatewayServesHttpsWithTheServerCertificate) {
-  const std::string dir = MakeScratchDir();
+  const TempDir scratch;
+  const std::string& dir = scratch.path();
   const std::string cert = dir + "/cert.pem", key = dir + "/key.pem";
   const std::string command =
       "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
       "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " +
       key + " -out " + cert + " >/dev/null 2>&1";
   if (std::system(command.c_str()) != 0) FAIL() << "openssl cannot make a test certificate (scripts/setup.sh installs openssl)";
-  auto server = ServerProcess::Start(WithArgs({"--tls-cert", cert, "--tls-key", key}));
+  auto server =
+      ServerProcess::Start({.args = {"--tls-cert", cert, "--tls-key", key}, .http = true, .threads = 1});
   ASSERT_TRUE(server.ok()) << server.status();
   const ServerProcess& s = **server;
   const std::string base = "https://127.0.0.1:" + std::to_string(s.http_port());
@@ -190,7 +190,7 @@ TEST(TlsTest, GatewayServesHttpsWithTheServerCertificate) {
 
 TEST(FlagsTest, HelpListsTheNewFlags) {
   std::string log;
-  EXPECT_EQ(RunServerToExit({"--help"}, &log), 0);
+  EXPECT_EQ(RunServerToExit({"--help"}, &log).value_or(-1), 0);
   for (const char* flag : {"--http-listen", "--http-port-file", "--http-threads", "--metrics-listen",
                            "--metrics-port-file", "--drain-delay-s"}) {
     EXPECT_NE(log.find(flag), std::string::npos) << flag << "\n" << log;
@@ -200,26 +200,29 @@ TEST(FlagsTest, HelpListsTheNewFlags) {
 TEST(FlagsTest, BadListenersAreRefused) {
   std::string log;
   EXPECT_EQ(
-      RunServerToExit({"--listen", "127.0.0.1:0", "--metrics-listen", "", "--http-listen", "nowhere"}, &log),
+      RunServerToExit({"--listen", "127.0.0.1:0", "--metrics-listen", "", "--http-listen", "nowhere"}, &log)
+          .value_or(-1),
       2);
   EXPECT_NE(log.find("http-listen: expected host:port"), std::string::npos) << log;
-  EXPECT_EQ(RunServerToExit({"--listen", "127.0.0.1:0", "--metrics-listen", "", "--http-listen", "0.0.0.0:0"},
-                            &log),
-            2);
+  EXPECT_EQ(
+      RunServerToExit({"--listen", "127.0.0.1:0", "--metrics-listen", "", "--http-listen", "0.0.0.0:0"}, &log)
+          .value_or(-1),
+      2);
   EXPECT_NE(log.find("http-listen: refusing plaintext"), std::string::npos) << log;
   EXPECT_EQ(
-      RunServerToExit({"--listen", "127.0.0.1:0", "--metrics-listen", "", "--http-port-file", "x"}, &log), 2);
+      RunServerToExit({"--listen", "127.0.0.1:0", "--metrics-listen", "", "--http-port-file", "x"}, &log)
+          .value_or(-1),
+      2);
   EXPECT_NE(log.find("--http-port-file needs --http-listen"), std::string::npos) << log;
 }
 
 TEST(FlagsTest, MetricsPortInUseIsAnError) {
-  ServerProcessOptions options;
-  options.http = false;
-  auto first = ServerProcess::Start(options);
+  auto first = ServerProcess::Start({.threads = 1});
   ASSERT_TRUE(first.ok()) << first.status();
   std::string log;
   const std::string taken = "127.0.0.1:" + std::to_string((*first)->metrics_port());
-  EXPECT_EQ(RunServerToExit({"--listen", "127.0.0.1:0", "--no-calibrate", "--metrics-listen", taken}, &log),
+  EXPECT_EQ(RunServerToExit({"--listen", "127.0.0.1:0", "--no-calibrate", "--metrics-listen", taken}, &log)
+                .value_or(-1),
             1);
   EXPECT_NE(log.find("metrics-listen: cannot bind " + taken), std::string::npos) << log;
 }

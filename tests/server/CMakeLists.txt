@@ -2,20 +2,11 @@
 # Each test starts its own server process on 127.0.0.1:0, so ctest may run them in parallel.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 
-# Request builders and the bad-input table (also used by the gateway's tests, which have their own
-# server process runner).
+# Request builders and the bad-input table (also used by the gateway's tests).
 add_library(sparseplan_request_testing STATIC request_builders.cc bad_input_table.cc)
 target_include_directories(sparseplan_request_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_request_testing PUBLIC sparseplan_proto gRPC::grpc++ opencv_core opencv_imgproc
   opencv_imgcodecs)
-# Shared harness: the server process runner (the binary's path is compiled in) and the builders.
-add_library(sparseplan_server_testing STATIC server_process.cc)
-target_include_directories(sparseplan_server_testing PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_definitions(sparseplan_server_testing PRIVATE
-  SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
-target_link_libraries(sparseplan_server_testing PUBLIC sparseplan_request_testing sparseplan_proto gRPC::grpc++ absl::status absl::statusor
-  absl::strings absl::synchronization opencv_core opencv_imgproc opencv_imgcodecs)
-add_dependencies(sparseplan_server_testing sparseplan-server)
 
 # Client stubs of grpc.reflection.v1alpha (what gRPC 1.51 serves). Only test binaries that do not link
 # grpc++_reflection may hold them: a second registration of reflection.proto aborts at start.
@@ -37,9 +28,11 @@ target_include_directories(sparseplan_reflection_client PUBLIC ${REFLECTION_GEN}
 target_link_libraries(sparseplan_reflection_client PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_compile_options(sparseplan_reflection_client PRIVATE -w)
 
-# sparseplan_server_test(NAME SOURCE [LIBS...]): a GoogleTest binary with a time bound and the label.
+# sparseplan_server_test(NAME SOURCE [LIBS...]): a GoogleTest binary with a time bound and the label, with
+# the server process harness (tests/support) and the request builders.
 function(sparseplan_server_test name source)
-  sparseplan_test(${name} SOURCES ${source} LIBS sparseplan_server_testing ${ARGN} LABELS server)
+  sparseplan_test(${name} SOURCES ${source} LIBS sparseplan_test_support sparseplan_request_testing ${ARGN}
+    LABELS server)
   set_tests_properties(${name} PROPERTIES TIMEOUT 120)
 endfunction()
 

@@ -10,7 +10,7 @@
 
 #include "tests/server/bad_input_table.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -18,7 +18,7 @@ namespace {
 class BadInputTest : public ::testing::TestWithParam<Row> {
  protected:
   static void SetUpTestSuite() {
-    auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--quiet"});
+    auto server = ServerProcess::Start({.args = {"--threads", "2", "--quiet"}});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = server->release();
   }

@@ -12,7 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -29,7 +29,7 @@ class BoundedWorkTest : public ::testing::Test {
  protected:
   void StartServer(std::vector<std::string> flags) {
     flags.insert(flags.end(), {"--threads", "2", "--quiet"});
-    auto server = ServerProcess::Start(flags);
+    auto server = ServerProcess::Start({.args = flags, .calibrate = true});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
     channel_ = Connect(server_->address());

@@ -9,7 +9,7 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -73,8 +73,8 @@ v1::PlanRequest SlowPlan() {
 
 TEST(DrainTest, SigtermFinishesInFlightWorkAndExitsCleanly) {
   constexpr int kGraceSeconds = 20;
-  auto server = ServerProcess::Start(
-      {"--no-calibrate", "--threads", "2", "--drain-grace-s", std::to_string(kGraceSeconds)});
+  auto server =
+      ServerProcess::Start({.args = {"--threads", "2", "--drain-grace-s", std::to_string(kGraceSeconds)}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   auto stub = v1::Planner::NewStub(channel);
@@ -145,16 +145,16 @@ TEST(DrainTest, SigtermFinishesInFlightWorkAndExitsCleanly) {
 
   const std::optional<int> code = (*server)->WaitExit(seconds(kGraceSeconds + 5));
   ASSERT_TRUE(code.has_value()) << "still running " << kGraceSeconds + 5 << " s after SIGTERM";
-  EXPECT_EQ(*code, 0) << (*server)->Stderr();
+  EXPECT_EQ(*code, 0) << (*server)->Log();
   // Nothing was left to wait for, so the drain did not need the whole grace period.
   EXPECT_LT(Clock::now() - sigterm, seconds(kGraceSeconds));
-  EXPECT_NE((*server)->Stderr().find("stopped"), std::string::npos);
+  EXPECT_NE((*server)->Log().find("stopped"), std::string::npos);
 }
 
 TEST(DrainTest, IdleStreamDoesNotHoldTheServerPastTheGracePeriod) {
   constexpr int kGraceSeconds = 2;
-  auto server = ServerProcess::Start(
-      {"--no-calibrate", "--threads", "2", "--drain-grace-s", std::to_string(kGraceSeconds)});
+  auto server =
+      ServerProcess::Start({.args = {"--threads", "2", "--drain-grace-s", std::to_string(kGraceSeconds)}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto stub = v1::Planner::NewStub(Connect((*server)->address()));
   grpc::ClientContext context;
@@ -174,7 +174,7 @@ TEST(DrainTest, IdleStreamDoesNotHoldTheServerPastTheGracePeriod) {
   EXPECT_FALSE(st.ok());
   const std::optional<int> code = (*server)->WaitExit(seconds(kGraceSeconds + 8));
   ASSERT_TRUE(code.has_value());
-  EXPECT_EQ(*code, 0) << (*server)->Stderr();
+  EXPECT_EQ(*code, 0) << (*server)->Log();
   EXPECT_LT(Clock::now() - sigterm, seconds(kGraceSeconds + 5));
 }
 

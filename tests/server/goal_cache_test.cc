@@ -13,7 +13,7 @@
 #include "server/goal_cache.h"
 #include "server/metrics.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -70,7 +70,7 @@ class GoalLog {
 class GoalCacheServerTest : public ::testing::Test {
  protected:
   void StartServer(std::vector<std::string> args) {
-    auto server = ServerProcess::Start(args);
+    auto server = ServerProcess::Start({.args = args, .calibrate = true});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
     channel_ = Connect(server_->address());

@@ -12,7 +12,7 @@
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -37,7 +37,8 @@ class ModelReloadTest : public ::testing::Test {
     WriteBundle(repo_.File("arm/1"), 1);
     WriteBundle(repo_.File("leg/1"), 2);
     // Calibration stays on: a load then times rollouts on the compute pool while traffic runs.
-    auto server = ServerProcess::Start({"--threads", "2", "--quiet", "--model-repository", repo_.path()});
+    auto server = ServerProcess::Start(
+        {.args = {"--threads", "2", "--quiet", "--model-repository", repo_.path()}, .calibrate = true});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
     channel_ = Connect(server_->address());

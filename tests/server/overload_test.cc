@@ -9,7 +9,7 @@
 
 #include "absl/strings/numbers.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -37,8 +37,8 @@ v1::PlanRequest HeavyPlan(int samples, int iterations, int horizon) {
 
 TEST(OverloadTest, FullQueueRefusesWithRetryHintAndAdmittedRequestsComplete) {
   // Two queued jobs at most, and a long batching window so queued jobs pile up.
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--quiet", "--max-queued-jobs", "2",
-                                      "--max-queue-delay-us", "100000"});
+  auto server = ServerProcess::Start(
+      {.args = {"--threads", "2", "--quiet", "--max-queued-jobs", "2", "--max-queue-delay-us", "100000"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   auto stub = v1::Planner::NewStub(channel);
@@ -95,7 +95,7 @@ TEST(OverloadTest, FullQueueRefusesWithRetryHintAndAdmittedRequestsComplete) {
 }
 
 TEST(OverloadTest, ExpiredDeadlineNeverReachesTheEngine) {
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--max-queue-delay-us", "0"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--max-queue-delay-us", "0"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   auto stub = v1::Planner::NewStub(channel);
@@ -134,7 +134,7 @@ TEST(OverloadTest, ExpiredDeadlineNeverReachesTheEngine) {
   EXPECT_EQ(WaitForLogLines(**server, {"\"method\":\"Plan\"", "\"code\":\"DEADLINE_EXCEEDED\""}, kShort,
                             milliseconds(30000)),
             static_cast<size_t>(kShort))
-      << (*server)->Stderr();
+      << (*server)->Log();
   // ... and none of them shared an engine call with the blocker, which ran after they had queued.
   EXPECT_EQ(blocker_response.imagination().batched_with(), 0);
   EXPECT_EQ(HealthCheck(channel), "SERVING");
@@ -148,7 +148,7 @@ TEST(OverloadTest, CancelledPlanLeavesTheServerHealthy) {
   // No per-request work limit: the second Plan must be admitted even when the first one's engine calls ran
   // slowly beside other tests and the cost model's correction grew (seen: RESOURCE_EXHAUSTED). The limit
   // has its own tests (bounded_work_test.cc).
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--max-request-seconds", "0"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--max-request-seconds", "0"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   auto stub = v1::Planner::NewStub(channel);
@@ -169,9 +169,10 @@ TEST(OverloadTest, CancelledPlanLeavesTheServerHealthy) {
     EXPECT_LT(Clock::now() - t0, std::chrono::seconds(20));
   }
   // The server noticed and stopped the work (its log says CANCELLED, not OK after the full search).
-  EXPECT_EQ(WaitForLogLines(**server, {"\"method\":\"Plan\"", "\"code\":\"CANCELLED\""}, 2, milliseconds(30000)),
-            2u)
-      << (*server)->Stderr();
+  EXPECT_EQ(
+      WaitForLogLines(**server, {"\"method\":\"Plan\"", "\"code\":\"CANCELLED\""}, 2, milliseconds(30000)),
+      2u)
+      << (*server)->Log();
   EXPECT_EQ(HealthCheck(channel), "SERVING");
   grpc::ClientContext context;
   SetTimeout(context, 20000);

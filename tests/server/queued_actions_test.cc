@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -34,7 +34,7 @@ v1::ActionChunk ChunkAfter(v1::Planner::Stub& stub, const std::string& id, const
 }
 
 TEST(QueuedActionsTest, TheReplyBeginsWithTheQueuedActionsAndPlansTheRestGivenThem) {
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--quiet"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--quiet"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto stub = v1::Planner::NewStub(Connect((*server)->address()));
   const v1::FloatArray a = MakeActions(4, 7), b = MakeActions(4, 8);

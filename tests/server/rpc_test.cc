@@ -16,7 +16,7 @@
 #include "google/protobuf/descriptor.pb.h"
 #include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -30,7 +30,7 @@ class RpcTest : public ::testing::Test {
     // One model in the repository ("arm" version 1) and a second version to load at run time.
     ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 21), repo_->File("arm/1")).ok());
     std::ofstream(repo_->File("arm/1") + "/stop.json") << R"({"threshold": 0.25, "arrived_pairs": 10})";
-    auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--model-repository", repo_->path()});
+    auto server = ServerProcess::Start({.args = {"--threads", "2", "--model-repository", repo_->path()}});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = server->release();
   }
@@ -413,7 +413,7 @@ TEST_F(RpcTest, LogsOneJsonLinePerRpc) {
     lines = server_->LogLines({"\"method\":\"Models.List\"", "\"code\":\"OK\""});
     if (lines.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  EXPECT_FALSE(lines.empty()) << server_->Stderr();
+  EXPECT_FALSE(lines.empty()) << server_->Log();
 }
 
 // A CLS-token baseline model (predictor.visual_tokens "cls", docs/BUNDLE.md) served from a repository,
@@ -427,7 +427,8 @@ class ClsModelRpcTest : public ::testing::Test {
     c.name = "small-cls";
     c.predictor.visual_tokens = io::VisualTokens::kCls;
     ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(c, 31), repo_->File("cls/1")).ok());
-    auto server = ServerProcess::Start({"--threads", "2", "--model-repository", repo_->path()});
+    auto server = ServerProcess::Start(
+        {.args = {"--threads", "2", "--model-repository", repo_->path()}, .calibrate = true});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = server->release();
   }

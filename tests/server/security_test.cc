@@ -10,17 +10,10 @@
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 bool Run(const std::string& command) { return std::system((command + " >/dev/null 2>&1").c_str()) == 0; }
 
@@ -105,8 +98,8 @@ class SecurityTest : public ::testing::Test {
 Certificates* SecurityTest::certs_ = nullptr;
 
 TEST_F(SecurityTest, TlsServesAndRefusesPlaintextClients) {
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--tls-cert", certs_->File("server.pem"),
-                                      "--tls-key", certs_->File("server.key")});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--tls-cert", certs_->File("server.pem"),
+                                               "--tls-key", certs_->File("server.key")}});
   ASSERT_TRUE(server.ok()) << server.status();
   const std::string address = (*server)->address();
   auto tls = TlsChannel(address, *certs_);
@@ -114,7 +107,8 @@ TEST_F(SecurityTest, TlsServesAndRefusesPlaintextClients) {
   EXPECT_TRUE(ok.ok()) << ok.error_code() << ": " << ok.error_message();
   EXPECT_EQ(HealthCheck(tls), "SERVING");
   // By name as well as by address: the certificate carries both.
-  EXPECT_EQ(HealthCheck(TlsChannel("localhost:" + std::to_string((*server)->port()), *certs_)), "SERVING");
+  EXPECT_EQ(HealthCheck(TlsChannel("localhost:" + std::to_string((*server)->grpc_port()), *certs_)),
+            "SERVING");
 
   auto plaintext = Connect(address);
   auto stub = v1::Planner::NewStub(plaintext);
@@ -134,9 +128,9 @@ TEST_F(SecurityTest, TlsServesAndRefusesPlaintextClients) {
 }
 
 TEST_F(SecurityTest, MutualTlsRequiresAClientCertificateFromTheCa) {
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--tls-cert", certs_->File("server.pem"),
-                                      "--tls-key", certs_->File("server.key"), "--tls-client-ca",
-                                      certs_->File("ca.pem"), "--tls-require-client-cert"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--tls-cert", certs_->File("server.pem"),
+                                               "--tls-key", certs_->File("server.key"), "--tls-client-ca",
+                                               certs_->File("ca.pem"), "--tls-require-client-cert"}});
   ASSERT_TRUE(server.ok()) << server.status();
   const std::string address = (*server)->address();
   const grpc::Status with_cert = Rank(TlsChannel(address, *certs_, "client"));
@@ -184,8 +178,8 @@ grpc::Status List(const std::shared_ptr<grpc::Channel>& channel, const std::stri
 TEST_F(SecurityTest, ApiKeysSeparatePlanningFromAdministration) {
   TempDir repo;
   ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 5), repo.File("arm/1")).ok());
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--model-repository", repo.path(),
-                                      "--api-key", "plan-key", "--admin-key", "admin-key"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--model-repository", repo.path(),
+                                               "--api-key", "plan-key", "--admin-key", "admin-key"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
 
@@ -232,7 +226,7 @@ TEST_F(SecurityTest, ApiKeysSeparatePlanningFromAdministration) {
 TEST_F(SecurityTest, PlanningKeysAloneAlsoGuardAdministration) {
   // Without --admin-key, model administration needs at least a planning key: configuring keys must
   // never leave Load/Unload open to anonymous callers.
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--api-key", "plan-key"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--api-key", "plan-key"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   EXPECT_EQ(Unload(channel, "", "default").error_code(), grpc::StatusCode::UNAUTHENTICATED);
@@ -244,7 +238,7 @@ TEST_F(SecurityTest, PlanningKeysAloneAlsoGuardAdministration) {
 
 TEST_F(SecurityTest, AdminKeyAloneLeavesPlanningOpen) {
   // --api-key absent: "planning is open" (the flag's help), even when an admin key is configured.
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--admin-key", "admin-key"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--admin-key", "admin-key"}});
   ASSERT_TRUE(server.ok()) << server.status();
   auto channel = Connect((*server)->address());
   const grpc::Status open = Rank(channel);
@@ -256,22 +250,22 @@ TEST_F(SecurityTest, AdminKeyAloneLeavesPlanningOpen) {
 
 TEST_F(SecurityTest, RefusesPlaintextOnANonLoopbackAddress) {
   std::string err;
-  auto code = RunToExit({"--no-calibrate", "--listen", "0.0.0.0:0"}, std::chrono::seconds(30), &err);
+  auto code = RunServerToExit({"--no-calibrate", "--listen", "0.0.0.0:0"}, &err, std::chrono::seconds(30));
   ASSERT_TRUE(code.ok()) << code.status();
   EXPECT_EQ(*code, 2) << err;
   EXPECT_NE(err.find("refusing plaintext on non-loopback address 0.0.0.0:0"), std::string::npos) << err;
   EXPECT_NE(err.find("--allow-insecure-remote"), std::string::npos) << err;
 
-  code = RunToExit({"--no-calibrate", "--tls-cert", certs_->File("server.pem"), "--tls-key",
-                    certs_->File("server.key"), "--tls-require-client-cert"},
-                   std::chrono::seconds(30), &err);
+  code = RunServerToExit({"--no-calibrate", "--tls-cert", certs_->File("server.pem"), "--tls-key",
+                          certs_->File("server.key"), "--tls-require-client-cert"},
+                         &err, std::chrono::seconds(30));
   ASSERT_TRUE(code.ok()) << code.status();
   EXPECT_EQ(*code, 2) << err;
   EXPECT_NE(err.find("--tls-client-ca"), std::string::npos) << err;
 
   // Explicitly allowed, it serves (on every address, so also on loopback).
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--listen", "0.0.0.0:0",
-                                      "--allow-insecure-remote"});
+  auto server =
+      ServerProcess::Start({.args = {"--threads", "2", "--allow-insecure-remote"}, .listen = "0.0.0.0:0"});
   ASSERT_TRUE(server.ok()) << server.status();
   EXPECT_EQ(HealthCheck(Connect((*server)->address())), "SERVING");
   EXPECT_EQ((*server)->Stop(), 0);

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/server/request_builders.h"
-#include "tests/server/server_process.h"
+#include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -59,7 +59,7 @@ v1::ActionChunkReply Send(Session& s, const v1::StreamRequest& request) {
 class StreamResumeTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2"});
+    auto server = ServerProcess::Start({.args = {"--threads", "2"}});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
   }
@@ -194,7 +194,7 @@ TEST_F(StreamResumeTest, ManyReconnectsKeepTimestepsConsistent) {
 
 TEST(StreamSessionsTest, EndedStreamsFreeTheirSessions) {
   // Room for two sessions: two open streams fill it, and ended streams leave no session behind.
-  auto server = ServerProcess::Start({"--no-calibrate", "--threads", "2", "--max-sessions", "2"});
+  auto server = ServerProcess::Start({.args = {"--threads", "2", "--max-sessions", "2"}});
   ASSERT_TRUE(server.ok()) << server.status();
   {
     auto stub = v1::Planner::NewStub(Connect((*server)->address()));
