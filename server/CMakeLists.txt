@@ -7,7 +7,10 @@ find_package(PkgConfig REQUIRED)
 # must reach every file that includes httplib.h, so the target is linked PUBLIC.
 pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
-add_library(sparseplan_server_lib
+# The transport-neutral server: request handlers, engine, sessions, metrics, the layer both transports
+# share (admission, call records, model descriptions) and the HTTP listeners with the JSON gateway. None
+# of it includes grpc++ headers (sparseplan_proto still links grpc++, for its generated gRPC stubs).
+add_library(sparseplan_server_core
   status_mapping.cc
   error_text.cc
   cost_model.cc
@@ -19,15 +22,21 @@ add_library(sparseplan_server_lib
   planner_core.cc
   planner_stream.cc
 )
-target_include_directories(sparseplan_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_core sparseplan_proto absl::synchronization absl::time
+target_include_directories(sparseplan_server_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_server_core PUBLIC sparseplan_core sparseplan_proto absl::synchronization absl::time
   opencv_core opencv_imgproc opencv_imgcodecs)
-target_sources(sparseplan_server_lib PRIVATE auth.cc services.cc parse_error_interceptor.cc planning_server.cc)
-target_link_libraries(sparseplan_server_lib PUBLIC gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
+# What gRPC and the JSON gateway share: admission, the call record, Rank/Plan calls, model descriptions.
+target_sources(sparseplan_server_core PRIVATE auth.cc admission.cc call_record.cc planning_call.cc
+  model_description.cc)
+target_link_libraries(sparseplan_server_core PUBLIC OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
 # Metrics and the HTTP listeners (JSON gateway, /metrics and probes).
-target_sources(sparseplan_server_lib PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_connection.cc http_listener.cc json_mapping.cc
+target_sources(sparseplan_server_core PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_connection.cc http_listener.cc json_mapping.cc
   json_gateway.cc)
-target_link_libraries(sparseplan_server_lib PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
+target_link_libraries(sparseplan_server_core PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
+
+# The gRPC services and PlanningServer (which assembles both transports), on top of the core.
+add_library(sparseplan_server_lib grpc_status.cc services.cc parse_error_interceptor.cc planning_server.cc)
+target_link_libraries(sparseplan_server_lib PUBLIC sparseplan_server_core gRPC::grpc++_reflection)
 
 find_package(CLI11 CONFIG REQUIRED)
 # The binary's command line and --config file (server/server_flags.h): a library, so its test calls it.

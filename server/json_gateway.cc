@@ -1,6 +1,5 @@
 #include "server/json_gateway.h"
 
-#include <chrono>
 #include <string_view>
 #include <utility>
 
@@ -10,13 +9,13 @@
 #include "httplib.h"
 #include "server/error_text.h"
 #include "server/json_mapping.h"
+#include "server/model_description.h"
+#include "server/planning_call.h"
 #include "server/status_mapping.h"
-#include "sparseplan/v1/models.pb.h"
 
 namespace sparseplan::server {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 using httplib::Request;
 using httplib::Response;
 
@@ -70,26 +69,22 @@ absl::Status CheckQuery(const Request& req, const std::string& allowed) {
   return absl::OkStatus();
 }
 
-// Rank and Plan: parse, run the core handler, note what it imagined.
+// A handler's response as JSON, or its error.
+template <typename Message>
+absl::StatusOr<std::string> JsonOf(const absl::StatusOr<Message>& response) {
+  if (!response.ok()) return response.status();
+  return PrintJson(*response);
+}
+
+// Rank and Plan: parse, then `run` (RankCall or PlanCall, which note what the call imagined).
 template <typename Req, typename Resp>
 absl::StatusOr<std::string> RunPlanning(PlannerCore& core,
-                                        absl::StatusOr<Resp> (PlannerCore::*handler)(const Req&,
-                                                                                     const CallContext&),
+                                        absl::StatusOr<Resp> (*run)(PlannerCore&, const Req&, CallContext,
+                                                                    RpcRecord*),
                                         const std::string& body, const CallContext& call, RpcRecord* rec) {
   Req request;
   if (absl::Status st = ParseJsonBody(body, &request); !st.ok()) return st;
-  rec->session = request.session_id();
-  rec->model = request.model().name();
-  GoalSource goal_source = GoalSource::kEncoded;
-  CallContext with_source = call;
-  with_source.goal_source = &goal_source;
-  auto response = (core.*handler)(request, with_source);
-  rec->goal_cache = GoalCacheName(goal_source);
-  if (!response.ok()) return response.status();
-  rec->queue_ms = response->timings().queue_ms();
-  rec->imagine_ms = response->timings().imagine_ms();
-  rec->drop_ratio = response->imagination().drop_ratio();
-  return PrintJson(*response);
+  return JsonOf(run(core, request, call, rec));
 }
 
 // A route's handler; `body` is the request body (empty for GET).
@@ -139,11 +134,9 @@ void Route(httplib::Server& server, std::string_view method, const std::string& 
 
 absl::StatusOr<std::unique_ptr<JsonGateway>> JsonGateway::Start(const HttpListenerOptions& options,
                                                                 PlannerCore& core, ModelRepository& models,
-                                                                const AuthPolicy& auth,
-                                                                const std::atomic<bool>& draining,
+                                                                const Admission& admission,
                                                                 RpcObserver observer) {
-  auto gateway =
-      std::unique_ptr<JsonGateway>(new JsonGateway(core, models, auth, draining, std::move(observer)));
+  auto gateway = std::unique_ptr<JsonGateway>(new JsonGateway(core, models, admission, std::move(observer)));
   const size_t max_body = options.max_body_bytes;
   HttpListenerOptions listen = options;
   // What the listener refuses itself (bad framing, over-size body, head timeout) reads like our errors.
@@ -194,13 +187,13 @@ void JsonGateway::Install(httplib::Server& server) {
   Route(server, "POST", "/v1/planner:rank",
         [this](const Request& req, Response& res, const std::string& body) {
           Serve("Rank", Role::kPlanning, "", req, res, [&](const CallContext& call, RpcRecord* rec) {
-            return RunPlanning(core_, &PlannerCore::Rank, body, call, rec);
+            return RunPlanning(core_, &RankCall, body, call, rec);
           });
         });
   Route(server, "POST", "/v1/planner:plan",
         [this](const Request& req, Response& res, const std::string& body) {
           Serve("Plan", Role::kPlanning, "", req, res, [&](const CallContext& call, RpcRecord* rec) {
-            return RunPlanning(core_, &PlannerCore::Plan, body, call, rec);
+            return RunPlanning(core_, &PlanCall, body, call, rec);
           });
         });
   Route(server, "POST", "/v1/planner:stream", [](const Request&, Response& res, const std::string&) {
@@ -209,11 +202,8 @@ void JsonGateway::Install(httplib::Server& server) {
                 res);
   });
   Route(server, "GET", "/v1/models", [this](const Request& req, Response& res, const std::string&) {
-    Serve("Models.List", Role::kPlanning, "", req, res, [&](const CallContext&, RpcRecord*) {
-      v1::ListModelsResponse response;
-      for (const auto& m : models_.List()) DescribeHosted(*m, response.add_models());
-      return PrintJson(response);
-    });
+    Serve("Models.List", Role::kPlanning, "", req, res,
+          [&](const CallContext&, RpcRecord*) { return PrintJson(ListModels(models_)); });
   });
   Route(server, "GET", R"(/v1/models/([^/:]+))",
         [this](const Request& req, Response& res, const std::string&) {
@@ -222,11 +212,8 @@ void JsonGateway::Install(httplib::Server& server) {
                   rec->model = req.matches[1];
                   const httplib::Params query = QueryOf(req);
                   const auto version = query.find("version");
-                  auto m = models_.Get(rec->model, version == query.end() ? "" : version->second);
-                  if (!m.ok()) return m.status();
-                  v1::ModelDescription response;
-                  DescribeHosted(**m, &response);
-                  return PrintJson(response);
+                  return JsonOf(
+                      DescribeModel(models_, rec->model, version == query.end() ? "" : version->second));
                 });
         });
   Route(server, "POST", "/v1/models:load",
@@ -236,11 +223,7 @@ void JsonGateway::Install(httplib::Server& server) {
                   v1::LoadModelRequest request;
                   if (absl::Status st = ParseJsonBody(body, &request); !st.ok()) return st;
                   rec->model = request.name();
-                  auto m = models_.Load(request.name(), request.version());
-                  if (!m.ok()) return m.status();
-                  v1::ModelDescription response;
-                  DescribeHosted(**m, &response);
-                  return PrintJson(response);
+                  return JsonOf(LoadModel(models_, request.name(), request.version()));
                 });
         });
   Route(server, "POST", "/v1/models:unload",
@@ -261,7 +244,7 @@ void JsonGateway::Install(httplib::Server& server) {
 
 void JsonGateway::Serve(const char* method, Role role, const char* allowed_query, const Request& req,
                         Response& res, const CallBody& body) {
-  const auto t0 = Clock::now();
+  CallRecorder recorder(method, PeerOf(req), observer_);
   const absl::Time received = absl::Now();
   {
     absl::MutexLock lock(&mu_);
@@ -271,18 +254,16 @@ void JsonGateway::Serve(const char* method, Role role, const char* allowed_query
     absl::MutexLock lock(&mu_);
     --in_flight_;
   };
-  RpcRecord rec{method, PeerOf(req), "", "", absl::StatusCode::kOk};
   // The same order of checks as the gRPC services: who, then whether we serve, then what.
-  absl::Status st = auth_.Check(
+  absl::Status st = admission_.Admit(
       ExtractApiKey(req.get_header_value("x-api-key"), req.get_header_value("authorization")), role);
-  if (st.ok() && draining_) st = absl::UnavailableError("server is draining; retry on another replica");
   CallContext call;
-  call.client_id = rec.peer;
+  call.client_id = recorder.record().peer;
   call.cancelled = [this] { return cancel_all_.load(); };
   if (st.ok()) st = CheckQuery(req, allowed_query);
   if (st.ok()) st = ParseDeadline(req, received, &call.deadline);
   if (st.ok()) {
-    absl::StatusOr<std::string> json = body(call, &rec);
+    absl::StatusOr<std::string> json = body(call, &recorder.record());
     if (json.ok()) {
       res.status = 200;
       res.set_content(std::move(*json), kJson);
@@ -291,9 +272,7 @@ void JsonGateway::Serve(const char* method, Role role, const char* allowed_query
     }
   }
   if (!st.ok()) WriteStatus(st, res);
-  rec.code = st.code();
-  rec.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-  if (observer_) observer_(rec);
+  recorder.Report(st.code());
 }
 
 }  // namespace sparseplan::server

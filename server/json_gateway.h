@@ -7,8 +7,10 @@
 //   POST /v1/models:load           LoadModelRequest -> ModelDescription   admin
 //   POST /v1/models:unload         UnloadModelRequest -> UnloadModelResponse  admin
 //
-// Calls run the same in-process handlers as the gRPC services, with the same API keys (x-api-key, or
-// Authorization: Bearer), limits and statuses, so a request fails the same way on both transports.
+// Calls run the same in-process handlers as the gRPC services (server/planning_call.h,
+// server/model_description.h) after the same admission (server/admission.h: API keys as x-api-key or
+// Authorization: Bearer, then draining), with the same limits and statuses, so a request fails the
+// same way on both transports.
 // Bodies are parsed strictly (unknown fields and malformed JSON are INVALID_ARGUMENT); responses
 // print every field, defaults included. Errors are a google.rpc.Status-shaped body
 // {"code": <gRPC code>, "message": "...", "status": "INVALID_ARGUMENT"} under the HTTP code of
@@ -25,11 +27,11 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
-#include "server/auth.h"
+#include "server/admission.h"
+#include "server/call_record.h"
 #include "server/http_listener.h"
 #include "server/model_repository.h"
 #include "server/planner_core.h"
-#include "server/services.h"
 
 namespace httplib {
 class Server;
@@ -47,34 +49,30 @@ class JsonGateway {
   // Errors as HttpListener::Start.
   static absl::StatusOr<std::unique_ptr<JsonGateway>> Start(const HttpListenerOptions& options,
                                                             PlannerCore& core, ModelRepository& models,
-                                                            const AuthPolicy& auth,
-                                                            const std::atomic<bool>& draining,
-                                                            RpcObserver observer);
+                                                            const Admission& admission, RpcObserver observer);
   ~JsonGateway();  // Shutdown(now)
 
   int port() const { return listener_->port(); }
 
   // Drain: waits until the calls in flight have finished or `deadline` has passed, cancels what still
   // runs (its queued jobs end CANCELLED), then stops the listener. Calls that arrive meanwhile get
-  // 503 once `draining` is set. Blocks; idempotent.
+  // 503 once the admission reports draining. Blocks; idempotent.
   void Shutdown(absl::Time deadline);
 
  private:
   // What a route does once the call is admitted: fills the record and returns the response JSON.
   using CallBody = std::function<absl::StatusOr<std::string>(const CallContext&, RpcRecord*)>;
 
-  JsonGateway(PlannerCore& core, ModelRepository& models, const AuthPolicy& auth,
-              const std::atomic<bool>& draining, RpcObserver observer)
-      : core_(core), models_(models), auth_(auth), draining_(draining), observer_(std::move(observer)) {}
+  JsonGateway(PlannerCore& core, ModelRepository& models, const Admission& admission, RpcObserver observer)
+      : core_(core), models_(models), admission_(admission), observer_(std::move(observer)) {}
   void Install(httplib::Server& server);
-  // Auth, drain and deadline checks, then `body`; writes the answer or the error, reports the call.
+  // Admission, query and deadline checks, then `body`; writes the answer or the error, reports the call.
   void Serve(const char* method, Role role, const char* allowed_query, const httplib::Request& req,
              httplib::Response& res, const CallBody& body);
 
   PlannerCore& core_;
   ModelRepository& models_;
-  const AuthPolicy& auth_;
-  const std::atomic<bool>& draining_;
+  const Admission& admission_;
   RpcObserver observer_;
   std::atomic<bool> cancel_all_{false};  // set when the drain grace has run out
   absl::Mutex mu_;

@@ -1,7 +1,8 @@
 // ServerMetrics: the server's Prometheus series, kept in one prometheus-cpp registry and rendered in
 // the text exposition format.
 //
-// Per-request series are fed from RpcRecords (the services' and the gateway's observer). Engine
+// Per-request series are fed from RpcRecords (server/call_record.h: the services' and the gateway's
+// observer). Engine
 // series are fed from periodic samples of the batcher's lifetime counters: each sample turns the
 // counter deltas since the previous one into counter increments and into batch-size observations.
 #ifndef SPARSEPLAN_SERVER_METRICS_H_
@@ -17,8 +18,8 @@
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
 #include "server/batcher.h"
+#include "server/call_record.h"
 #include "server/goal_cache.h"
-#include "server/services.h"
 
 namespace sparseplan::server {
 

@@ -95,9 +95,8 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     raw->core_->goal_cache().DropModel(name, version);
   });
   RpcObserver observer = [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "grpc"); };
-  s->planner_service_ =
-      std::make_unique<PlannerService>(*s->core_, s->options_.auth, s->draining_, s->reply_gate_, observer);
-  s->models_service_ = std::make_unique<ModelsService>(*s->models_, s->options_.auth, observer);
+  s->planner_service_ = std::make_unique<PlannerService>(*s->core_, s->admission_, s->reply_gate_, observer);
+  s->models_service_ = std::make_unique<ModelsService>(*s->models_, s->admission_, observer);
 
   std::shared_ptr<grpc::ServerCredentials> creds;
   if (tls) {
@@ -154,7 +153,7 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     http.keep_alive_timeout_s = options.http_keep_alive_timeout_s;
     http.max_connections = options.http_max_connections;
     http.max_body_bytes = static_cast<size_t>(options.max_message_bytes);
-    auto gateway = JsonGateway::Start(http, *s->core_, *s->models_, s->options_.auth, s->draining_,
+    auto gateway = JsonGateway::Start(http, *s->core_, *s->models_, s->admission_,
                                       [raw = s.get()](const RpcRecord& r) { raw->ObserveRpc(r, "http"); });
     if (!gateway.ok()) return gateway.status();
     s->gateway_ = std::move(*gateway);

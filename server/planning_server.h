@@ -15,8 +15,10 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
+#include "server/admission.h"
 #include "server/auth.h"
 #include "server/batcher.h"
+#include "server/call_record.h"
 #include "server/http_listener.h"
 #include "server/json_gateway.h"
 #include "server/metrics.h"
@@ -114,6 +116,7 @@ class PlanningServer {
   std::atomic<bool> serving_{false};      // every listener is up
   std::atomic<bool> terminating_{false};  // Drain has begun: not ready
   std::atomic<bool> draining_{false};     // new calls are refused
+  Admission admission_{options_.auth, draining_};  // both transports' auth and drain checks
   ReplyGate reply_gate_;                  // closed by Drain around gRPC's shutdown
   std::unique_ptr<PlannerService> planner_service_;
   std::unique_ptr<ModelsService> models_service_;

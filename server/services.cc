@@ -3,14 +3,16 @@
 #include <chrono>
 #include <cstdint>
 #include <limits>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "server/grpc_status.h"
+#include "server/model_description.h"
+#include "server/planning_call.h"
 #include "server/status_mapping.h"
 
 namespace sparseplan::server {
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 std::string Metadata(const grpc::ServerContext& context, const char* key) {
   const auto& md = context.client_metadata();
@@ -62,60 +64,51 @@ std::string PresentedKey(const grpc::ServerContext& context) {
   return ExtractApiKey(Metadata(context, "x-api-key"), Metadata(context, "authorization"));
 }
 
-// The shared shape of Rank and Plan: auth, drain check, the core handler, the log record, the status.
-template <typename Request, typename Response, typename Handler>
+template <typename Request, typename Response>
 grpc::Status PlannerService::Unary(const char* method, grpc::ServerContext* context, const Request& request,
-                                   Response* response, Handler handler) {
-  const auto t0 = Clock::now();
-  RpcRecord rec{method, context->peer(), request.session_id(), request.model().name(), absl::StatusCode::kOk};
-  absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning);
-  if (st.ok() && draining_) st = absl::UnavailableError("server is draining; retry on another replica");
+                                   Response* response,
+                                   absl::StatusOr<Response> (*run)(PlannerCore&, const Request&, CallContext,
+                                                                   RpcRecord*)) {
+  CallRecorder recorder(method, context->peer(), observer_);
+  // A refused call is logged with the session and model it asked for too.
+  recorder.record().session = request.session_id();
+  recorder.record().model = request.model().name();
+  absl::Status st = admission_.Admit(PresentedKey(*context), Role::kPlanning);
   if (st.ok()) {
-    GoalSource goal_source = GoalSource::kEncoded;
-    CallContext call = MakeCall(context);
-    call.goal_source = &goal_source;
-    auto result = handler(request, call);
-    rec.goal_cache = GoalCacheName(goal_source);
+    auto result = run(core_, request, MakeCall(context), &recorder.record());
     if (result.ok()) {
       *response = std::move(*result);
-      rec.queue_ms = response->timings().queue_ms();
-      rec.imagine_ms = response->timings().imagine_ms();
-      rec.drop_ratio = response->imagination().drop_ratio();
     } else {
       st = result.status();
     }
   }
   gate_.Pass();
-  rec.code = st.code();
-  rec.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-  if (observer_) observer_(rec);
+  recorder.Report(st.code());
   return Finish(context, st);
 }
 
 grpc::Status PlannerService::Rank(grpc::ServerContext* context, const v1::RankRequest* request,
                                   v1::RankResponse* response) {
-  return Unary("Rank", context, *request, response,
-               [this](const v1::RankRequest& r, const CallContext& call) { return core_.Rank(r, call); });
+  return Unary("Rank", context, *request, response, &RankCall);
 }
 
 grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
                                   v1::PlanResponse* response) {
-  return Unary("Plan", context, *request, response,
-               [this](const v1::PlanRequest& r, const CallContext& call) { return core_.Plan(r, call); });
+  return Unary("Plan", context, *request, response, &PlanCall);
 }
 
 grpc::Status PlannerService::Stream(grpc::ServerContext* context,
                                     grpc::ServerReaderWriter<v1::StreamResponse, v1::StreamRequest>* stream) {
-  const auto opened_at = Clock::now();
-  RpcRecord rec{"Stream", context->peer(), "", "", absl::StatusCode::kOk};
+  CallRecorder recorder("Stream", context->peer(), observer_);
   auto done = [&](absl::Status st) {
-    rec.code = st.code();
-    rec.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - opened_at).count();
-    if (observer_) observer_(rec);
+    recorder.Report(st.code());
     return Finish(context, st);
   };
-  if (absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning); !st.ok()) return done(st);
-  if (draining_) return done(absl::UnavailableError("server is draining; reconnect to another replica"));
+  if (absl::Status st =
+          admission_.Admit(PresentedKey(*context), Role::kPlanning, Admission::OnDrain::kReconnect);
+      !st.ok()) {
+    return done(st);
+  }
 
   v1::StreamRequest request;
   switch (ReadRequest(stream, &request)) {
@@ -131,8 +124,8 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
   v1::StreamResponse response;
   auto session = core_.Open(request.open(), call, response.mutable_opened());
   if (!session.ok()) return done(session.status());
-  rec.session = (*session)->id;
-  rec.model = (*session)->model->name;
+  recorder.record().session = (*session)->id;
+  recorder.record().model = (*session)->model->name;
   call.client_id = (*session)->id;  // fairness per robot, not per connection
   if (!stream->Write(response)) {
     core_.Close(**session);
@@ -140,7 +133,7 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
   }
   absl::Status final_status = absl::OkStatus();
   while (true) {
-    if (draining_) {
+    if (admission_.draining()) {
       final_status = absl::UnavailableError("server is draining; reconnect and resend goal and history");
       break;
     }
@@ -171,72 +164,50 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
   return done(final_status);
 }
 
-void DescribeHosted(const HostedModel& hosted, v1::ModelDescription* out) {
-  const io::ModelConfig& c = hosted.model->config();
-  out->set_name(hosted.name);
-  out->set_version(hosted.version);
-  out->set_state("READY");
-  out->set_image_size(c.encoder.image_size);
-  out->set_num_patches(c.num_patches());
-  out->set_num_hist(c.predictor.num_hist);
-  out->set_frameskip(c.frameskip);
-  out->set_action_dim(c.action.dim);
-  out->set_proprio_dim(c.proprio.dim);
-  for (float v : c.action.low) out->add_action_low(v);
-  for (float v : c.action.high) out->add_action_high(v);
-  out->set_encoder_variant(c.encoder.variant == io::EncoderVariant::kDinoV2 ? "dinov2" : "dino_v1");
-  out->set_pos_embedding(c.predictor.pos_embedding == io::PosEmbedding::kFrame ? "frame" : "spatiotemporal");
-  out->set_predictor_depth(c.predictor.depth);
-  out->set_alpha(c.alpha);
-  out->set_source(hosted.source);
+template <typename Response, typename Run>
+grpc::Status ModelsService::Call(const char* method, grpc::ServerContext* context, const std::string& model,
+                                 Role role, Response* response, Run run) {
+  CallRecorder recorder(method, context->peer(), observer_);
+  recorder.record().model = model;
+  absl::Status st = admission_.Authorize(PresentedKey(*context), role);
+  if (st.ok()) {
+    absl::StatusOr<Response> result = run();
+    if (result.ok()) {
+      *response = std::move(*result);
+    } else {
+      st = result.status();
+    }
+  }
+  recorder.Report(st.code());
+  return Finish(context, st);
 }
 
 grpc::Status ModelsService::List(grpc::ServerContext* context, const v1::ListModelsRequest*,
                                  v1::ListModelsResponse* response) {
-  absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning);
-  if (st.ok()) {
-    for (const auto& m : models_.List()) DescribeHosted(*m, response->add_models());
-  }
-  if (observer_) observer_({"Models.List", context->peer(), "", "", st.code()});
-  return Finish(context, st);
+  return Call("Models.List", context, "", Role::kPlanning, response,
+              [&]() -> absl::StatusOr<v1::ListModelsResponse> { return ListModels(models_); });
 }
 
 grpc::Status ModelsService::Describe(grpc::ServerContext* context, const v1::DescribeModelRequest* request,
                                      v1::ModelDescription* response) {
-  absl::Status st = auth_.Check(PresentedKey(*context), Role::kPlanning);
-  if (st.ok()) {
-    auto m = models_.Get(request->model().name(), request->model().version());
-    if (m.ok()) {
-      DescribeHosted(**m, response);
-    } else {
-      st = m.status();
-    }
-  }
-  if (observer_) observer_({"Models.Describe", context->peer(), "", request->model().name(), st.code()});
-  return Finish(context, st);
+  return Call("Models.Describe", context, request->model().name(), Role::kPlanning, response,
+              [&] { return DescribeModel(models_, request->model().name(), request->model().version()); });
 }
 
 grpc::Status ModelsService::Load(grpc::ServerContext* context, const v1::LoadModelRequest* request,
                                  v1::ModelDescription* response) {
-  absl::Status st = auth_.Check(PresentedKey(*context), Role::kAdmin);
-  if (st.ok()) {
-    auto m = models_.Load(request->name(), request->version());
-    if (m.ok()) {
-      DescribeHosted(**m, response);
-    } else {
-      st = m.status();
-    }
-  }
-  if (observer_) observer_({"Models.Load", context->peer(), "", request->name(), st.code()});
-  return Finish(context, st);
+  return Call("Models.Load", context, request->name(), Role::kAdmin, response,
+              [&] { return LoadModel(models_, request->name(), request->version()); });
 }
 
 grpc::Status ModelsService::Unload(grpc::ServerContext* context, const v1::UnloadModelRequest* request,
-                                   v1::UnloadModelResponse*) {
-  absl::Status st = auth_.Check(PresentedKey(*context), Role::kAdmin);
-  if (st.ok()) st = models_.Unload(request->model().name(), request->model().version());
-  if (observer_) observer_({"Models.Unload", context->peer(), "", request->model().name(), st.code()});
-  return Finish(context, st);
+                                   v1::UnloadModelResponse* response) {
+  return Call("Models.Unload", context, request->model().name(), Role::kAdmin, response,
+              [&]() -> absl::StatusOr<v1::UnloadModelResponse> {
+                absl::Status st = models_.Unload(request->model().name(), request->model().version());
+                if (!st.ok()) return st;
+                return v1::UnloadModelResponse();
+              });
 }
 
 }  // namespace sparseplan::server

@@ -1,12 +1,14 @@
 // The gRPC services: thin adapters from grpc::ServerContext + messages to PlannerCore and the model
-// repository. Auth, deadlines, cancellation and status mapping happen here; logic does not.
+// repository. The API key, deadline and cancellation are read from the context, and statuses mapped,
+// here; admission (server/admission.h), the call record (server/call_record.h, planning_call.h) and the
+// model descriptions (server/model_description.h) are shared with the JSON gateway.
 #ifndef SPARSEPLAN_SERVER_SERVICES_H_
 #define SPARSEPLAN_SERVER_SERVICES_H_
 
-#include <atomic>
-#include <functional>
+#include <string>
 
-#include "server/auth.h"
+#include "server/admission.h"
+#include "server/call_record.h"
 #include "server/planner_core.h"
 #include "server/reply_gate.h"
 #include "sparseplan/v1/models.grpc.pb.h"
@@ -14,28 +16,12 @@
 
 namespace sparseplan::server {
 
-// Called once per finished RPC (structured log line, metrics).
-struct RpcRecord {
-  const char* method;
-  std::string peer, session, model;
-  absl::StatusCode code;
-  double total_ms = 0, queue_ms = 0, imagine_ms = 0;
-  float drop_ratio = -1;
-  const char* goal_cache = nullptr;  // Rank/Plan with a session id: "hit" or "miss"
-};
-
-// The log/metrics name of how a request's goal was obtained (nullptr: no session id).
-inline const char* GoalCacheName(GoalSource source) {
-  return source == GoalSource::kCacheHit ? "hit" : source == GoalSource::kCacheMiss ? "miss" : nullptr;
-}
-using RpcObserver = std::function<void(const RpcRecord&)>;
-
 class PlannerService final : public v1::Planner::Service {
  public:
-  // Unary replies pass `gate` on their way out (a drain closes it around gRPC's shutdown).
-  PlannerService(PlannerCore& core, const AuthPolicy& auth, const std::atomic<bool>& draining, ReplyGate& gate,
-                 RpcObserver observer)
-      : core_(core), auth_(auth), draining_(draining), gate_(gate), observer_(std::move(observer)) {}
+  // Unary replies pass `gate` on their way out (a drain closes it around gRPC's shutdown). The borrowed
+  // objects must outlive the service; `observer` gets one record per call.
+  PlannerService(PlannerCore& core, const Admission& admission, ReplyGate& gate, RpcObserver observer)
+      : core_(core), admission_(admission), gate_(gate), observer_(std::move(observer)) {}
 
   grpc::Status Rank(grpc::ServerContext* context, const v1::RankRequest* request, v1::RankResponse* response) override;
   grpc::Status Plan(grpc::ServerContext* context, const v1::PlanRequest* request, v1::PlanResponse* response) override;
@@ -43,21 +29,24 @@ class PlannerService final : public v1::Planner::Service {
                       grpc::ServerReaderWriter<v1::StreamResponse, v1::StreamRequest>* stream) override;
 
  private:
-  template <typename Request, typename Response, typename Handler>
-  grpc::Status Unary(const char* method, grpc::ServerContext* context, const Request& request, Response* response,
-                     Handler handler);
+  // Rank and Plan: admission, `run` (RankCall or PlanCall), the reply gate, the record, the status.
+  template <typename Request, typename Response>
+  grpc::Status Unary(const char* method, grpc::ServerContext* context, const Request& request,
+                     Response* response,
+                     absl::StatusOr<Response> (*run)(PlannerCore&, const Request&, CallContext, RpcRecord*));
 
   PlannerCore& core_;
-  const AuthPolicy& auth_;
-  const std::atomic<bool>& draining_;
+  const Admission& admission_;
   ReplyGate& gate_;
   RpcObserver observer_;
 };
 
 class ModelsService final : public v1::Models::Service {
  public:
-  ModelsService(ModelRepository& models, const AuthPolicy& auth, RpcObserver observer)
-      : models_(models), auth_(auth), observer_(std::move(observer)) {}
+  // Models calls are served while draining (gRPC's shutdown ends them). The borrowed objects must outlive
+  // the service.
+  ModelsService(ModelRepository& models, const Admission& admission, RpcObserver observer)
+      : models_(models), admission_(admission), observer_(std::move(observer)) {}
 
   grpc::Status List(grpc::ServerContext* context, const v1::ListModelsRequest* request,
                     v1::ListModelsResponse* response) override;
@@ -69,13 +58,15 @@ class ModelsService final : public v1::Models::Service {
                       v1::UnloadModelResponse* response) override;
 
  private:
+  // One Models call: the key check, `run` (returning the response or the error), the record, the status.
+  template <typename Response, typename Run>
+  grpc::Status Call(const char* method, grpc::ServerContext* context, const std::string& model, Role role,
+                    Response* response, Run run);
+
   ModelRepository& models_;
-  const AuthPolicy& auth_;
+  const Admission& admission_;
   RpcObserver observer_;
 };
-
-// Fills a description of a hosted model.
-void DescribeHosted(const HostedModel& hosted, v1::ModelDescription* out);
 
 // The API key a gRPC caller presented.
 std::string PresentedKey(const grpc::ServerContext& context);

@@ -7,11 +7,6 @@
 
 namespace sparseplan::server {
 
-grpc::Status ToGrpcStatus(const absl::Status& status) {
-  if (status.ok()) return grpc::Status::OK;
-  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
-}
-
 int ToHttpStatus(absl::StatusCode code) {
   switch (code) {
     case absl::StatusCode::kOk: return 200;

@@ -1,16 +1,14 @@
-// The one place where internal absl::Status codes become transport codes (gRPC status, HTTP status).
+// Where internal absl::Status codes become transport codes: the HTTP status here, the gRPC status in
+// server/grpc_status.h (ToGrpcStatus, apart so that this header needs no grpc++); and the retry hint
+// both transports carry.
 #ifndef SPARSEPLAN_SERVER_STATUS_MAPPING_H_
 #define SPARSEPLAN_SERVER_STATUS_MAPPING_H_
 
-#include <grpcpp/grpcpp.h>
+#include <cstdint>
 
 #include "absl/status/status.h"
 
 namespace sparseplan::server {
-
-// Same code and message. A retry hint set with SetRetryAfterMs travels as grpc-retry-pushback-ms
-// (added to the context's trailing metadata by the service layer).
-grpc::Status ToGrpcStatus(const absl::Status& status);
 
 // HTTP status for the JSON gateway: INVALID_ARGUMENT 400, UNAUTHENTICATED 401, PERMISSION_DENIED 403,
 // NOT_FOUND 404, FAILED_PRECONDITION 412, RESOURCE_EXHAUSTED 429, CANCELLED 499, UNAVAILABLE 503,

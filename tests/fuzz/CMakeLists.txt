@@ -19,9 +19,9 @@ endfunction()
 
 sparseplan_fuzz(safetensors_fuzz SOURCES safetensors_fuzz.cc LIBS sparseplan_io)
 
-# The request handlers (server/request_decoder.h, PlannerCore) on an in-process tiny model. The server
-# library gets coverage instrumentation like sparseplan_io above.
-if(TARGET sparseplan_server_lib)
-  target_compile_options(sparseplan_server_lib PRIVATE -fsanitize=fuzzer-no-link)
-  sparseplan_fuzz(request_fuzz SOURCES request_fuzz.cc LIBS sparseplan_server_lib)
+# The request handlers (server/request_decoder.h, PlannerCore) on an in-process tiny model. The server's
+# transport-neutral library (they are all in it) gets coverage instrumentation like sparseplan_io above.
+if(TARGET sparseplan_server_core)
+  target_compile_options(sparseplan_server_core PRIVATE -fsanitize=fuzzer-no-link)
+  sparseplan_fuzz(request_fuzz SOURCES request_fuzz.cc LIBS sparseplan_server_core)
 endif()
