@@ -50,18 +50,15 @@ void AddFlags(CLI::App& app, ServerFlags& f, FlagValues& v) {
          "JSON gateway worker threads: requests handled at once (idle and slow connections hold none)")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
-  app.add_option("--http-header-timeout-s", o.http_header_timeout_s,
-                 "JSON gateway: a request head (and a TLS handshake) must arrive within this, else 408")
-      ->check(CLI::Range(0.1, 3600.0))
-      ->capture_default_str();
-  app.add_option("--http-read-timeout-s", o.http_read_timeout_s,
-                 "JSON gateway: a request body must arrive within this after its head (else 408)")
-      ->check(CLI::Range(0.1, 3600.0))
-      ->capture_default_str();
-  app.add_option("--http-keep-alive-timeout-s", o.http_keep_alive_timeout_s,
-                 "JSON gateway: idle keep-alive connections are closed after this")
-      ->check(CLI::Range(0.1, 3600.0))
-      ->capture_default_str();
+  for (const auto& [name, seconds, help] :
+       {std::tuple{"--http-header-timeout-s", &o.http_header_timeout_s,
+                   "JSON gateway: a request head (and a TLS handshake) must arrive within this, else 408"},
+        std::tuple{"--http-read-timeout-s", &o.http_read_timeout_s,
+                   "JSON gateway: a request body must arrive within this after its head (else 408)"},
+        std::tuple{"--http-keep-alive-timeout-s", &o.http_keep_alive_timeout_s,
+                   "JSON gateway: idle keep-alive connections are closed after this"}}) {
+    app.add_option(name, *seconds, help)->check(CLI::Range(0.1, 3600.0))->capture_default_str();
+  }
   app.add_option("--http-max-connections", o.http_max_connections,
                  "JSON gateway: most open connections (further ones are closed at once)")
       ->check(CLI::Range(1, 1 << 20))
