@@ -42,6 +42,7 @@ target_link_libraries(sparseplan_imagine PUBLIC sparseplan_ops absl::status absl
 add_library(sparseplan_plan
   plan/ranking.cc
   plan/cem.cc
+  plan/mpc_search.cc
   plan/mpc.cc
 )
 target_include_directories(sparseplan_plan PUBLIC ${PROJECT_SOURCE_DIR})

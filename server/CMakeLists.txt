@@ -17,9 +17,14 @@ add_library(sparseplan_server_core
   model_repository.cc
   batcher.cc
   request_decoder.cc
+  session.cc
   session_store.cc
   goal_cache.cc
+  call_context.cc
+  frame_encoding.cc
+  imagination.cc
   planner_core.cc
+  planner_one_shot.cc
   planner_stream.cc
 )
 target_include_directories(sparseplan_server_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -128,4 +128,37 @@ double CostModel::chunk_correction() const {
   return std::max(correction_, sorted[rank]);
 }
 
+BudgetChoice FitLatencyBudget(const CostModel& cost, const std::function<double(double)>& completion,
+                              double budget_seconds, const BudgetedWork& w) {
+  auto per_job = [&](float d) {
+    return cost.PredictSeconds({w.candidates, w.horizon, KeptCount(w.tokens, d), w.history_frames});
+  };
+  auto seconds = [&](float d, int n) { return completion(n * per_job(d)); };
+  // CEM iterations that fit at drop ratio d, from its per-iteration time (unclamped).
+  auto iterations_at = [&](float d) {
+    const double per = per_job(d);
+    const double queue = seconds(d, w.jobs) - w.jobs * per;
+    return per > 0 ? static_cast<int>((budget_seconds - queue) / per) : w.jobs;
+  };
+  BudgetChoice choice;
+  choice.iterations = w.jobs;
+  bool fits = false;
+  for (int step = 0; step <= (w.full_selector ? 0 : kBudgetMaxDropTenths) && !fits; ++step) {
+    choice.drop_ratio = step / 10.0f;
+    fits = seconds(choice.drop_ratio, w.jobs) <= budget_seconds;
+  }
+  if (!fits && !w.ranking) {
+    const int n = iterations_at(choice.drop_ratio);
+    if (n >= kBudgetMinIterations || w.full_selector) {
+      choice.iterations = std::clamp(n, 1, w.jobs);
+      fits = true;
+    }
+  }
+  if (!fits && !w.full_selector) {
+    choice.drop_ratio = 0.9f;
+    if (!w.ranking) choice.iterations = std::clamp(iterations_at(choice.drop_ratio), 1, w.jobs);
+  }
+  return choice;
+}
+
 }  // namespace sparseplan::server

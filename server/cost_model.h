@@ -10,6 +10,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 
 #include "absl/synchronization/mutex.h"
 #include "core/model/world_model.h"
@@ -59,6 +60,35 @@ class CostModel {
   std::array<double, kChunkWindow> chunk_ratios_ ABSL_GUARDED_BY(mu_){};  // ring buffer
   int64_t chunk_count_ ABSL_GUARDED_BY(mu_) = 0;                          // observations so far
 };
+
+// What a request with a latency budget runs with: the drop ratio and, for CEM, the iterations.
+struct BudgetChoice {
+  float drop_ratio = 0.0f;
+  int iterations = 1;  // CEM iterations (1 for a ranking pass)
+};
+
+// The work a budgeted request asks for: `jobs` engine jobs (CEM iterations, or 1 ranking pass) of
+// `candidates` x `horizon` over `history_frames` observed frames, on T tokens per frame.
+struct BudgetedWork {
+  int candidates = 1;
+  int horizon = 1;
+  int jobs = 1;
+  bool ranking = false;        // a ranking pass: only the drop ratio can give
+  bool full_selector = false;  // every token asked for: only CEM iterations can give
+  int tokens = 1;              // T
+  int history_frames = 1;
+};
+
+// Latency budgets degrade imagination before work is rejected: the smallest drop ratio up to
+// kBudgetMaxDropTenths / 10 whose predicted completion (queue ahead + the request's own jobs) fits the
+// budget; when none does, fewer CEM iterations at that ratio (at least kBudgetMinIterations), then the
+// sparsest ratio (0.9) with the iterations that fit there (at least 1). `completion(own_seconds)` is the
+// predicted time until work of own_seconds completes, the queue ahead included
+// (Batcher::PredictedCompletionSeconds).
+inline constexpr int kBudgetMaxDropTenths = 7;
+inline constexpr int kBudgetMinIterations = 3;
+BudgetChoice FitLatencyBudget(const CostModel& cost, const std::function<double(double)>& completion,
+                              double budget_seconds, const BudgetedWork& work);
 
 }  // namespace sparseplan::server
 

@@ -94,7 +94,7 @@ absl::StatusOr<std::shared_ptr<HostedModel>> ModelRepository::MakeHosted(const s
     const Predictor& p = hosted->model->predictor();
     const double per_row = p.SampleFlops(1, 1) / 50e9;
     hosted->cost = std::make_shared<CostModel>(hosted->model->config().predictor.num_hist, 1e-4, per_row,
-                                               per_row / std::max(1, p.num_patches()));
+                                               per_row / std::max(1, p.tokens_per_frame()));
   }
   return hosted;
 }

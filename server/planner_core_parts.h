@@ -1,5 +1,5 @@
-// The helpers PlannerCore's two files share: planner_core.cc (imagination, admission, Rank, Plan) and
-// planner_stream.cc (Stream sessions: Open, Observe). Internal to server/.
+// What PlannerCore's one-shot calls (planner_one_shot.cc) and Stream sessions (planner_stream.cc) share:
+// the request checks and the reply's parts. Internal to server/.
 #ifndef SPARSEPLAN_SERVER_PLANNER_CORE_PARTS_H_
 #define SPARSEPLAN_SERVER_PLANNER_CORE_PARTS_H_
 
@@ -9,7 +9,11 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "server/planner_core.h"
+#include "server/call_context.h"
+#include "server/imagination.h"
+#include "server/model_repository.h"
+#include "server/request_decoder.h"
+#include "sparseplan/v1/planner.pb.h"
 
 namespace sparseplan::server {
 
@@ -22,13 +26,20 @@ void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings
 void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out);
 // A chunk of `rows` raw actions (rows x A) numbered from `start`, with its cost and candidate index (-1: CEM).
 void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c);
-// Appends one encoded frame (visual tokens, proprio) to a context's buffers.
-void AppendFrame(const EncodedFrame& f, ContextBuffers* h);
+// A CEM plan's chunk: the first `rows` raw actions of im.plan (denormalized), with the last iteration's
+// best cost. REQUIRES: rows <= H * frameskip.
+void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows, v1::ActionChunk* c);
+// A ranking's chunk: the first `rows` raw actions of the lowest-cost candidate as the client sent it
+// (candidates: K x H*fs x A raw), with its cost and index. REQUIRES: im.costs is not empty.
+void SetBestCandidateChunk(int64_t start, const WorldModel& model, const Imagined& im,
+                           const v1::FloatArray& candidates, int64_t rows, v1::ActionChunk* c);
 // The hosted model a request names ("default" when the name is empty): NotFound naming it otherwise.
 absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref);
 // Validates a History's observation count and timesteps (the same rule for Rank, Plan and Stream: the
 // model's frames are frameskip steps apart); `field` names it ("history", "open.history").
 absl::Status CheckHistory(const v1::History& history, int num_hist, int frameskip, const std::string& field);
+// A session id (Rank/Plan session_id, Stream open.session_id, named by `field`): at most 128 bytes.
+absl::Status CheckSessionId(const std::string& session_id, const std::string& field);
 
 }  // namespace sparseplan::server
 

@@ -10,8 +10,9 @@
 #include "core/model/embedders.h"
 #include "core/model/frame_cost.h"
 #include "core/ops/rng.h"
-#include "core/plan/ranking.h"
+#include "core/plan/mpc_search.h"
 #include "server/planner_core.h"
+#include "server/frame_encoding.h"
 #include "server/planner_core_parts.h"
 
 namespace sparseplan::server {
@@ -33,7 +34,7 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   const io::ModelConfig& c = model.config();
   auto settings = DecodeSettings(open.settings());
   if (!settings.ok()) return settings.status();
-  if (open.session_id().size() > 128) return absl::InvalidArgumentError("open.session_id: longer than 128 bytes");
+  if (absl::Status st = CheckSessionId(open.session_id(), "open.session_id"); !st.ok()) return st;
   const int max_chunk = settings->cem.horizon * c.frameskip;
   if (open.chunk_size() < 0 || open.chunk_size() > max_chunk) {
     return absl::InvalidArgumentError(absl::StrCat("open.chunk_size: ", open.chunk_size(), " outside 0..", max_chunk));
@@ -55,16 +56,13 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   auto actions = DecodeActions(model, history.executed_actions(), F0 > 0 ? static_cast<int64_t>(F0 - 1) * c.frameskip : 0,
                                "open.history.executed_actions");
   if (!actions.ok()) return actions.status();
-  std::vector<const v1::Image*> images{&open.goal().image()};
-  std::vector<const google::protobuf::RepeatedField<float>*> proprio{&open.goal().proprio()};
-  std::vector<std::string> fields{"open.goal"};
+  std::vector<FrameInput> inputs{{&open.goal().image(), &open.goal().proprio(), "open.goal"}};
   for (int i = 0; i < F0; ++i) {
-    images.push_back(&history.observations(i).image());
-    proprio.push_back(&history.observations(i).proprio());
-    fields.push_back(absl::StrCat("open.history.observations[", i, "]"));
+    inputs.push_back({&history.observations(i).image(), &history.observations(i).proprio(),
+                      absl::StrCat("open.history.observations[", i, "]")});
   }
   TimingsAcc timings;
-  auto frames = EncodeImages(model, images, proprio, fields, call, &timings);
+  auto frames = EncodeFrames(model, options_.limits, inputs, call, &timings);
   if (!frames.ok()) return frames.status();
   {
     absl::MutexLock lock(&session->mu);
@@ -105,23 +103,27 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   const std::shared_ptr<const HostedModel> hosted = session.model;
   const WorldModel& model = *hosted->model;
   const io::ModelConfig& c = model.config();
-  const int A = c.action.dim, fs = c.frameskip, num_hist = c.predictor.num_hist;
+  const int fs = c.frameskip;
   const v1::Observation& obs = request.observation();
   if (request.has_latency_budget_ms() &&
       !(request.latency_budget_ms() > 0 && request.latency_budget_ms() <= 3.6e6)) {
     return absl::InvalidArgumentError(absl::StrCat("observation.latency_budget_ms: ", request.latency_budget_ms(),
                                                    " outside (0, 3600000]"));
   }
-  absl::MutexLock lock(&session.mu);
-  session.last_used = absl::Now();
   const int64_t t = obs.timestep();
+  int64_t last_timestep = 0;
+  {
+    absl::MutexLock lock(&session.mu);
+    session.last_used = absl::Now();
+    last_timestep = session.last_timestep;
+  }
   if (t < 0) return absl::InvalidArgumentError("observation.timestep: must be >= 0");
-  if (t <= session.last_timestep) {
+  if (t <= last_timestep) {
     return absl::InvalidArgumentError(absl::StrCat("observation.timestep: ", t,
                                                    " is not after the session's last observation (",
-                                                   session.last_timestep, ")"));
+                                                   last_timestep, ")"));
   }
-  if (t - std::max<int64_t>(session.last_timestep, 0) > (int64_t{1} << 40)) {
+  if (t - std::max<int64_t>(last_timestep, 0) > (int64_t{1} << 40)) {
     return absl::InvalidArgumentError("observation.timestep: implausible jump");
   }
   // Executed actions end at t: row i was executed at timestep t - n + i.
@@ -130,9 +132,9 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     auto decoded = DecodeActions(model, request.executed_actions(), -1, "observation.executed_actions");
     if (!decoded.ok()) return decoded.status();
     n = request.executed_actions().shape(0);
-    if (session.last_timestep >= 0 && n > t - session.last_timestep) {
+    if (last_timestep >= 0 && n > t - last_timestep) {
       return absl::InvalidArgumentError(absl::StrCat("observation.executed_actions: ", n,
-                                                     " actions but only ", t - session.last_timestep,
+                                                     " actions but only ", t - last_timestep,
                                                      " timesteps passed since the last observation"));
     }
     if (n > t) return absl::InvalidArgumentError("observation.executed_actions: more actions than timesteps");
@@ -162,93 +164,67 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     }
     pinned = std::move(*decoded);
   }
-  std::vector<const v1::Image*> images{&obs.image()};
-  std::vector<const google::protobuf::RepeatedField<float>*> proprio{&obs.proprio()};
-  auto frames = EncodeImages(model, images, proprio, {"observation"}, call, &timings);
+  auto frames = EncodeFrames(model, options_.limits, {{&obs.image(), &obs.proprio(), "observation"}}, call, &timings);
   if (!frames.ok()) return frames.status();
-  // Only now, with everything validated, does the session change. The new entries are all after the
-  // previous observation, so a failed imagination (overload, deadline) can take them out again and
-  // the client may resend the same observation.
-  // Only the actions a window can still use are kept (a long gap may carry many).
-  const int64_t oldest_useful = t - static_cast<int64_t>(num_hist) * fs;
-  for (int64_t i = std::max<int64_t>(0, oldest_useful - (t - n)); i < n; ++i) {
-    const float* row = request.executed_actions().values().data() + i * A;
-    session.actions[t - n + i] = std::vector<float>(row, row + A);
-  }
-  EncodedFrame frame = std::move((*frames)[0]);
-  frame.timestep = t;
-  session.frames[t] = std::move(frame);
-  const int64_t previous_timestep = session.last_timestep;
-  session.last_timestep = t;
-  auto undo = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(session.mu) {
-    for (int64_t i = std::max<int64_t>(0, oldest_useful - (t - n)); i < n; ++i) session.actions.erase(t - n + i);
-    session.frames.erase(t);
-    session.last_timestep = previous_timestep;
-  };
 
-  // History: frames at t, t - fs, ... while the frame and every action in between are known.
-  std::vector<const EncodedFrame*> window{&session.frames[t]};
-  while (static_cast<int>(window.size()) < num_hist) {
-    const int64_t prev = window.back()->timestep - fs;
-    auto it = session.frames.find(prev);
-    if (it == session.frames.end()) break;
-    bool complete = true;
-    for (int64_t s = prev; s < prev + fs; ++s) complete = complete && session.actions.count(s);
-    if (!complete) break;
-    window.push_back(&it->second);
-  }
-  std::reverse(window.begin(), window.end());
-  ContextBuffers h;
-  for (const EncodedFrame* f : window) AppendFrame(*f, &h);
-  for (size_t i = 0; i + 1 < window.size(); ++i) {
-    for (int64_t s = window[i]->timestep; s < window[i]->timestep + fs; ++s) {
-      std::vector<float> norm(A);
-      NormalizeVectors(c.action, session.actions[s].data(), A, norm.data());
-      h.actions.insert(h.actions.end(), norm.begin(), norm.end());
-    }
-  }
-  h.goal_visual = session.goal.visual;
-  h.goal_proprio = session.goal.proprio;
-
-  std::vector<float> warm;
   DecodedSettings s = session.settings;
   if (request.has_latency_budget_ms()) {  // this observation's deadline replaces the session's choice
     s.has_drop_ratio = false;
     s.has_budget = true;
     s.latency_budget_ms = request.latency_budget_ms();
   }
-  if (candidates.empty() && s.warm_start && !session.warm_plan.empty() && (t - session.warm_plan_timestep) % fs == 0) {
-    const int64_t shift = (t - session.warm_plan_timestep) / fs;
-    const int Da = model.step_action_dim();
-    if (shift > 0 && shift < s.cem.horizon) {
-      warm.assign(static_cast<size_t>(s.cem.horizon) * Da, 0.0f);
-      std::copy(session.warm_plan.begin() + shift * Da, session.warm_plan.end(), warm.begin());
+  // Only now, with everything validated, does the session change. The new entries are all after the
+  // previous observation, so a failed imagination (overload, deadline) can take them out again and
+  // the client may resend the same observation.
+  ContextBuffers h;
+  std::vector<float> warm;
+  std::unique_ptr<PreparedImagination> prepared;
+  EncodedFrame frame = std::move((*frames)[0]);
+  frame.timestep = t;
+  {
+    absl::MutexLock lock(&session.mu);
+    if (session.last_timestep != last_timestep) {
+      return absl::FailedPreconditionError("observation: another observation of this session arrived meanwhile");
     }
+    session.Record(std::move(frame), request.executed_actions().values().data(), n);
+    h = session.Window(t);
+    if (candidates.empty() && s.warm_start) warm = session.WarmStart(t, s.cem.horizon);
+    ImagineRequest r;
+    r.hosted = hosted;
+    r.context = h.Context();
+    r.settings = s;
+    r.cls_attention = h.last_cls_attention;
+    r.candidates = candidates.empty() ? nullptr : candidates.data();
+    r.K = K;
+    r.H = H;
+    r.cem_seed = MpcStepSeed(s.cem.seed, session.plans);
+    r.warm_start = warm;
+    r.pinned = pinned;
+    auto p = imagination_.Prepare(r, *session.selector, call);  // advances the session's selector
+    if (!p.ok()) {
+      session.Unrecord(t, n, last_timestep);
+      return p.status();
+    }
+    prepared = *std::move(p);
   }
-  auto im = Imagine(hosted, h.Context(), s, *session.selector, window.back()->cls_attention,
-                    candidates.empty() ? nullptr : candidates.data(), K, H, warm, pinned, call, &timings, &expected);
+  auto im = imagination_.Run(*prepared, call, &timings, &expected);  // without the session's lock
+  absl::MutexLock lock(&session.mu);
   if (!im.ok()) {
-    undo();
+    session.Unrecord(t, n, last_timestep);
     return im.status();
   }
-  // Forget what no window can use any more.
-  session.frames.erase(session.frames.begin(), session.frames.lower_bound(oldest_useful));
-  session.actions.erase(session.actions.begin(), session.actions.lower_bound(oldest_useful));
+  session.Prune(t);
 
   v1::ActionChunkReply reply;
   reply.set_observation_timestep(t);
   if (!candidates.empty()) {
-    const std::vector<int> order = StableArgsort(im->costs);
-    const int64_t rows = std::min<int64_t>(static_cast<int64_t>(H) * fs, session.chunk_size);
-    const float* best = request.candidates().values().data() + static_cast<int64_t>(order[0]) * H * fs * A;
-    SetChunk(t, best, rows, A, im->costs[order[0]], order[0], reply.mutable_chunk());
+    SetBestCandidateChunk(t, model, *im, request.candidates(),
+                          std::min<int64_t>(static_cast<int64_t>(H) * fs, session.chunk_size), reply.mutable_chunk());
   } else {
     session.warm_plan = im->plan;
     session.warm_plan_timestep = t;
-    const int64_t rows = session.chunk_size;
-    std::vector<float> raw(rows * A);
-    DenormalizeVectors(c.action, im->plan.data(), static_cast<int64_t>(raw.size()), raw.data());
-    SetChunk(t, raw.data(), rows, A, im->best_costs.back(), -1, reply.mutable_chunk());
+    ++session.plans;
+    SetPlanChunk(t, model, *im, session.chunk_size, reply.mutable_chunk());
   }
   const EncodedFrame& now = session.frames.at(t);
   reply.set_observed_cost(static_cast<float>(

@@ -234,10 +234,10 @@ absl::StatusOr<std::vector<float>> DecodeCandidates(const WorldModel& model, con
     return absl::InvalidArgumentError(absl::StrCat("candidates.shape[0]: ", candidates.shape(0),
                                                    " candidates exceeds the limit of ", limits.max_candidates));
   }
-  if (candidates.shape(1) % fs != 0 || candidates.shape(1) / fs > 64) {
+  if (candidates.shape(1) % fs != 0 || candidates.shape(1) / fs > kMaxHorizon) {
     return absl::InvalidArgumentError(absl::StrCat("candidates.shape[1]: ", candidates.shape(1),
                                                    " actions per chunk must be a multiple of frameskip ", fs,
-                                                   " and at most ", 64 * fs));
+                                                   " and at most ", kMaxHorizon * fs));
   }
   if (candidates.shape(2) != A) {
     return absl::InvalidArgumentError(
@@ -283,11 +283,12 @@ absl::StatusOr<DecodedSettings> DecodeSettings(const v1::PlanningSettings& s) {
   }
   d.seed = s.seed();
   const v1::CemSettings& c = s.cem();
-  d.cem.horizon = c.horizon() == 0 ? 5 : c.horizon();
-  d.cem.samples = c.samples() == 0 ? 100 : c.samples();
-  d.cem.topk = c.topk() == 0 ? std::min(10, d.cem.samples) : c.topk();
-  d.cem.iterations = c.iterations() == 0 ? 10 : c.iterations();
-  d.cem.init_sigma = c.init_sigma() == 0 ? 1.0f : c.init_sigma();
+  const CemOptions defaults;  // unset (zero) fields take the core's defaults
+  d.cem.horizon = c.horizon() == 0 ? defaults.horizon : c.horizon();
+  d.cem.samples = c.samples() == 0 ? defaults.samples : c.samples();
+  d.cem.topk = c.topk() == 0 ? std::min(defaults.topk, d.cem.samples) : c.topk();
+  d.cem.iterations = c.iterations() == 0 ? defaults.iterations : c.iterations();
+  d.cem.init_sigma = c.init_sigma() == 0 ? defaults.init_sigma : c.init_sigma();
   d.cem.seed = s.seed();
   if (absl::Status st = ValidateCemOptions(d.cem); !st.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("settings.", st.message()));

@@ -50,8 +50,6 @@ class Predictor {
   int token_width() const { return D_; }
   // T: tokens per frame (P for patch-token models, 1 for CLS-token models).
   int tokens_per_frame() const { return T_; }
-  // Deprecated alias of tokens_per_frame() (it is not the encoder's P for a CLS-token model).
-  int num_patches() const { return T_; }
   int num_hist() const { return config_.num_hist; }
   const io::PredictorConfig& config() const { return config_; }
 

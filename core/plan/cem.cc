@@ -13,7 +13,7 @@ absl::Status ValidateCemOptions(const CemOptions& o) {
     if (v < lo || v > hi) return absl::InvalidArgumentError(absl::StrCat(field, ": ", v, " outside ", lo, "..", hi));
     return absl::OkStatus();
   };
-  if (auto st = range("cem.horizon", o.horizon, 1, 64); !st.ok()) return st;
+  if (auto st = range("cem.horizon", o.horizon, 1, kMaxHorizon); !st.ok()) return st;
   if (auto st = range("cem.samples", o.samples, 2, 4096); !st.ok()) return st;
   if (auto st = range("cem.topk", o.topk, 1, o.samples); !st.ok()) return st;
   if (auto st = range("cem.iterations", o.iterations, 1, 100); !st.ok()) return st;

@@ -13,6 +13,11 @@
 
 namespace sparseplan {
 
+// The longest plan a search or a candidate may have, in planned steps.
+inline constexpr int kMaxHorizon = 64;
+
+// The defaults are the paper's protocol (MPC-CEM, H 5, 100 samples, top 10, 10 iterations); requests that
+// leave a setting unset get these (server/request_decoder.cc).
 struct CemOptions {
   int horizon = 5;         // H planned steps (each fs raw actions)
   int samples = 100;       // N candidates per iteration, sample 0 is the current mean
@@ -22,7 +27,7 @@ struct CemOptions {
   uint64_t seed = 0;       // sampling seed: equal seeds give equal plans for any thread count
 };
 
-// InvalidArgument naming the field for out-of-range options (limits: H <= 64, N <= 4096, iters <= 100).
+// InvalidArgument naming the field for out-of-range options (limits: H <= kMaxHorizon, N <= 4096, iters <= 100).
 absl::Status ValidateCemOptions(const CemOptions& options);
 
 // CEM as a state machine, so a batcher can interleave iterations of many sessions:

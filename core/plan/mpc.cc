@@ -3,7 +3,7 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
-#include "core/model/embedders.h"
+#include "core/plan/mpc_search.h"
 
 namespace sparseplan {
 
@@ -27,37 +27,33 @@ void MpcPlanner::ResetEpisode() {
 
 absl::StatusOr<MpcStep> MpcPlanner::Step(RolloutContext context, std::span<const float> cls_attention,
                                          RolloutScratch& scratch, ComputePool& pool, std::span<const float> pinned) {
-  MpcStep step;
-  if (model_.cls_tokens()) {
-    // A CLS-token model has one token per frame: nothing to drop, the selector is not consulted.
-    step.subset = FullSubset(1);
-  } else {
-    auto subset = selector_.Select(options_.drop_ratio, cls_attention);
-    if (!subset.ok()) return subset.status();
-    step.subset = std::move(*subset);
-  }
-  context.subset = step.subset.indices;
-
-  const int H = options_.cem.horizon, Da = model_.step_action_dim();
+  const int H = options_.cem.horizon;
   const int execute = options_.execute_steps == 0 ? H : options_.execute_steps;
-  std::vector<float> init;
-  if (options_.warm_start && !previous_plan_.empty()) {
-    // Shift the previous plan by the executed steps; the tail restarts at zero (the prior mean).
-    init.assign(static_cast<size_t>(H) * Da, 0.0f);
-    std::copy(previous_plan_.begin() + static_cast<size_t>(execute) * Da, previous_plan_.end(), init.begin());
+  const std::vector<float> warm =
+      options_.warm_start ? ShiftedPlan(previous_plan_, execute, H, model_.step_action_dim()) : std::vector<float>{};
+  MpcSearchInputs inputs;
+  inputs.context = context;
+  inputs.cem = options_.cem;
+  inputs.cem.seed = MpcStepSeed(options_.cem.seed, step_count_);
+  inputs.drop_ratio = options_.drop_ratio;
+  inputs.cls_attention = cls_attention;
+  inputs.warm_start = warm;
+  inputs.pinned = pinned;
+  auto search = MpcSearch::Start(model_, selector_, inputs);
+  if (!search.ok()) return search.status();
+  MpcSearch& s = **search;
+  while (!s.done()) {
+    RunRollouts(model_, std::span<const RolloutProblem>(&s.problem(), 1), scratch, pool, s.mutable_stats());
+    s.Update();
   }
-  CemOptions cem = options_.cem;
-  cem.seed = options_.cem.seed + 0x9E3779B97F4A7C15ull * (step_count_ + 1);
-  auto result = CemPlan(model_, context, cem, scratch, pool, init, pinned);
-  if (!result.ok()) return result.status();
   ++step_count_;
-  previous_plan_ = result->mean;
-  step.plan = std::move(result->mean);
-  step.best_cost = result->best_costs.back();
-  step.stats = result->stats;
-  step.actions.resize(static_cast<size_t>(execute) * Da);
-  DenormalizeVectors(model_.config().action, step.plan.data(), static_cast<int64_t>(execute) * Da,
-                     step.actions.data());
+  MpcStep step;
+  previous_plan_ = s.plan();
+  step.plan = s.plan();
+  step.best_cost = s.best_costs().back();
+  step.stats = s.stats();
+  step.subset = s.subset();
+  step.actions = s.RawActions(static_cast<int64_t>(execute) * model_.config().frameskip);
   return step;
 }
 

@@ -53,6 +53,9 @@ sparseplan_server_test(server_model_reload_test model_reload_test.cc sparseplan_
 sparseplan_server_test(server_drain_test drain_test.cc)
 sparseplan_server_test(server_bad_input_test bad_input_test.cc)
 sparseplan_server_test(server_bounded_work_test bounded_work_test.cc)
+# The served Stream step against core's MpcPlanner on the same bundle: bitwise equal.
+sparseplan_server_test(server_served_equals_in_process_test served_equals_in_process_test.cc sparseplan_core)
+target_compile_definitions(server_served_equals_in_process_test PRIVATE SPARSEPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Its overload case compares the server's predictions (calibrated at start) with a time measured later:
 # both must see the same machine, so nothing runs beside it (a load generator beside it once failed CI).
 set_tests_properties(server_bounded_work_test PROPERTIES RUN_SERIAL TRUE)

@@ -10,13 +10,15 @@ namespace sparseplan::testing {
 namespace {
 
 // Opens a deterministic session (full token set, fixed seed), observes at 0, then at 5 with `queued`
-// (rows x kActionDim raw actions, none when empty) and returns the second reply's chunk.
+// (rows x kActionDim raw actions, none when empty) and returns the second reply's chunk. The free rows
+// differ only where the prefix changes which candidates are elite: with 16 samples x 2 iterations one
+// seed kept the same elites with and without a queue (identical tails), so the search is 32 x 3.
 v1::ActionChunk ChunkAfter(v1::Planner::Stub& stub, const std::string& id, const v1::FloatArray& queued) {
   grpc::ClientContext context;
   SetTimeout(context, 30000);
   auto stream = stub.Stream(&context);
   v1::StreamRequest open;
-  *open.mutable_open() = MakeOpenSession(id, /*samples=*/16, /*iterations=*/2, /*horizon=*/2);
+  *open.mutable_open() = MakeOpenSession(id, /*samples=*/32, /*iterations=*/3, /*horizon=*/2);
   open.mutable_open()->mutable_settings()->set_selector("full");
   v1::StreamRequest later = MakeStreamObservation(kFrameskip, kFrameskip, 5);
   if (queued.shape_size() > 0) *later.mutable_observation()->mutable_queued_actions() = queued;
