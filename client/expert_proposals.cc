@@ -5,6 +5,7 @@
 #include <deque>
 
 #include "absl/strings/str_cat.h"
+#include "core/ops/rng.h"
 #include "sim/experts.h"
 #include "sim/point_maze.h"
 #include "sim/random.h"
@@ -174,7 +175,7 @@ absl::StatusOr<v1::FloatArray> ExpertProposalSource::Propose(const ProposalReque
     absl::StatusOr<std::unique_ptr<GoalController>> controller =
         MakeGoalController(env_->name(), variant_, *env_, goal_, goal_seed_);
     if (!controller.ok()) return controller.status();
-    sim::SimRandom rng(
+    Rng rng(
         sim::MixSeed(options_.seed ^ (0x9E3779B97F4A7C15ull * request.observation.timestep()), k));
     for (int i = 0; i < T; ++i) {
       std::vector<double> a = (*controller)->Act(*env_);

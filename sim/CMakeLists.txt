@@ -23,8 +23,9 @@ add_library(sparseplan_sim
 target_include_directories(sparseplan_sim PUBLIC ${PROJECT_SOURCE_DIR})
 # The default assets folder; binaries accept a runtime override (--assets / SPARSEPLAN_SIM_ASSETS).
 target_compile_definitions(sparseplan_sim PRIVATE SPARSEPLAN_SIM_ASSETS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/assets")
+# Episode starts, goals and policies draw from the engine's Rng (core/ops/rng.h).
 target_link_libraries(sparseplan_sim
-  PUBLIC mujoco::mujoco absl::status absl::statusor absl::strings
+  PUBLIC mujoco::mujoco sparseplan_ops absl::status absl::statusor absl::strings
   PRIVATE PkgConfig::OSMESA)
 
 # Datasets: sharded safetensors (core/io) + dataset.json.

@@ -28,7 +28,7 @@ BlockPush::BlockPush(const EnvOptions& options, ModelPtr model, DataPtr data)
   block_qvel_[1] = QvelOf("block_2_x");
 }
 
-absl::Status BlockPush::ResetEpisode(SimRandom& rng) {
+absl::Status BlockPush::ResetEpisode(Rng& rng) {
   mjData* d = mutable_data();
   double b[2][2];
   do {
@@ -76,7 +76,7 @@ absl::Status BlockPush::SetState(std::span<const double> s) {
 }
 
 std::vector<double> BlockPush::SampleGoalState(uint64_t seed) const {
-  SimRandom rng(seed);
+  Rng rng(seed);
   std::vector<double> g(16, 0.0);
   g[0] = rng.Uniform(-2.0, 2.0);
   g[1] = rng.Uniform(-2.0, -0.5);

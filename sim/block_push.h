@@ -35,7 +35,7 @@ class BlockPush : public PusherEnv {
  private:
   BlockPush(const EnvOptions& options, ModelPtr model, DataPtr data);
 
-  absl::Status ResetEpisode(SimRandom& rng) override;
+  absl::Status ResetEpisode(Rng& rng) override;
 
   int block_qpos_[2] = {0, 0};
   int block_qvel_[2] = {0, 0};

@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include "absl/strings/str_cat.h"
+#include "core/ops/rng.h"
 #include "sim/random.h"
 
 namespace sparseplan::sim {
@@ -144,7 +145,7 @@ absl::StatusOr<std::unique_ptr<DatasetReader>> DatasetReader::Open(const std::st
 std::vector<int64_t> DatasetReader::ShuffledOrder(int64_t epoch) const {
   std::vector<int64_t> order(windows_.size());
   std::iota(order.begin(), order.end(), int64_t{0});
-  SimRandom rng(MixSeed(options_.seed, static_cast<uint64_t>(epoch)));
+  Rng rng(MixSeed(options_.seed, static_cast<uint64_t>(epoch)));
   for (size_t i = order.size(); i > 1; --i)
     std::swap(order[i - 1], order[rng.UniformInt(i)]);  // Fisher-Yates
   return order;

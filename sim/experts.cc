@@ -7,6 +7,7 @@
 #include "sim/block_push.h"
 #include "sim/push_t.h"
 #include "sim/pusher_env.h"
+#include "sim/random.h"
 
 namespace sparseplan::sim {
 namespace {
@@ -93,7 +94,7 @@ Expert::Expert(const ExpertOptions& options, const PlanarPushPlanner::Options& p
 
 void Expert::Begin(const Env& env, uint64_t seed) {
   goal_ = env.SampleGoalState(MixSeed(seed, 0));
-  rng_ = SimRandom(MixSeed(seed, 1));
+  rng_ = Rng(MixSeed(seed, 1));
   planner_.Reset();
   ResetController();
 }

@@ -34,7 +34,7 @@ class Expert : public Policy {
  private:
   ExpertOptions options_;
   PlanarPushPlanner planner_;
-  SimRandom rng_{0};
+  Rng rng_{0};
   std::vector<double> goal_;
 };
 

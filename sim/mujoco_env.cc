@@ -46,7 +46,7 @@ absl::StatusOr<Observation> MujocoEnv::Reset(uint64_t seed) {
       !s.ok()) {
     return s;
   }
-  SimRandom rng(seed);
+  Rng rng(seed);
   if (absl::Status s = ResetEpisode(rng); !s.ok()) return s;
   if (absl::Status s = ForwardPhysics(model_.get(), data_.get(), name_.c_str()); !s.ok()) return s;
   ready_ = true;

@@ -12,9 +12,9 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/ops/rng.h"
 #include "sim/env.h"
 #include "sim/mujoco_runtime.h"
-#include "sim/random.h"
 #include "sim/renderer.h"
 
 namespace sparseplan::sim {
@@ -47,7 +47,7 @@ class MujocoEnv : public Env {
             ActionBounds bounds);
 
   // Sets up a fresh episode in data() (already mj_resetData'd) from `rng`.
-  virtual absl::Status ResetEpisode(SimRandom& rng) = 0;
+  virtual absl::Status ResetEpisode(Rng& rng) = 0;
   // Drives the physics through one Step with the clipped action. The default writes the action to ctrl
   // and runs frame_skip mj_steps.
   virtual absl::Status Advance(std::span<const double> action);

@@ -70,7 +70,7 @@ bool PointMaze::IsFreePosition(double x, double y) const {
   return true;
 }
 
-std::pair<double, double> PointMaze::SampleFreePosition(SimRandom& rng) const {
+std::pair<double, double> PointMaze::SampleFreePosition(Rng& rng) const {
   // Rejection sampling from the free cells' bounding box less the margin (the reference's
   // rs.uniform(0.5, 3.1) square for the U-maze, in its coordinates).
   double lo_x = 1e9, hi_x = -1e9, lo_y = 1e9, hi_y = -1e9;
@@ -87,7 +87,7 @@ std::pair<double, double> PointMaze::SampleFreePosition(SimRandom& rng) const {
   }
 }
 
-absl::Status PointMaze::ResetEpisode(SimRandom& rng) {
+absl::Status PointMaze::ResetEpisode(Rng& rng) {
   mjData* d = mutable_data();
   const auto& cell = free_cells_[rng.UniformInt(free_cells_.size())];
   d->qpos[0] = cell.first + rng.Uniform(-kResetNoise, kResetNoise);
@@ -119,13 +119,13 @@ absl::Status PointMaze::SetState(std::span<const double> state) {
 }
 
 std::vector<double> PointMaze::SampleGoalState(uint64_t seed) const {
-  SimRandom rng(seed);
+  Rng rng(seed);
   const auto [x, y] = SampleFreePosition(rng);
   return {x, y, 0.0, 0.0};
 }
 
 std::optional<std::vector<double>> PointMaze::SampleStartState(uint64_t seed) const {
-  SimRandom rng(seed);
+  Rng rng(seed);
   const auto [x, y] = SampleFreePosition(rng);
   const double vx = rng.Uniform(-kStartSpeed, kStartSpeed), vy = rng.Uniform(-kStartSpeed, kStartSpeed);
   return std::vector<double>{x, y, vx, vy};

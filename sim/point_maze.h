@@ -51,9 +51,9 @@ class PointMaze : public MujocoEnv {
   PointMaze(const EnvOptions& options, ModelPtr model, DataPtr data,
             std::vector<std::pair<double, double>> free, std::vector<std::string> layout);
 
-  absl::Status ResetEpisode(SimRandom& rng) override;
+  absl::Status ResetEpisode(Rng& rng) override;
   // A position uniform over the free area at least kFreeMargin (per axis) from every wall cell.
-  std::pair<double, double> SampleFreePosition(SimRandom& rng) const;
+  std::pair<double, double> SampleFreePosition(Rng& rng) const;
   bool IsFreePosition(double x, double y) const;
   absl::Status Advance(std::span<const double> action) override;
 

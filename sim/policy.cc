@@ -9,7 +9,7 @@
 
 namespace sparseplan::sim {
 
-void RandomPolicy::Begin(const Env&, uint64_t seed) { rng_ = SimRandom(seed); }
+void RandomPolicy::Begin(const Env&, uint64_t seed) { rng_ = Rng(seed); }
 
 std::vector<double> RandomPolicy::Act(const Env& env) {
   const ActionBounds bounds = env.action_bounds();
@@ -18,7 +18,7 @@ std::vector<double> RandomPolicy::Act(const Env& env) {
   return action;
 }
 
-double SampleVonMises(SimRandom& rng, double kappa) {
+double SampleVonMises(Rng& rng, double kappa) {
   constexpr double kPi = std::numbers::pi;
   if (kappa < 1e-8) return rng.Uniform(-kPi, kPi);
   const double tau = 1.0 + std::sqrt(1.0 + 4.0 * kappa * kappa);
@@ -37,7 +37,7 @@ double SampleVonMises(SimRandom& rng, double kappa) {
 }
 
 void HeadingWalkPolicy::Begin(const Env&, uint64_t seed) {
-  rng_ = SimRandom(seed);
+  rng_ = Rng(seed);
   heading_ = rng_.Uniform(-std::numbers::pi, std::numbers::pi);
 }
 

@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "core/ops/rng.h"
 #include "sim/env.h"
-#include "sim/random.h"
 
 namespace sparseplan::sim {
 
@@ -31,7 +31,7 @@ class RandomPolicy : public Policy {
   std::vector<double> Act(const Env& env) override;
 
  private:
-  SimRandom rng_{0};
+  Rng rng_{0};
 };
 
 // A walk with a persistent heading, open loop, for 2-d velocity actions: each step turns the heading by
@@ -57,13 +57,13 @@ class HeadingWalkPolicy : public Policy {
 
  private:
   HeadingWalkOptions options_;
-  SimRandom rng_{0};
+  Rng rng_{0};
   double heading_ = 0;
 };
 
 // One draw from the von Mises distribution with mean 0 and concentration kappa >= 0 (Best and Fisher's
 // rejection sampler), in (-pi, pi]; kappa 0 is uniform.
-double SampleVonMises(SimRandom& rng, double kappa);
+double SampleVonMises(Rng& rng, double kappa);
 
 // The knobs of a scripted expert's data (sim/experts.h): how noisy and how fast it acts. The defaults give
 // the reference's PushT demonstrations' action scale (std about 0.2, i.e. 20 px per step); the first

@@ -27,7 +27,7 @@ PushT::PushT(const EnvOptions& options, ModelPtr model, DataPtr data)
   block_qvel_ = QvelOf("block_x");
 }
 
-std::vector<double> PushT::RandomLayout(SimRandom& rng) {
+std::vector<double> PushT::RandomLayout(Rng& rng) {
   const double bx = rng.Uniform(-1.5, 1.5), by = rng.Uniform(-1.5, 1.5);
   const double angle = rng.Uniform(-std::numbers::pi, std::numbers::pi);
   double ax, ay;
@@ -38,7 +38,7 @@ std::vector<double> PushT::RandomLayout(SimRandom& rng) {
   return {ax, ay, bx, by, angle, 0, 0, 0, 0, 0};
 }
 
-absl::Status PushT::ResetEpisode(SimRandom& rng) {
+absl::Status PushT::ResetEpisode(Rng& rng) {
   const std::vector<double> s = RandomLayout(rng);
   mjData* d = mutable_data();
   d->qpos[agent_qpos_] = s[0];
@@ -74,7 +74,7 @@ absl::Status PushT::SetState(std::span<const double> s) {
 }
 
 std::vector<double> PushT::SampleGoalState(uint64_t seed) const {
-  SimRandom rng(seed);
+  Rng rng(seed);
   return RandomLayout(rng);
 }
 

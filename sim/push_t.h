@@ -40,9 +40,9 @@ class PushT : public PusherEnv {
  private:
   PushT(const EnvOptions& options, ModelPtr model, DataPtr data);
 
-  absl::Status ResetEpisode(SimRandom& rng) override;
+  absl::Status ResetEpisode(Rng& rng) override;
   // Block pose and pusher position drawn as the reference does (pusher clear of the block).
-  static std::vector<double> RandomLayout(SimRandom& rng);
+  static std::vector<double> RandomLayout(Rng& rng);
 
   int block_qpos_ = 0;  // block_x; block_y, block_rot follow
   int block_qvel_ = 0;

@@ -13,7 +13,7 @@ constexpr double kRoomInner = 0.15 + 0.25;  // divider half-thickness + agent ra
 constexpr double kRoomOuter = 3.0 - 0.25;   // border face - agent radius - margin
 
 // A uniform point in the room on side `side` (-1 left, +1 right).
-std::pair<double, double> PointInRoom(SimRandom& rng, double side) {
+std::pair<double, double> PointInRoom(Rng& rng, double side) {
   return {side * rng.Uniform(kRoomInner, kRoomOuter), rng.Uniform(-kRoomOuter, kRoomOuter)};
 }
 
@@ -62,7 +62,7 @@ void Wall::PlaceDoor(double door) {
   d->mocap_pos[3 * lower_mocap_ + 1] = door - kDoorHalfWidth - kSegmentHalfLength;
 }
 
-absl::Status Wall::ResetEpisode(SimRandom& rng) {
+absl::Status Wall::ResetEpisode(Rng& rng) {
   PlaceDoor(fixed_door_ ? 0.0 : rng.Uniform(-kMaxDoor, kMaxDoor));
   const double side = rng.Uniform() < 0.5 ? -1.0 : 1.0;
   const auto [x, y] = PointInRoom(rng, side);
@@ -99,7 +99,7 @@ absl::Status Wall::SetState(std::span<const double> state) {
 std::vector<double> Wall::Proprio() const { return {data()->qpos[0], data()->qpos[1]}; }
 
 std::vector<double> Wall::SampleGoalState(uint64_t seed) const {
-  SimRandom rng(seed);
+  Rng rng(seed);
   const double side = data()->qpos[0] < 0 ? 1.0 : -1.0;
   const auto [x, y] = PointInRoom(rng, side);
   return {x, y, 0.0, 0.0, door_};

@@ -53,7 +53,7 @@ class Wall : public MujocoEnv {
   Wall(const EnvOptions& options, ModelPtr model, DataPtr data, int upper, int lower, double max_speed,
        bool fixed_door);
 
-  absl::Status ResetEpisode(SimRandom& rng) override;
+  absl::Status ResetEpisode(Rng& rng) override;
   absl::Status Advance(std::span<const double> action) override;
   void PlaceDoor(double door);
 

@@ -9,9 +9,9 @@
 #include "bench/eval/stopping_rule.h"
 #include "core/model/world_model.h"
 #include "core/ops/compute_pool.h"
+#include "core/ops/rng.h"
 #include "sim/dataset_reader.h"
 #include "sim/env_registry.h"
-#include "sim/random.h"
 
 namespace sparseplan::eval {
 
@@ -50,7 +50,7 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   if ((*reader)->info().image_size != side) {
     return absl::InvalidArgumentError("--data: frames differ in size from the model's input");
   }
-  sim::SimRandom rng(f.seed);
+  Rng rng(f.seed);
   std::vector<double> arrived, away, away_distance;
   double farthest_arrived = 0;
   sim::Window a, b;

@@ -5,8 +5,8 @@
 #include <memory>
 #include <vector>
 
+#include "core/ops/rng.h"
 #include "sim/env_registry.h"
-#include "sim/random.h"
 
 namespace sparseplan::sim {
 namespace {
@@ -24,7 +24,7 @@ std::unique_ptr<Env> MakeOrDie(const std::string& name, int size, bool render) {
 void BM_Step(benchmark::State& state, const std::string& name) {
   std::unique_ptr<Env> env = MakeOrDie(name, 64, false);
   (void)env->Reset(1);
-  SimRandom rng(2);
+  Rng rng(2);
   std::vector<double> action(env->action_dim());
   int64_t t = 0;
   for (auto _ : state) {

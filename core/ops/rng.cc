@@ -15,6 +15,8 @@ uint64_t Rng::Next() {
 
 double Rng::Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }
 
+double Rng::Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform(); }
+
 double Rng::Normal() {
   const double u1 = 1.0 - Uniform();  // (0, 1]: log is finite
   const double u2 = Uniform();

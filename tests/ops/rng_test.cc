@@ -40,6 +40,16 @@ TEST(RngTest, DerivedDrawsFollowTheDocumentedFormulas) {
   EXPECT_EQ(a.state(), b.state());
 }
 
+TEST(RngTest, UniformBetweenBoundsIsOneScaledDraw) {
+  Rng a(11), b(11);
+  for (int i = 0; i < 1000; ++i) {
+    const double lo = -0.25 * (i % 9), hi = 0.5 * (i % 4) + 0.125;
+    const double u = b.Uniform();
+    ASSERT_EQ(a.Uniform(lo, hi), lo + (hi - lo) * u);
+  }
+  EXPECT_EQ(a.state(), b.state());
+}
+
 TEST(RngTest, UniformIntStaysInRange) {
   Rng rng(7);
   for (uint64_t n : {1ull, 2ull, 7ull, 196ull, 1ull << 40}) {

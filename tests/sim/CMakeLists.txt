@@ -6,3 +6,4 @@ sparseplan_test(sim_dataset_test SOURCES dataset_test.cc LIBS sparseplan_sim_dat
 sparseplan_test(sim_tasks_test SOURCES tasks_test.cc LIBS sparseplan_sim LABELS sim)
 sparseplan_test(sim_experts_test SOURCES experts_test.cc LIBS sparseplan_sim LABELS sim)
 sparseplan_test(sim_policy_test SOURCES policy_test.cc LIBS sparseplan_sim LABELS sim)
+sparseplan_test(sim_random_test SOURCES random_test.cc LIBS sparseplan_sim LABELS sim)

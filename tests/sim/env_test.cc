@@ -9,8 +9,8 @@
 #include <thread>
 #include <vector>
 
+#include "core/ops/rng.h"
 #include "sim/env_registry.h"
-#include "sim/random.h"
 
 namespace sparseplan::sim {
 namespace {
@@ -34,7 +34,7 @@ Rollout RollOut(Env& env, uint64_t seed, int steps) {
   Rollout r;
   absl::StatusOr<Observation> obs = env.Reset(seed);
   EXPECT_TRUE(obs.ok()) << obs.status();
-  SimRandom rng(seed + 1000);
+  Rng rng(seed + 1000);
   r.states.push_back(env.State());
   r.frames.push_back(obs->rgb);
   std::vector<double> action(env.action_dim());

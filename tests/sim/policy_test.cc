@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/ops/rng.h"
 #include "sim/policy.h"
 #include "sim/wall.h"
 
@@ -14,7 +15,7 @@ namespace {
 // E[cos theta] = I1(kappa) / I0(kappa) for the von Mises distribution; E[sin theta] = 0.
 TEST(VonMisesTest, MatchesTheMeanResultantLength) {
   for (const auto& [kappa, expected] : {std::pair{5.0, 0.893389}, std::pair{0.5, 0.242540}}) {
-    SimRandom rng(7);
+    Rng rng(7);
     const int n = 200000;
     double c = 0, s = 0;
     for (int i = 0; i < n; ++i) {
@@ -27,7 +28,7 @@ TEST(VonMisesTest, MatchesTheMeanResultantLength) {
     EXPECT_NEAR(c / n, expected, 0.005) << "kappa " << kappa;
     EXPECT_NEAR(s / n, 0.0, 0.005) << "kappa " << kappa;
   }
-  SimRandom rng(3);  // kappa 0: uniform, mean cosine 0
+  Rng rng(3);  // kappa 0: uniform, mean cosine 0
   double c = 0;
   for (int i = 0; i < 100000; ++i) c += std::cos(SampleVonMises(rng, 0.0));
   EXPECT_NEAR(c / 100000, 0.0, 0.01);
