@@ -39,7 +39,7 @@ double g_peak_gflops = 0;
 struct Measured {
   double seconds = 0;  // median per iteration
   double gflops = 0;
-  StageTimes stages;   // per iteration
+  StageTimes stages;  // per iteration
 };
 std::map<std::string, Measured> g_results;
 
@@ -62,7 +62,8 @@ const WorldModel& Model(const std::string& scale) {
     m = std::move(*loaded);
   } else {
     io::ModelConfig config = scale == "dinowm" ? io::DinoWmConfig(/*encoder_depth=*/1) : io::SmallConfig();
-    m = std::move(*WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(config, 1))));
+    m = std::move(
+        *WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(config, 1))));
   }
   return *(models[scale] = std::move(m));
 }
@@ -126,7 +127,8 @@ void BM_PredictorCall(benchmark::State& state, std::string name, std::string sca
   m.seconds = Median(times);
   m.gflops = flops / m.seconds / 1e9;
   const double n = static_cast<double>(times.size());
-  m.stages = {0, stages.qkv / n, stages.attention / n, stages.out_proj / n, stages.mlp / n, stages.norm_other / n};
+  m.stages = {
+      0, stages.qkv / n, stages.attention / n, stages.out_proj / n, stages.mlp / n, stages.norm_other / n};
   g_results[name] = m;
   state.counters["GFLOP/s"] = m.gflops;
   state.counters["tokens"] = static_cast<double>(F * S);
@@ -157,12 +159,17 @@ void BM_Rollout(benchmark::State& state, std::string name, std::string scale, do
     times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   double flops = 0;
-  for (int t = 0; t < H; ++t) flops += K * model.predictor().SampleFlops(std::min(c.predictor.num_hist, 1 + t), S);
+  for (int t = 0; t < H; ++t)
+    flops += K * model.predictor().SampleFlops(std::min(c.predictor.num_hist, 1 + t), S);
   Measured m;
   m.seconds = Median(times);
   m.gflops = flops / m.seconds / 1e9;
   const double n = static_cast<double>(times.size());
-  m.stages = {0, stats.times.qkv / n, stats.times.attention / n, stats.times.out_proj / n, stats.times.mlp / n,
+  m.stages = {0,
+              stats.times.qkv / n,
+              stats.times.attention / n,
+              stats.times.out_proj / n,
+              stats.times.mlp / n,
               stats.times.norm_other / n};
   g_results[name] = m;
   state.counters["GFLOP/s"] = m.gflops;
@@ -174,11 +181,13 @@ void BM_Rollout(benchmark::State& state, std::string name, std::string scale, do
 // reported (fraction of peak of the full call, time at drop / time at full).
 void BM_PredictorPaired(benchmark::State& state, double drop) {
   const WorldModel& model = Model("dinowm");
-  const int P = model.num_patches(), D = model.token_width(), F = model.config().predictor.num_hist, B = g_batch;
+  const int P = model.num_patches(), D = model.token_width(), F = model.config().predictor.num_hist,
+            B = g_batch;
   auto make = [&](int S, std::vector<int32_t>* idx, std::vector<PredictorSample>* samples) {
     *idx = EvenSubset(P, S);
     samples->clear();
-    for (int b = 0; b < B; ++b) samples->push_back({static_cast<int64_t>(b) * F * S, F, S, idx->data(), nullptr});
+    for (int b = 0; b < B; ++b)
+      samples->push_back({static_cast<int64_t>(b) * F * S, F, S, idx->data(), nullptr});
   };
   const int S_full = P, S_drop = std::max(1, static_cast<int>(std::lround(P * (1.0 - drop))));
   std::vector<int32_t> idx_full, idx_drop;
@@ -220,9 +229,10 @@ void BM_PredictorPaired(benchmark::State& state, double drop) {
   state.counters["full_s"] = Median(t_full);
   state.counters["drop_s"] = Median(t_drop);
   state.counters["peak_GFLOP/s"] = Median(peaks);
-  std::printf("paired drop %.1f: %zu iterations, median full-call fraction of peak %.3f (peak %.1f GFLOP/s), "
-              "median time ratio %.3f (full %.3f s, drop %.3f s)\n",
-              drop, frac.size(), Median(frac), Median(peaks), Median(ratio), Median(t_full), Median(t_drop));
+  std::printf(
+      "paired drop %.1f: %zu iterations, median full-call fraction of peak %.3f (peak %.1f GFLOP/s), "
+      "median time ratio %.3f (full %.3f s, drop %.3f s)\n",
+      drop, frac.size(), Median(frac), Median(peaks), Median(ratio), Median(t_full), Median(t_drop));
 }
 
 void PrintSummary() {
@@ -238,9 +248,10 @@ void PrintSummary() {
       if (n2.rfind(base, 0) == 0) vs = m.seconds / m2.seconds;
     const double total = m.stages.predictor_total();
     auto frac = [&](double v) { return total > 0 ? v / total : 0.0; };
-    std::printf("%-44s %10.4f %8.3f %8.1f %8.3f | %6.3f %6.3f %6.3f %6.3f %6.3f\n", name.c_str(), m.seconds, vs,
-                m.gflops, g_peak_gflops > 0 ? m.gflops / g_peak_gflops : 0.0, frac(m.stages.qkv),
-                frac(m.stages.attention), frac(m.stages.out_proj), frac(m.stages.mlp), frac(m.stages.norm_other));
+    std::printf("%-44s %10.4f %8.3f %8.1f %8.3f | %6.3f %6.3f %6.3f %6.3f %6.3f\n", name.c_str(), m.seconds,
+                vs, m.gflops, g_peak_gflops > 0 ? m.gflops / g_peak_gflops : 0.0, frac(m.stages.qkv),
+                frac(m.stages.attention), frac(m.stages.out_proj), frac(m.stages.mlp),
+                frac(m.stages.norm_other));
   }
 }
 
@@ -278,8 +289,11 @@ int main(int argc, char** argv) {
   int rest_argc = static_cast<int>(rest.size());
   benchmark::Initialize(&rest_argc, rest.data());
 
-  benchmark::RegisterBenchmark("GemmPeak", BM_GemmPeak)->Args({4096, 1024, 1024})->Args({4704, 404, 3072})
-      ->Iterations(5)->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("GemmPeak", BM_GemmPeak)
+      ->Args({4096, 1024, 1024})
+      ->Args({4704, 404, 3072})
+      ->Iterations(5)
+      ->Unit(benchmark::kMillisecond);
   const double drops[] = {0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9};
   for (const char* scale : {"dinowm", "small"}) {
     for (double d : drops) {

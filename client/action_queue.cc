@@ -84,7 +84,8 @@ const std::vector<float>* ActionQueue::Find(int64_t timestep) const {
 
 std::vector<float> ActionQueue::Head(int64_t from, int64_t max_rows) const {
   std::vector<float> out;
-  for (auto it = queue_.find(from); it != queue_.end() && it->first == from && max_rows > 0; ++it, ++from, --max_rows) {
+  for (auto it = queue_.find(from); it != queue_.end() && it->first == from && max_rows > 0;
+       ++it, ++from, --max_rows) {
     out.insert(out.end(), it->second.begin(), it->second.end());
   }
   return out;

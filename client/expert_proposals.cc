@@ -175,8 +175,7 @@ absl::StatusOr<v1::FloatArray> ExpertProposalSource::Propose(const ProposalReque
     absl::StatusOr<std::unique_ptr<GoalController>> controller =
         MakeGoalController(env_->name(), variant_, *env_, goal_, goal_seed_);
     if (!controller.ok()) return controller.status();
-    Rng rng(
-        sim::MixSeed(options_.seed ^ (0x9E3779B97F4A7C15ull * request.observation.timestep()), k));
+    Rng rng(sim::MixSeed(options_.seed ^ (0x9E3779B97F4A7C15ull * request.observation.timestep()), k));
     for (int i = 0; i < T; ++i) {
       std::vector<double> a = (*controller)->Act(*env_);
       for (int d = 0; d < A; ++d) {

@@ -64,7 +64,8 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<WorldModel> model;
   if (bundle.empty()) {
-    auto m = WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(io::SmallConfig(), 1)));
+    auto m = WorldModel::Create(
+        std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(io::SmallConfig(), 1)));
     if (!m.ok()) return 1;
     model = std::move(*m);
   } else {
@@ -76,7 +77,8 @@ int main(int argc, char** argv) {
     model = std::move(*m);
   }
   const io::ModelConfig& c = model->config();
-  const int T = model->predictor_tokens(), E = c.encoder.width, Pd = c.proprio.dim, fsA = model->step_action_dim();
+  const int T = model->predictor_tokens(), E = c.encoder.width, Pd = c.proprio.dim,
+            fsA = model->step_action_dim();
   ComputePool pool(threads > 0 ? threads : ComputePool::DefaultThreads());
   Rng rng(7);
   const int max_jobs = *std::max_element(jobs_list.begin(), jobs_list.end());
@@ -100,8 +102,8 @@ int main(int argc, char** argv) {
     ctx.subset = subset.indices;
     problems[j] = {ctx, K, H, candidates[j].data(), costs[j].data(), nullptr};
   }
-  std::printf("model %s: T %d, S %zu, K %d, H %d, threads %d\n", c.name.c_str(), T, subset.indices.size(), K, H,
-              pool.num_threads());
+  std::printf("model %s: T %d, S %zu, K %d, H %d, threads %d\n", c.name.c_str(), T, subset.indices.size(), K,
+              H, pool.num_threads());
   std::printf("%6s %12s %12s %12s\n", "jobs", "ms/call", "ms/job", "vs 1 job");
   RolloutScratch scratch;
   double single = 0;

@@ -21,7 +21,8 @@ class LatencyHistogram {
  public:
   void Record(double ms) {
     const double us = std::max(0.0, ms * 1e3);
-    const uint64_t v = us >= static_cast<double>(kMaxValue) ? kMaxValue : static_cast<uint64_t>(std::llround(us));
+    const uint64_t v =
+        us >= static_cast<double>(kMaxValue) ? kMaxValue : static_cast<uint64_t>(std::llround(us));
     ++counts_[Index(v)];
     ++count_;
   }
@@ -34,8 +35,8 @@ class LatencyHistogram {
   // p in [0, 100]; milliseconds; 0 when nothing was recorded.
   double Percentile(double p) const {
     if (count_ == 0) return 0;
-    const int64_t rank =
-        std::clamp<int64_t>(static_cast<int64_t>(std::ceil(p / 100.0 * static_cast<double>(count_))), 1, count_);
+    const int64_t rank = std::clamp<int64_t>(
+        static_cast<int64_t>(std::ceil(p / 100.0 * static_cast<double>(count_))), 1, count_);
     int64_t seen = 0;
     for (size_t i = 0; i < counts_.size(); ++i) {
       seen += counts_[i];
@@ -45,8 +46,8 @@ class LatencyHistogram {
   }
 
  private:
-  static constexpr int kSubBits = 7;                       // 128 buckets per power of two
-  static constexpr uint64_t kLinear = 2ull << kSubBits;    // values below this have their own bucket
+  static constexpr int kSubBits = 7;                     // 128 buckets per power of two
+  static constexpr uint64_t kLinear = 2ull << kSubBits;  // values below this have their own bucket
   static constexpr int kMaxExponent = 50;
   static constexpr uint64_t kMaxValue = (1ull << kMaxExponent) - 1;
   static constexpr size_t kBuckets = kLinear + (kMaxExponent - kSubBits - 1) * (1ull << kSubBits);

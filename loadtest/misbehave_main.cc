@@ -35,7 +35,7 @@ struct Flags {
   double rate = 200;       // calls per second over all threads
   double duration_s = 10;  // 0: until SIGTERM / SIGINT
   int threads = 4;
-  double timeout_s = 5;    // per call
+  double timeout_s = 5;  // per call
 };
 
 struct Codes {
@@ -54,7 +54,8 @@ void OnSignal(int) { g_stop = true; }
 // Rank with undecodable bytes, through the generic stub (the typed stub cannot send them).
 grpc::StatusCode GarbageRank(grpc::GenericStub& generic, double timeout_s) {
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::microseconds(static_cast<int64_t>(timeout_s * 1e6)));
+  ctx.set_deadline(std::chrono::system_clock::now() +
+                   std::chrono::microseconds(static_cast<int64_t>(timeout_s * 1e6)));
   const std::string bytes = "\xff\xfe garbage";
   grpc::Slice slice(bytes);
   grpc::ByteBuffer request(&slice, 1), reply;
@@ -75,7 +76,8 @@ grpc::StatusCode GarbageRank(grpc::GenericStub& generic, double timeout_s) {
 // A Stream whose first message is empty (no OpenSession).
 grpc::StatusCode UnopenedStream(v1::Planner::Stub& stub, double timeout_s) {
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::microseconds(static_cast<int64_t>(timeout_s * 1e6)));
+  ctx.set_deadline(std::chrono::system_clock::now() +
+                   std::chrono::microseconds(static_cast<int64_t>(timeout_s * 1e6)));
   auto stream = stub.Stream(&ctx);
   stream->Write(v1::StreamRequest());
   stream->WritesDone();
@@ -96,11 +98,15 @@ double CpuSeconds() {
 int main(int argc, char** argv) {
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);  // as in sparseplan-loadgen
   Flags f;
-  CLI::App app{"sparseplan-misbehave: malformed Rank and Stream calls at a steady rate (the neighbours drill)"};
+  CLI::App app{
+      "sparseplan-misbehave: malformed Rank and Stream calls at a steady rate (the neighbours drill)"};
   app.add_option("--target", f.target, "server host:port");
-  app.add_option("--rate", f.rate, "malformed calls per second over all threads")->check(CLI::Range(0.1, 1e5));
-  app.add_option("--duration-s", f.duration_s, "seconds to run (0: until SIGTERM or SIGINT)")->check(CLI::Range(0.0, 86400.0));
-  app.add_option("--threads", f.threads, "client threads, each paced to rate / threads")->check(CLI::Range(1, 256));
+  app.add_option("--rate", f.rate, "malformed calls per second over all threads")
+      ->check(CLI::Range(0.1, 1e5));
+  app.add_option("--duration-s", f.duration_s, "seconds to run (0: until SIGTERM or SIGINT)")
+      ->check(CLI::Range(0.0, 86400.0));
+  app.add_option("--threads", f.threads, "client threads, each paced to rate / threads")
+      ->check(CLI::Range(1, 256));
   app.add_option("--timeout-s", f.timeout_s, "deadline of each call")->check(CLI::Range(0.01, 600.0));
   CLI11_PARSE(app, argc, argv);
   std::signal(SIGTERM, OnSignal);
@@ -118,7 +124,8 @@ int main(int argc, char** argv) {
   const double cpu0 = CpuSeconds();
   const Clock::time_point start = Clock::now();
   const Clock::time_point end =
-      f.duration_s > 0 ? start + std::chrono::microseconds(static_cast<int64_t>(f.duration_s * 1e6)) : Clock::time_point::max();
+      f.duration_s > 0 ? start + std::chrono::microseconds(static_cast<int64_t>(f.duration_s * 1e6))
+                       : Clock::time_point::max();
   // Each thread makes one Rank and one Stream per round: rounds every 2 * threads / rate seconds.
   const auto period = std::chrono::microseconds(static_cast<int64_t>(2.0 * f.threads / f.rate * 1e6));
   std::vector<std::thread> workers;

@@ -8,7 +8,7 @@ set -euo pipefail
 PACKAGES=(
   # toolchain
   build-essential cmake ninja-build pkg-config git ca-certificates openssl curl
-  clang-14 libclang-rt-14-dev
+  clang-14 libclang-rt-14-dev clang-format-14
   # engine
   libeigen3-dev nlohmann-json3-dev libabsl-dev
   # service

@@ -61,8 +61,8 @@ absl::Status Batcher::Schedule(RolloutJob job) {
       raw * correction > options_.max_chunk_seconds) {
     const int most = std::max(1, K / std::max(1, pool_.num_threads()));
     const double tail = cost.chunk_correction();
-    chunks = static_cast<int>(std::clamp(std::ceil(raw * tail / options_.max_chunk_seconds), 1.0,
-                                         static_cast<double>(most)));
+    chunks = static_cast<int>(
+        std::clamp(std::ceil(raw * tail / options_.max_chunk_seconds), 1.0, static_cast<double>(most)));
     // The largest slice has ceil(K / chunks) candidates.
     while (chunks < most && raw_of((K + chunks - 1) / chunks) * tail > options_.max_chunk_seconds) ++chunks;
   }
@@ -167,7 +167,8 @@ std::map<std::string, Batcher::ClientQueue>::iterator Batcher::NextClient(
     const double tag = std::max(virtual_time_, it->second.finish);
     // Ties (clients idle until now share the virtual time): the one waiting longest.
     if (best == by_client_.end() || tag < best_tag ||
-        (tag == best_tag && it->second.queue.front().state->enqueued < best->second.queue.front().state->enqueued)) {
+        (tag == best_tag &&
+         it->second.queue.front().state->enqueued < best->second.queue.front().state->enqueued)) {
       best = it;
       best_tag = tag;
     }
@@ -215,7 +216,8 @@ std::vector<Batcher::Queued> Batcher::TakeBatch() {
   }
   // Forget clients with nothing queued whose finish tag the virtual time has passed.
   for (auto it = by_client_.begin(); it != by_client_.end();) {
-    it = it->second.queue.empty() && it->second.finish <= virtual_time_ ? by_client_.erase(it) : std::next(it);
+    it =
+        it->second.queue.empty() && it->second.finish <= virtual_time_ ? by_client_.erase(it) : std::next(it);
   }
   if (queued_ == 0) queued_seconds_ = 0;
   return batch;
@@ -286,7 +288,8 @@ void Batcher::Loop() {
       {
         absl::MutexLock lock(&mu_);
         if (!q.whole() && q.first + q.count != s.job.problem.num_candidates) dropped = DropQueuedChunks(&s);
-        (gone.code() == absl::StatusCode::kDeadlineExceeded ? counters_.jobs_expired : counters_.jobs_cancelled)++;
+        (gone.code() == absl::StatusCode::kDeadlineExceeded ? counters_.jobs_expired
+                                                            : counters_.jobs_cancelled)++;
         counters_.chunks_dropped += dropped;
       }
       JobReport report;

@@ -38,14 +38,14 @@
 namespace sparseplan::server {
 
 struct BatcherOptions {
-  bool enabled = true;                // false: every job runs alone (the comparison baseline)
-  int64_t max_batch_rows = 32768;     // ring rows (K * num_hist * S summed over jobs) per engine call
+  bool enabled = true;             // false: every job runs alone (the comparison baseline)
+  int64_t max_batch_rows = 32768;  // ring rows (K * num_hist * S summed over jobs) per engine call
   // How long the oldest job waits for others to join its batch. The batcher waits only while a job is
   // expected (Expect) and the queue holds fewer candidates than the pool has threads: with none expected
   // nothing can join but brand-new requests, and once every thread has a candidate of its own
   // (RunRollouts then runs them side by side) a bigger batch is no faster per job, only later.
   int64_t max_queue_delay_us = 1000;
-  int max_queued_jobs = 512;          // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
+  int max_queued_jobs = 512;  // admission bound; beyond it Schedule returns RESOURCE_EXHAUSTED
   // Jobs predicted (by the model's cost model) to take longer run as chunks of at most about this
   // engine time in 99 of 100 calls (sized by the cost model's 99th-percentile correction, not its mean):
   // the bound on how long one engine call can delay others and on how late a cancellation takes effect.
@@ -54,12 +54,12 @@ struct BatcherOptions {
 
 // What happened to a job, reported to its completion callback.
 struct JobReport {
-  double queue_seconds = 0;    // from Schedule to completion, less engine_seconds
-  double engine_seconds = 0;   // the engine calls it was part of (one per chunk)
-  int batch_jobs = 1;          // jobs in the largest of those calls
-  int64_t batch_rows = 0;      // ring rows in the largest of those calls
-  int chunks = 1;              // engine calls the job ran as
-  RolloutStats stats;          // summed over those calls (whole calls, other jobs' candidates included)
+  double queue_seconds = 0;        // from Schedule to completion, less engine_seconds
+  double engine_seconds = 0;       // the engine calls it was part of (one per chunk)
+  int batch_jobs = 1;              // jobs in the largest of those calls
+  int64_t batch_rows = 0;          // ring rows in the largest of those calls
+  int chunks = 1;                  // engine calls the job ran as
+  RolloutStats stats;              // summed over those calls (whole calls, other jobs' candidates included)
   bool expectation_armed = false;  // expect_next took effect: the submitter now holds one expectation
 };
 
@@ -114,7 +114,7 @@ class Batcher {
   // Lifetime counters for metrics.
   struct Counters {
     int64_t engine_calls = 0, jobs_run = 0, jobs_expired = 0, jobs_cancelled = 0, jobs_rejected = 0, rows = 0;
-    int64_t chunks_run = 0;   // engine calls' worth of job slices (a whole job counts one)
+    int64_t chunks_run = 0;      // engine calls' worth of job slices (a whole job counts one)
     int64_t chunks_dropped = 0;  // queued chunks of jobs that expired or were cancelled meanwhile
   };
   Counters counters() const;
@@ -124,9 +124,9 @@ class Batcher {
   struct JobState {
     RolloutJob job;
     absl::Time enqueued;
-    int chunks = 1;          // total
-    int chunks_left = 1;     // not yet run
-    int queued_chunks = 0;   // in its client's queue (contiguous there), with their predicted seconds;
+    int chunks = 1;             // total
+    int chunks_left = 1;        // not yet run
+    int queued_chunks = 0;      // in its client's queue (contiguous there), with their predicted seconds;
     double queued_seconds = 0;  // under mu_
     double engine_seconds = 0;
     int max_batch_jobs = 0;
@@ -152,7 +152,8 @@ class Batcher {
   std::vector<Queued> TakeBatch() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // The client whose head chunk has the smallest start tag among those `eligible` accepts; end() if none.
   std::map<std::string, ClientQueue>::iterator NextClient(
-      const std::function<bool(const std::string&, const Queued&)>& eligible) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+      const std::function<bool(const std::string&, const Queued&)>& eligible)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Removes the queued chunks of `state` (its caller has gone); returns how many.
   int DropQueuedChunks(const JobState* state) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Unqueue(const Queued& q) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

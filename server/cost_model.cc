@@ -1,11 +1,10 @@
 #include "server/cost_model.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/imagine/token_subset.h"
 #include "core/model/rollout.h"
@@ -36,7 +35,8 @@ double TimeRollout(const WorldModel& model, ComputePool& pool, int keep, int can
   for (float& v : visual) v = static_cast<float>(rng.Normal());
   std::vector<float> cand(static_cast<size_t>(candidates) * H * fsA, 0.1f), costs(candidates);
   TokenSubset subset = RandomSubset(T, keep, rng);
-  RolloutContext ctx{1, visual.data(), proprio.data(), nullptr, visual.data(), proprio.data(), subset.indices, -1};
+  RolloutContext ctx{1, visual.data(), proprio.data(), nullptr, visual.data(), proprio.data(), subset.indices,
+                     -1};
   RolloutProblem problem{ctx, candidates, H, cand.data(), costs.data(), nullptr};
   RolloutScratch scratch;
   RunRollouts(model, std::span<const RolloutProblem>(&problem, 1), scratch, pool);  // warm-up
@@ -53,7 +53,8 @@ double TimeRollout(const WorldModel& model, ComputePool& pool, int keep, int can
 }  // namespace
 
 CostModel CostModel::Calibrate(const WorldModel& model, ComputePool& pool) {
-  const int P = model.num_patches(), T = model.predictor_tokens(), num_hist = model.config().predictor.num_hist;
+  const int P = model.num_patches(), T = model.predictor_tokens(),
+            num_hist = model.config().predictor.num_hist;
   // Enough candidates for stable timing at small scale, few enough to be quick at DINO-WM scale.
   const int candidates = std::clamp(static_cast<int>(2000000 / (static_cast<double>(P) * P * 6)), 1, 16);
   const double ratios[] = {0.0, 0.5, 0.8};
@@ -96,7 +97,9 @@ double CostModel::RawPredictSeconds(const RolloutShape& shape) const {
   return c0_ + c_rows_ * rows + c_pairs_ * pairs;
 }
 
-double CostModel::PredictSeconds(const RolloutShape& shape) const { return RawPredictSeconds(shape) * correction(); }
+double CostModel::PredictSeconds(const RolloutShape& shape) const {
+  return RawPredictSeconds(shape) * correction();
+}
 
 double CostModel::correction() const {
   absl::MutexLock lock(&mu_);

@@ -34,7 +34,8 @@ class CostModel {
   // Uncalibrated: a model that predicts from the FLOP count at a nominal speed.
   CostModel(int num_hist, double c0, double c_rows, double c_pairs)
       : num_hist_(num_hist), c0_(c0), c_rows_(c_rows), c_pairs_(c_pairs) {}
-  CostModel(const CostModel& o) : num_hist_(o.num_hist_), c0_(o.c0_), c_rows_(o.c_rows_), c_pairs_(o.c_pairs_) {}
+  CostModel(const CostModel& o)
+      : num_hist_(o.num_hist_), c0_(o.c0_), c_rows_(o.c_rows_), c_pairs_(o.c_pairs_) {}
 
   // Predicted engine seconds for one rollout job, including the online correction.
   double PredictSeconds(const RolloutShape& shape) const;

@@ -45,7 +45,8 @@ absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, 
     frames[i].visual.assign(visual, visual + static_cast<size_t>(T) * E);
     frames[i].cls_attention.assign(P, 0.0f);
     for (int h = 0; h < heads; ++h)
-      for (int p = 0; p < P; ++p) frames[i].cls_attention[p] += out.cls_attention[(i * heads + h) * P + p] / heads;
+      for (int p = 0; p < P; ++p)
+        frames[i].cls_attention[p] += out.cls_attention[(i * heads + h) * P + p] / heads;
   }
   timings->encode += Since(t0);
   return frames;

@@ -56,11 +56,11 @@ class GoalCache {
   // it was made by this very model object and it has not expired; nullptr otherwise. Counts a hit or
   // a miss.
   std::shared_ptr<const EncodedGoal> Find(const std::string& session_id,
-                                          const std::shared_ptr<const HostedModel>& model, const GoalDigest& digest,
-                                          absl::Time now);
+                                          const std::shared_ptr<const HostedModel>& model,
+                                          const GoalDigest& digest, absl::Time now);
   // Stores (replacing any entry of the same key) and evicts the least recently used beyond the bound.
-  void Put(const std::string& session_id, const std::shared_ptr<const HostedModel>& model, const GoalDigest& digest,
-           std::shared_ptr<const EncodedGoal> goal, absl::Time now);
+  void Put(const std::string& session_id, const std::shared_ptr<const HostedModel>& model,
+           const GoalDigest& digest, std::shared_ptr<const EncodedGoal> goal, absl::Time now);
   // Drops the entries of a model version ("" = every version of the name).
   void DropModel(const std::string& name, const std::string& version);
   // Drops entries idle longer than the timeout; returns how many.

@@ -23,10 +23,10 @@ namespace sparseplan::server::http {
 struct Connection {
   int fd = -1;
   SSL* ssl = nullptr;
-  bool handshaken = false;   // TLS: the handshake is done (always true for plaintext)
-  bool want_write = false;   // TLS: the handshake or a read waits for the socket to be writable
-  std::string buf;           // bytes read and not yet consumed by a request
-  bool started = false;      // a head (or the TLS handshake) is under way: header_timeout_s applies
+  bool handshaken = false;     // TLS: the handshake is done (always true for plaintext)
+  bool want_write = false;     // TLS: the handshake or a read waits for the socket to be writable
+  std::string buf;             // bytes read and not yet consumed by a request
+  bool started = false;        // a head (or the TLS handshake) is under way: header_timeout_s applies
   bool awaiting_body = false;  // a sound head is complete and its body is arriving: read_timeout_s applies
   size_t body_scanned = 0;     // a chunked body's scan so far (BufferedBodyLength)
   absl::Time deadline;

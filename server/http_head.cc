@@ -46,12 +46,14 @@ absl::Status CheckRequestHead(std::string_view head_text, size_t max_body_bytes)
     if (line.empty()) continue;
     const size_t colon = line.find(':');
     if (colon == absl::string_view::npos || colon == 0) {
-      return absl::InvalidArgumentError(absl::StrCat("header line ", i, ": no 'Name: value' (", Shown(line), ")"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("header line ", i, ": no 'Name: value' (", Shown(line), ")"));
     }
     const absl::string_view name = line.substr(0, colon);
     const absl::string_view value = absl::StripAsciiWhitespace(line.substr(colon + 1));
     if (name.back() == ' ' || name.back() == '\t') {
-      return absl::InvalidArgumentError(absl::StrCat("header ", Shown(name), ": whitespace before the colon"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("header ", Shown(name), ": whitespace before the colon"));
     }
     if (absl::EqualsIgnoreCase(name, "Content-Length")) {
       if (value.empty() || value.size() > 18 ||
@@ -113,7 +115,9 @@ std::optional<size_t> ChunkedLength(absl::string_view rest, size_t* scanned) {
     size_t size = 0;
     if (size_line.empty() || size_line.size() > 15) return rest.size();  // malformed: the parser refuses it
     for (char c : size_line) {
-      const int digit = absl::ascii_isdigit(c) ? c - '0' : absl::ascii_isxdigit(c) ? (absl::ascii_tolower(c) - 'a' + 10) : -1;
+      const int digit = absl::ascii_isdigit(c)    ? c - '0'
+                        : absl::ascii_isxdigit(c) ? (absl::ascii_tolower(c) - 'a' + 10)
+                                                  : -1;
       if (digit < 0) return rest.size();
       size = size * 16 + static_cast<size_t>(digit);
     }
@@ -137,7 +141,8 @@ std::optional<size_t> ChunkedLength(absl::string_view rest, size_t* scanned) {
 
 }  // namespace
 
-std::optional<size_t> BufferedBodyLength(std::string_view head_text, std::string_view rest_text, size_t* scanned) {
+std::optional<size_t> BufferedBodyLength(std::string_view head_text, std::string_view rest_text,
+                                         size_t* scanned) {
   const absl::string_view head(head_text.data(), head_text.size());
   const absl::string_view rest(rest_text.data(), rest_text.size());
   if (absl::EqualsIgnoreCase(HeaderValue(head, "Transfer-Encoding"), "chunked")) {

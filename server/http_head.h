@@ -29,7 +29,8 @@ absl::Status CheckRequestHead(std::string_view head, size_t max_body_bytes);
 // chunk framing counts as complete at what is there (the handler's parser then refuses it).
 // `scanned` (optional, in and out; start at 0): where the chunked scan resumes, so that a body read in
 // many pieces is scanned once in all, not once per piece.
-std::optional<size_t> BufferedBodyLength(std::string_view head, std::string_view rest, size_t* scanned = nullptr);
+std::optional<size_t> BufferedBodyLength(std::string_view head, std::string_view rest,
+                                         size_t* scanned = nullptr);
 
 }  // namespace sparseplan::server
 

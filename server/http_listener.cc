@@ -101,16 +101,24 @@ class RouteServer : public httplib::Server {
 };
 
 // The HTTP status of a head that CheckRequestHead refused: 413 for a body over the limit, else 400.
-int HeadRefusalHttp(const absl::Status& st) { return st.code() == absl::StatusCode::kResourceExhausted ? 413 : 400; }
+int HeadRefusalHttp(const absl::Status& st) {
+  return st.code() == absl::StatusCode::kResourceExhausted ? 413 : 400;
+}
 
 const char* Reason(int http) {
   switch (http) {
-    case 400: return "Bad Request";
-    case 408: return "Request Timeout";
-    case 413: return "Payload Too Large";
-    case 431: return "Request Header Fields Too Large";
-    case 503: return "Service Unavailable";
-    default: return "Error";
+    case 400:
+      return "Bad Request";
+    case 408:
+      return "Request Timeout";
+    case 413:
+      return "Payload Too Large";
+    case 431:
+      return "Request Header Fields Too Large";
+    case 503:
+      return "Service Unavailable";
+    default:
+      return "Error";
   }
 }
 
@@ -171,9 +179,9 @@ struct HttpListener::Impl {
   void Refuse(std::unique_ptr<Connection> c, const absl::Status& status, int http) {
     std::string type = "text/plain; charset=utf-8", body = std::string(status.message()) + "\n";
     if (options.error_body) std::tie(type, body) = options.error_body(status);
-    const std::string response = absl::StrCat("HTTP/1.1 ", http, " ", Reason(http), "\r\nContent-Type: ", type,
-                                              "\r\nContent-Length: ", body.size(), "\r\nConnection: close\r\n\r\n",
-                                              body);
+    const std::string response =
+        absl::StrCat("HTTP/1.1 ", http, " ", Reason(http), "\r\nContent-Type: ", type,
+                     "\r\nContent-Length: ", body.size(), "\r\nConnection: close\r\n\r\n", body);
     if (c->handshaken) WriteAll(*c, response.data(), response.size(), absl::Now() + absl::Seconds(1));
     Drop(std::move(c));
   }
@@ -209,8 +217,8 @@ struct HttpListener::Impl {
     if (head == 0) {
       if (c->buf.size() > options.max_head_bytes) {
         Refuse(std::move(c),
-               absl::InvalidArgumentError(absl::StrCat("request head: longer than ", options.max_head_bytes,
-                                                       " bytes")),
+               absl::InvalidArgumentError(
+                   absl::StrCat("request head: longer than ", options.max_head_bytes, " bytes")),
                431);
         return false;
       }
@@ -223,10 +231,11 @@ struct HttpListener::Impl {
     }
     // The body is read here too, so a client that trickles it holds no worker either.
     if (!BufferedBodyLength(head_text, std::string_view(c->buf).substr(head), &c->body_scanned).has_value()) {
-      if (c->buf.size() - head > options.max_body_bytes + ChunkFramingSlack(options.max_body_bytes)) {  // a chunked body too long
+      if (c->buf.size() - head >
+          options.max_body_bytes + ChunkFramingSlack(options.max_body_bytes)) {  // a chunked body too long
         Refuse(std::move(c),
-               absl::ResourceExhaustedError(absl::StrCat("request body: larger than the limit of ",
-                                                         options.max_body_bytes, " bytes")),
+               absl::ResourceExhaustedError(
+                   absl::StrCat("request body: larger than the limit of ", options.max_body_bytes, " bytes")),
                413);
         return false;
       }
@@ -254,11 +263,13 @@ struct HttpListener::Impl {
       }
       for (auto& c : back) {
         c->started = !c->buf.empty();
-        c->deadline = absl::Now() + absl::Seconds(c->started ? options.header_timeout_s : options.keep_alive_timeout_s);
+        c->deadline =
+            absl::Now() + absl::Seconds(c->started ? options.header_timeout_s : options.keep_alive_timeout_s);
         if (Progress(c)) waiting.push_back(std::move(c));  // a pipelined head may be complete already
       }
       fds.assign({{listen_fd, POLLIN, 0}, {wake[0], POLLIN, 0}});
-      for (const auto& c : waiting) fds.push_back({c->fd, static_cast<short>(c->want_write ? POLLOUT : POLLIN), 0});
+      for (const auto& c : waiting)
+        fds.push_back({c->fd, static_cast<short>(c->want_write ? POLLOUT : POLLIN), 0});
       const int ready = poll(fds.data(), fds.size(), 100);
       if (stopping) break;
       if (ready < 0 && errno != EINTR) break;
@@ -283,8 +294,8 @@ struct HttpListener::Impl {
                    408);
           } else if (c->handshaken && !c->buf.empty()) {
             Refuse(std::move(c),
-                   absl::DeadlineExceededError(absl::StrCat("request head: not complete within ",
-                                                            options.header_timeout_s, " s")),
+                   absl::DeadlineExceededError(
+                       absl::StrCat("request head: not complete within ", options.header_timeout_s, " s")),
                    408);
           } else {
             Drop(std::move(c));  // idle, or a TLS handshake that did not finish
@@ -303,7 +314,8 @@ struct HttpListener::Impl {
     for (;;) {
       sockaddr_storage peer{};
       socklen_t len = sizeof(peer);
-      const int fd = accept4(listen_fd, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      const int fd =
+          accept4(listen_fd, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
       if (fd < 0) return;  // EAGAIN: none left (or a transient error: the next poll retries)
       if (open >= options.max_connections) {
         close(fd);
@@ -315,7 +327,8 @@ struct HttpListener::Impl {
       c->peer_ip = Address(peer, &c->peer_port);
       sockaddr_storage local{};
       len = sizeof(local);
-      if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &len) == 0) c->local_ip = Address(local, &c->local_port);
+      if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &len) == 0)
+        c->local_ip = Address(local, &c->local_port);
       const int yes = 1;
       setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof(yes));
       if (ssl_ctx != nullptr) {
@@ -373,7 +386,8 @@ struct HttpListener::Impl {
 absl::StatusOr<std::unique_ptr<HttpListener>> HttpListener::Start(const HttpListenerOptions& options,
                                                                   const RouteInstaller& install) {
   static std::once_flag sigpipe;
-  std::call_once(sigpipe, [] { signal(SIGPIPE, SIG_IGN); });  // a peer gone mid-write is an error, not a signal
+  std::call_once(sigpipe,
+                 [] { signal(SIGPIPE, SIG_IGN); });  // a peer gone mid-write is an error, not a signal
   std::string host;
   int port = 0;
   if (absl::Status st = ParseHostPort(options.listen, options.flag, &host, &port); !st.ok()) return st;
@@ -414,7 +428,8 @@ absl::StatusOr<std::unique_ptr<HttpListener>> HttpListener::Start(const HttpList
     }
   }
   freeaddrinfo(found);
-  if (impl.listen_fd < 0) return absl::UnavailableError(absl::StrCat(options.flag, ": cannot bind ", options.listen));
+  if (impl.listen_fd < 0)
+    return absl::UnavailableError(absl::StrCat(options.flag, ": cannot bind ", options.listen));
   sockaddr_storage bound{};
   socklen_t len = sizeof(bound);
   getsockname(impl.listen_fd, reinterpret_cast<sockaddr*>(&bound), &len);

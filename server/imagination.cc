@@ -19,8 +19,9 @@ constexpr double kAdmissionHeadroom = 1.1;
 absl::Status CheckFinite(const std::vector<float>& costs, const char* what) {
   for (size_t i = 0; i < costs.size(); ++i) {
     if (!std::isfinite(costs[i])) {
-      return absl::InternalError(absl::StrCat("imagination gave a non-finite cost (", what, " ", i,
-                                              "); the request's inputs were within bounds: please report it"));
+      return absl::InternalError(
+          absl::StrCat("imagination gave a non-finite cost (", what, " ", i,
+                       "); the request's inputs were within bounds: please report it"));
     }
   }
   return absl::OkStatus();
@@ -31,7 +32,8 @@ absl::Status CheckFinite(const std::vector<float>& costs, const char* what) {
 absl::Status CheckWork(double seconds, int K, int H, int jobs, int S, int T, double limit_seconds) {
   if (limit_seconds <= 0 || seconds <= limit_seconds) return absl::OkStatus();
   return absl::ResourceExhaustedError(absl::StrFormat(
-      "settings: the imagination asked for (%d candidates x horizon %d x %d %s, %d of %d tokens) is predicted "
+      "settings: the imagination asked for (%d candidates x horizon %d x %d %s, %d of %d tokens) is "
+      "predicted "
       "to take %.1f s, over this server's per-request work limit of %.1f s (--max-request-seconds); use "
       "fewer samples, a shorter horizon, fewer iterations or a higher drop_ratio, or set latency_budget_ms",
       K, H, jobs, jobs == 1 ? "pass" : "iterations", S, T, seconds, limit_seconds));
@@ -39,7 +41,8 @@ absl::Status CheckWork(double seconds, int K, int H, int jobs, int S, int T, dou
 
 }  // namespace
 
-absl::Status Imagination::Admit(double own, int k, int h, int jobs, int S, int T, const CallContext& call) const {
+absl::Status Imagination::Admit(double own, int k, int h, int jobs, int S, int T,
+                                const CallContext& call) const {
   if (absl::Status st = CheckWork(own, k, h, jobs, S, T, options_.max_request_seconds); !st.ok()) return st;
   if (call.deadline == absl::InfiniteFuture()) return absl::OkStatus();
   // Overload: a request that would complete only after its deadline is refused now, with a retry
@@ -66,8 +69,8 @@ absl::Status Imagination::Admit(double own, int k, int h, int jobs, int S, int T
 }
 
 absl::StatusOr<std::unique_ptr<PreparedImagination>> Imagination::Prepare(const ImagineRequest& r,
-                                                                         TokenSelector& selector,
-                                                                         const CallContext& call) const {
+                                                                          TokenSelector& selector,
+                                                                          const CallContext& call) const {
   const WorldModel& model = *r.hosted->model;
   const DecodedSettings& settings = r.settings;
   const int T = model.predictor_tokens();  // tokens per frame: subsets and the budget's kept counts are of T
@@ -140,8 +143,8 @@ absl::StatusOr<std::unique_ptr<PreparedImagination>> Imagination::Prepare(const 
   return prepared;
 }
 
-absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallContext& call, TimingsAcc* timings,
-                                          ExpectedJob* expected) {
+absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallContext& call,
+                                          TimingsAcc* timings, ExpectedJob* expected) {
   Imagined& im = p.imagined_;
   if (p.search_ == nullptr) {
     if (absl::Status st = RunJob(p.hosted_, p.ranking_, call, /*continuation=*/false, /*expect_next=*/false,
@@ -161,8 +164,8 @@ absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallCont
     const bool continuation = search.iterations_run() > 0;
     const bool more = search.iterations_run() + 1 < iterations;
     const absl::Time started = absl::Now();
-    if (absl::Status st =
-            RunJob(p.hosted_, search.problem(), call, continuation, more, expected, timings, &im.batched_with);
+    if (absl::Status st = RunJob(p.hosted_, search.problem(), call, continuation, more, expected, timings,
+                                 &im.batched_with);
         !st.ok()) {
       return st;
     }
@@ -178,9 +181,10 @@ absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallCont
   return std::move(im);
 }
 
-absl::Status Imagination::RunJob(const std::shared_ptr<const HostedModel>& hosted, const RolloutProblem& problem,
-                                 const CallContext& call, bool continuation, bool expect_next,
-                                 ExpectedJob* expected, TimingsAcc* timings, int64_t* batched_with) {
+absl::Status Imagination::RunJob(const std::shared_ptr<const HostedModel>& hosted,
+                                 const RolloutProblem& problem, const CallContext& call, bool continuation,
+                                 bool expect_next, ExpectedJob* expected, TimingsAcc* timings,
+                                 int64_t* batched_with) {
   absl::Notification done;
   absl::Status result;
   JobReport report;

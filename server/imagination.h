@@ -82,7 +82,8 @@ class Imagination {
   // and admits the work: InvalidArgument for inputs the engine would refuse, ResourceExhausted over the
   // work limit or when the queue would make it late (with a retry hint), DeadlineExceeded when it would be
   // late even alone. Nothing is queued.
-  absl::StatusOr<std::unique_ptr<PreparedImagination>> Prepare(const ImagineRequest& request, TokenSelector& selector,
+  absl::StatusOr<std::unique_ptr<PreparedImagination>> Prepare(const ImagineRequest& request,
+                                                               TokenSelector& selector,
                                                                const CallContext& call) const;
   // Runs the engine jobs, waiting for each; a budgeted CEM search returns the plan it has once another
   // iteration would end past the budget. `expected`: the request's announced job (Batcher::Expect).

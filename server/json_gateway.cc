@@ -42,8 +42,8 @@ absl::Status ParseDeadline(const Request& req, absl::Time received, absl::Time* 
   const std::string value = req.get_header_value("X-Deadline-Ms");
   int64_t ms = 0;
   if (!absl::SimpleAtoi(value, &ms) || ms <= 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("X-Deadline-Ms: expected a positive whole number of milliseconds, got ", ErrorValue(value)));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "X-Deadline-Ms: expected a positive whole number of milliseconds, got ", ErrorValue(value)));
   }
   *deadline = received + absl::Milliseconds(ms);
   return absl::OkStatus();
@@ -140,7 +140,9 @@ absl::StatusOr<std::unique_ptr<JsonGateway>> JsonGateway::Start(const HttpListen
   const size_t max_body = options.max_body_bytes;
   HttpListenerOptions listen = options;
   // What the listener refuses itself (bad framing, over-size body, head timeout) reads like our errors.
-  listen.error_body = [](const absl::Status& st) { return std::make_pair(std::string(kJson), StatusJson(st)); };
+  listen.error_body = [](const absl::Status& st) {
+    return std::make_pair(std::string(kJson), StatusJson(st));
+  };
   auto listener = HttpListener::Start(listen, [raw = gateway.get(), max_body](httplib::Server& server) {
     raw->Install(server);
     // Answers httplib produced itself (no route, body over the limit, unparsable request) get the

@@ -16,7 +16,8 @@ absl::Status ParseJsonBody(const std::string& body, google::protobuf::Message* m
   options.ignore_unknown_fields = false;
   const auto status = google::protobuf::util::JsonStringToMessage(body, message, options);
   if (status.ok()) return absl::OkStatus();
-  return absl::InvalidArgumentError(absl::StrCat("request body: ", BoundedMessage(status.message().as_string())));
+  return absl::InvalidArgumentError(
+      absl::StrCat("request body: ", BoundedMessage(status.message().as_string())));
 }
 
 absl::StatusOr<std::string> PrintJson(const google::protobuf::Message& message) {

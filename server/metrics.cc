@@ -100,16 +100,19 @@ ServerMetrics::ServerMetrics()
                         .Help("Batched engine (RunRollouts) calls")
                         .Register(*registry_)
                         .Add({})),
-      jobs_expired_(BuildCounter()
-                        .Name("sparseplan_jobs_expired_total")
-                        .Help("Jobs whose deadline passed while queued or between their chunks (the rest never computed)")
-                        .Register(*registry_)
-                        .Add({})),
-      jobs_cancelled_(BuildCounter()
-                          .Name("sparseplan_jobs_cancelled_total")
-                          .Help("Jobs cancelled while queued or between their chunks (the rest never computed)")
-                          .Register(*registry_)
-                          .Add({})),
+      jobs_expired_(
+          BuildCounter()
+              .Name("sparseplan_jobs_expired_total")
+              .Help(
+                  "Jobs whose deadline passed while queued or between their chunks (the rest never computed)")
+              .Register(*registry_)
+              .Add({})),
+      jobs_cancelled_(
+          BuildCounter()
+              .Name("sparseplan_jobs_cancelled_total")
+              .Help("Jobs cancelled while queued or between their chunks (the rest never computed)")
+              .Register(*registry_)
+              .Add({})),
       chunks_dropped_(BuildCounter()
                           .Name("sparseplan_chunks_dropped_total")
                           .Help("Queued chunks of expired or cancelled jobs dropped without compute")

@@ -5,10 +5,10 @@
 #include <fstream>
 
 #include "absl/strings/numbers.h"
-#include "nlohmann/json.hpp"
 #include "absl/strings/str_cat.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
+#include "nlohmann/json.hpp"
 #include "server/error_text.h"
 
 namespace sparseplan::server {
@@ -26,13 +26,15 @@ namespace {
 
 bool ValidName(const std::string& s) {
   if (s.empty() || s.size() > 128 || s == "." || s == "..") return false;
-  return std::all_of(s.begin(), s.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.'; });
+  return std::all_of(s.begin(), s.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.';
+  });
 }
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<ModelRepository>> ModelRepository::Create(const ModelRepositoryOptions& options,
-                                                                          ComputePool& pool) {
+absl::StatusOr<std::unique_ptr<ModelRepository>> ModelRepository::Create(
+    const ModelRepositoryOptions& options, ComputePool& pool) {
   auto repo = std::unique_ptr<ModelRepository>(new ModelRepository(options, pool));
   if (absl::Status st = repo->LoadEmbedded(); !st.ok()) return st;
   if (!options.root.empty()) {
@@ -62,11 +64,13 @@ absl::StatusOr<float> ReadStopCost(const std::string& dir) {
   std::ifstream in(path);
   nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object() || !j.contains("threshold") || !j["threshold"].is_number()) {
-    return absl::InvalidArgumentError(absl::StrCat(path.string(), ": expected a JSON object with a numeric \"threshold\""));
+    return absl::InvalidArgumentError(
+        absl::StrCat(path.string(), ": expected a JSON object with a numeric \"threshold\""));
   }
   const double t = j["threshold"].get<double>();
   if (!(t >= 0 && t < 1e30)) {
-    return absl::InvalidArgumentError(absl::StrCat(path.string(), ": threshold ", t, " must be finite and >= 0"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(path.string(), ": threshold ", t, " must be finite and >= 0"));
   }
   return static_cast<float>(t);
 }
@@ -74,9 +78,9 @@ absl::StatusOr<float> ReadStopCost(const std::string& dir) {
 }  // namespace
 
 absl::StatusOr<std::shared_ptr<HostedModel>> ModelRepository::MakeHosted(const std::string& name,
-                                                                          const std::string& version,
-                                                                          const std::string& source,
-                                                                          std::unique_ptr<WorldModel> model) {
+                                                                         const std::string& version,
+                                                                         const std::string& source,
+                                                                         std::unique_ptr<WorldModel> model) {
   auto hosted = std::make_shared<HostedModel>();
   hosted->name = name;
   hosted->version = version;
@@ -124,7 +128,7 @@ absl::Status ModelRepository::LoadEmbedded() {
 }
 
 absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Get(const std::string& name,
-                                                                         const std::string& version) const {
+                                                                        const std::string& version) const {
   absl::MutexLock lock(&mu_);
   auto it = models_.find(name);
   if (it == models_.end() || it->second.empty()) {
@@ -137,35 +141,41 @@ absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Get(const st
   }
   auto v = it->second.find(version);
   if (v == it->second.end()) {
-    return absl::NotFoundError(absl::StrCat("model.version: model ", ErrorValue(name), " has no loaded version ", ErrorValue(version)));
+    return absl::NotFoundError(absl::StrCat("model.version: model ", ErrorValue(name),
+                                            " has no loaded version ", ErrorValue(version)));
   }
   return v->second;
 }
 
 absl::StatusOr<std::shared_ptr<const HostedModel>> ModelRepository::Load(const std::string& name,
-                                                                          const std::string& version) {
+                                                                         const std::string& version) {
   if (options_.root.empty()) {
     return absl::FailedPreconditionError("this server has no model repository (--model-repository)");
   }
-  if (!ValidName(name)) return absl::InvalidArgumentError(absl::StrCat("name: invalid model name ", ErrorValue(name), " (1..128 of A-Z a-z 0-9 - _ .)"));
+  if (!ValidName(name))
+    return absl::InvalidArgumentError(
+        absl::StrCat("name: invalid model name ", ErrorValue(name), " (1..128 of A-Z a-z 0-9 - _ .)"));
   if (!version.empty() && !ValidName(version)) {
     return absl::InvalidArgumentError(absl::StrCat("version: invalid version ", ErrorValue(version)));
   }
   absl::MutexLock load_lock(&load_mu_);
   const fs::path dir = fs::path(options_.root) / name;
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return absl::NotFoundError(absl::StrCat("name: no folder for model ", ErrorValue(name)));
+  if (!fs::is_directory(dir, ec))
+    return absl::NotFoundError(absl::StrCat("name: no folder for model ", ErrorValue(name)));
   std::string chosen = version;
   if (chosen.empty()) {
     for (const auto& entry : fs::directory_iterator(dir, ec)) {
       const std::string v = entry.path().filename().string();
       if (entry.is_directory() && ValidName(v) && (chosen.empty() || VersionLess(chosen, v))) chosen = v;
     }
-    if (chosen.empty()) return absl::NotFoundError(absl::StrCat("name: model ", ErrorValue(name), " has no version folders"));
+    if (chosen.empty())
+      return absl::NotFoundError(absl::StrCat("name: model ", ErrorValue(name), " has no version folders"));
   }
   const std::string path = (dir / chosen).string();
   if (!fs::is_directory(path, ec)) {
-    return absl::NotFoundError(absl::StrCat("version: model ", ErrorValue(name), " has no version ", ErrorValue(chosen)));
+    return absl::NotFoundError(
+        absl::StrCat("version: model ", ErrorValue(name), " has no version ", ErrorValue(chosen)));
   }
   auto model = WorldModel::Load(path);  // a failure leaves the served version untouched
   if (!model.ok()) return model.status();
@@ -191,13 +201,15 @@ absl::Status ModelRepository::Unload(const std::string& name, const std::string&
 absl::Status ModelRepository::EraseServed(const std::string& name, const std::string& version) {
   absl::MutexLock lock(&mu_);
   auto it = models_.find(name);
-  if (it == models_.end()) return absl::NotFoundError(absl::StrCat("model.name: no model ", ErrorValue(name), " is loaded"));
+  if (it == models_.end())
+    return absl::NotFoundError(absl::StrCat("model.name: no model ", ErrorValue(name), " is loaded"));
   if (version.empty()) {
     models_.erase(it);
     return absl::OkStatus();
   }
   if (it->second.erase(version) == 0) {
-    return absl::NotFoundError(absl::StrCat("model.version: model ", ErrorValue(name), " has no loaded version ", ErrorValue(version)));
+    return absl::NotFoundError(absl::StrCat("model.version: model ", ErrorValue(name),
+                                            " has no loaded version ", ErrorValue(version)));
   }
   if (it->second.empty()) models_.erase(it);
   return absl::OkStatus();

@@ -35,7 +35,7 @@ struct ModelRepositoryOptions {
   std::string root;               // repository folder; "" serves only the embedded default
   std::string default_model_dir;  // bundle folder of the embedded default model ("" or missing: generated)
   std::string default_name = "default";
-  bool calibrate = true;          // time calibration rollouts at load (SLO-aware sparsity)
+  bool calibrate = true;  // time calibration rollouts at load (SLO-aware sparsity)
 };
 
 // Thread-safe.
@@ -43,13 +43,15 @@ class ModelRepository {
  public:
   // Loads the embedded default and, when root is set, the latest version of every model under it.
   static absl::StatusOr<std::unique_ptr<ModelRepository>> Create(const ModelRepositoryOptions& options,
-                                                                  ComputePool& pool);
+                                                                 ComputePool& pool);
 
   // NotFound naming the model (and version) when absent.
-  absl::StatusOr<std::shared_ptr<const HostedModel>> Get(const std::string& name, const std::string& version) const;
+  absl::StatusOr<std::shared_ptr<const HostedModel>> Get(const std::string& name,
+                                                         const std::string& version) const;
   // Loads <root>/<name>/<version> (version "" = latest). Errors: NotFound (no such folder),
   // InvalidArgument (bad bundle, message from the loader), FailedPrecondition (no repository root).
-  absl::StatusOr<std::shared_ptr<const HostedModel>> Load(const std::string& name, const std::string& version);
+  absl::StatusOr<std::shared_ptr<const HostedModel>> Load(const std::string& name,
+                                                          const std::string& version);
   // Stops serving a version ("" = every version of the name). NotFound when it is not loaded.
   absl::Status Unload(const std::string& name, const std::string& version);
   std::vector<std::shared_ptr<const HostedModel>> List() const;
@@ -63,7 +65,8 @@ class ModelRepository {
   }
 
  private:
-  ModelRepository(const ModelRepositoryOptions& options, ComputePool& pool) : options_(options), pool_(pool) {}
+  ModelRepository(const ModelRepositoryOptions& options, ComputePool& pool)
+      : options_(options), pool_(pool) {}
   absl::StatusOr<std::shared_ptr<HostedModel>> MakeHosted(const std::string& name, const std::string& version,
                                                           const std::string& source,
                                                           std::unique_ptr<WorldModel> model);
@@ -76,7 +79,8 @@ class ModelRepository {
   absl::Mutex load_mu_;  // one load at a time; never held while serving Get
   mutable absl::Mutex mu_;
   // name -> version -> model
-  std::map<std::string, std::map<std::string, std::shared_ptr<const HostedModel>>> models_ ABSL_GUARDED_BY(mu_);
+  std::map<std::string, std::map<std::string, std::shared_ptr<const HostedModel>>> models_
+      ABSL_GUARDED_BY(mu_);
 };
 
 // "10" > "9"; numeric versions before non-numeric ones.

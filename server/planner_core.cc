@@ -51,7 +51,8 @@ void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::Imagina
   out->set_cem_iterations(im.cem_iterations);
 }
 
-void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c) {
+void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index,
+              v1::ActionChunk* c) {
   c->set_start_timestep(start);
   c->mutable_actions()->add_shape(rows);
   c->mutable_actions()->add_shape(A);
@@ -60,7 +61,8 @@ void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, 
   c->set_candidate_index(index);
 }
 
-void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows, v1::ActionChunk* c) {
+void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows,
+                  v1::ActionChunk* c) {
   const int A = model.config().action.dim;
   std::vector<float> raw(rows * A);
   DenormalizeVectors(model.config().action, im.plan.data(), static_cast<int64_t>(raw.size()), raw.data());
@@ -75,7 +77,8 @@ void SetBestCandidateChunk(int64_t start, const WorldModel& model, const Imagine
   SetChunk(start, candidates.values().data() + best * candidate_rows * A, rows, A, im.costs[best], best, c);
 }
 
-absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models, const v1::ModelRef& ref) {
+absl::StatusOr<std::shared_ptr<const HostedModel>> GetModel(ModelRepository& models,
+                                                            const v1::ModelRef& ref) {
   return models.Get(ref.name().empty() ? "default" : ref.name(), ref.version());
 }
 
@@ -90,17 +93,18 @@ absl::Status CheckHistory(const v1::History& history, int num_hist, int frameski
       return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: must be >= 0"));
     }
     if (i > 0 && history.observations(i).timestep() - history.observations(i - 1).timestep() != frameskip) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ".observations[", i, "].timestep: ",
-                                                     history.observations(i).timestep(), " after ",
-                                                     history.observations(i - 1).timestep(),
-                                                     ": frames must be frameskip (", frameskip, ") steps apart"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(field, ".observations[", i, "].timestep: ", history.observations(i).timestep(),
+                       " after ", history.observations(i - 1).timestep(), ": frames must be frameskip (",
+                       frameskip, ") steps apart"));
     }
   }
   return absl::OkStatus();
 }
 
 absl::Status CheckSessionId(const std::string& session_id, const std::string& field) {
-  if (session_id.size() > 128) return absl::InvalidArgumentError(absl::StrCat(field, ": longer than 128 bytes"));
+  if (session_id.size() > 128)
+    return absl::InvalidArgumentError(absl::StrCat(field, ": longer than 128 bytes"));
   return absl::OkStatus();
 }
 

@@ -33,7 +33,8 @@ struct PlannerCoreOptions {
 class PlannerCore {
  public:
   // Engine work goes through `batcher`; frames are encoded on the calling request's thread.
-  PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher, SessionStore& sessions);
+  PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher,
+              SessionStore& sessions);
 
   absl::StatusOr<v1::RankResponse> Rank(const v1::RankRequest& request, const CallContext& call);
   absl::StatusOr<v1::PlanResponse> Plan(const v1::PlanRequest& request, const CallContext& call);

@@ -24,11 +24,14 @@ void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings
 // tokens_total is T, the model's tokens per frame (P patches, or 1 for a CLS-token model); the selector
 // is the one that chose the subset ("full" on a CLS-token model, whatever the request asked for).
 void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out);
-// A chunk of `rows` raw actions (rows x A) numbered from `start`, with its cost and candidate index (-1: CEM).
-void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index, v1::ActionChunk* c);
+// A chunk of `rows` raw actions (rows x A) numbered from `start`, with its cost and candidate index (-1:
+// CEM).
+void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index,
+              v1::ActionChunk* c);
 // A CEM plan's chunk: the first `rows` raw actions of im.plan (denormalized), with the last iteration's
 // best cost. REQUIRES: rows <= H * frameskip.
-void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows, v1::ActionChunk* c);
+void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows,
+                  v1::ActionChunk* c);
 // A ranking's chunk: the first `rows` raw actions of the lowest-cost candidate as the client sent it
 // (candidates: K x H*fs x A raw), with its cost and index. REQUIRES: im.costs is not empty.
 void SetBestCandidateChunk(int64_t start, const WorldModel& model, const Imagined& im,

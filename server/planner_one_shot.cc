@@ -19,13 +19,15 @@ struct PlannerCore::OneShot {
 };
 
 absl::Status PlannerCore::ResolveOneShot(const v1::ModelRef& ref, const v1::PlanningSettings& settings,
-                                         const v1::History& history, const std::string& session_id, OneShot* out) {
+                                         const v1::History& history, const std::string& session_id,
+                                         OneShot* out) {
   auto hosted = GetModel(models_, ref);
   if (!hosted.ok()) return hosted.status();
   auto decoded = DecodeSettings(settings);
   if (!decoded.ok()) return decoded.status();
   const io::ModelConfig& c = (*hosted)->model->config();
-  if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "history"); !st.ok()) return st;
+  if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "history"); !st.ok())
+    return st;
   if (absl::Status st = CheckSessionId(session_id, "session_id"); !st.ok()) return st;
   out->hosted = *std::move(hosted);
   out->settings = *std::move(decoded);
@@ -33,13 +35,15 @@ absl::Status PlannerCore::ResolveOneShot(const v1::ModelRef& ref, const v1::Plan
 }
 
 absl::Status PlannerCore::EncodeOneShot(const v1::History& history, const v1::Goal& goal,
-                                        const std::string& session_id, const CallContext& call, OneShot* one) {
+                                        const std::string& session_id, const CallContext& call,
+                                        OneShot* one) {
   const std::shared_ptr<const HostedModel>& hosted = one->hosted;
   const WorldModel& model = *hosted->model;
   ContextBuffers* out = &one->inputs;
   const int F0 = history.observations_size();
-  auto actions = DecodeActions(model, history.executed_actions(),
-                               static_cast<int64_t>(F0 - 1) * model.config().frameskip, "history.executed_actions");
+  auto actions =
+      DecodeActions(model, history.executed_actions(),
+                    static_cast<int64_t>(F0 - 1) * model.config().frameskip, "history.executed_actions");
   if (!actions.ok()) return actions.status();
   // A session's goal: reuse its encoding when the goal's content is what was encoded for this model.
   const bool use_cache = !session_id.empty() && goal_cache_.enabled();
@@ -49,7 +53,7 @@ absl::Status PlannerCore::EncodeOneShot(const v1::History& history, const v1::Go
     out->shared_goal = goal_cache_.Find(session_id, hosted, digest, absl::Now());
   }
   if (call.goal_source != nullptr) {
-    *call.goal_source = !use_cache ? GoalSource::kEncoded
+    *call.goal_source = !use_cache         ? GoalSource::kEncoded
                         : out->shared_goal ? GoalSource::kCacheHit
                                            : GoalSource::kCacheMiss;
   }
@@ -65,7 +69,8 @@ absl::Status PlannerCore::EncodeOneShot(const v1::History& history, const v1::Go
   if (!frames.ok()) return frames.status();
   absl::StatusOr<std::vector<EncodedFrame>> goal_frames;
   if (out->shared_goal == nullptr) {
-    goal_frames = EncodeFrames(model, options_.limits, {{&goal.image(), &goal.proprio(), "goal"}}, call, &one->timings);
+    goal_frames =
+        EncodeFrames(model, options_.limits, {{&goal.image(), &goal.proprio(), "goal"}}, call, &one->timings);
     if (!goal_frames.ok()) return goal_frames.status();
   }
   for (int i = 0; i < F0; ++i) out->Append((*frames)[i]);

@@ -11,8 +11,8 @@
 #include "core/model/frame_cost.h"
 #include "core/ops/rng.h"
 #include "core/plan/mpc_search.h"
-#include "server/planner_core.h"
 #include "server/frame_encoding.h"
+#include "server/planner_core.h"
 #include "server/planner_core_parts.h"
 
 namespace sparseplan::server {
@@ -26,7 +26,8 @@ std::string NewSessionId() {
 
 }  // namespace
 
-absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession& open, const CallContext& call,
+absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession& open,
+                                                           const CallContext& call,
                                                            v1::SessionOpened* opened) {
   auto hosted = GetModel(models_, open.model());
   if (!hosted.ok()) return hosted.status();
@@ -37,7 +38,8 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   if (absl::Status st = CheckSessionId(open.session_id(), "open.session_id"); !st.ok()) return st;
   const int max_chunk = settings->cem.horizon * c.frameskip;
   if (open.chunk_size() < 0 || open.chunk_size() > max_chunk) {
-    return absl::InvalidArgumentError(absl::StrCat("open.chunk_size: ", open.chunk_size(), " outside 0..", max_chunk));
+    return absl::InvalidArgumentError(
+        absl::StrCat("open.chunk_size: ", open.chunk_size(), " outside 0..", max_chunk));
   }
   auto session = std::make_shared<Session>();
   session->id = open.session_id().empty() ? NewSessionId() : open.session_id();
@@ -49,12 +51,14 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   const v1::History& history = open.history();
   const int F0 = history.observations_size();
   if (F0 > 0) {
-    if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "open.history"); !st.ok()) {
+    if (absl::Status st = CheckHistory(history, c.predictor.num_hist, c.frameskip, "open.history");
+        !st.ok()) {
       return st;
     }
   }
-  auto actions = DecodeActions(model, history.executed_actions(), F0 > 0 ? static_cast<int64_t>(F0 - 1) * c.frameskip : 0,
-                               "open.history.executed_actions");
+  auto actions =
+      DecodeActions(model, history.executed_actions(),
+                    F0 > 0 ? static_cast<int64_t>(F0 - 1) * c.frameskip : 0, "open.history.executed_actions");
   if (!actions.ok()) return actions.status();
   std::vector<FrameInput> inputs{{&open.goal().image(), &open.goal().proprio(), "open.goal"}};
   for (int i = 0; i < F0; ++i) {
@@ -95,7 +99,8 @@ absl::StatusOr<std::shared_ptr<Session>> PlannerCore::Open(const v1::OpenSession
   return session;
 }
 
-absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, const v1::StreamObservation& request,
+absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session,
+                                                          const v1::StreamObservation& request,
                                                           const CallContext& call) {
   const auto start = Clock::now();
   ExpectedJob expected(batcher_);
@@ -107,8 +112,8 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   const v1::Observation& obs = request.observation();
   if (request.has_latency_budget_ms() &&
       !(request.latency_budget_ms() > 0 && request.latency_budget_ms() <= 3.6e6)) {
-    return absl::InvalidArgumentError(absl::StrCat("observation.latency_budget_ms: ", request.latency_budget_ms(),
-                                                   " outside (0, 3600000]"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "observation.latency_budget_ms: ", request.latency_budget_ms(), " outside (0, 3600000]"));
   }
   const int64_t t = obs.timestep();
   int64_t last_timestep = 0;
@@ -119,9 +124,8 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   }
   if (t < 0) return absl::InvalidArgumentError("observation.timestep: must be >= 0");
   if (t <= last_timestep) {
-    return absl::InvalidArgumentError(absl::StrCat("observation.timestep: ", t,
-                                                   " is not after the session's last observation (",
-                                                   last_timestep, ")"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "observation.timestep: ", t, " is not after the session's last observation (", last_timestep, ")"));
   }
   if (t - std::max<int64_t>(last_timestep, 0) > (int64_t{1} << 40)) {
     return absl::InvalidArgumentError("observation.timestep: implausible jump");
@@ -157,14 +161,15 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     if (!decoded.ok()) return decoded.status();
     const int64_t rows = static_cast<int64_t>(session.settings.cem.horizon) * fs;
     if (request.queued_actions().shape(0) >= rows) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "observation.queued_actions.shape[0]: ", request.queued_actions().shape(0), " actions, but the plan has ",
-          rows, " rows (horizon ", session.settings.cem.horizon, " x frameskip ", fs, "); at most ", rows - 1,
-          " can be queued"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("observation.queued_actions.shape[0]: ", request.queued_actions().shape(0),
+                       " actions, but the plan has ", rows, " rows (horizon ", session.settings.cem.horizon,
+                       " x frameskip ", fs, "); at most ", rows - 1, " can be queued"));
     }
     pinned = std::move(*decoded);
   }
-  auto frames = EncodeFrames(model, options_.limits, {{&obs.image(), &obs.proprio(), "observation"}}, call, &timings);
+  auto frames =
+      EncodeFrames(model, options_.limits, {{&obs.image(), &obs.proprio(), "observation"}}, call, &timings);
   if (!frames.ok()) return frames.status();
 
   DecodedSettings s = session.settings;
@@ -184,7 +189,8 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   {
     absl::MutexLock lock(&session.mu);
     if (session.last_timestep != last_timestep) {
-      return absl::FailedPreconditionError("observation: another observation of this session arrived meanwhile");
+      return absl::FailedPreconditionError(
+          "observation: another observation of this session arrived meanwhile");
     }
     session.Record(std::move(frame), request.executed_actions().values().data(), n);
     h = session.Window(t);
@@ -219,7 +225,8 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
   reply.set_observation_timestep(t);
   if (!candidates.empty()) {
     SetBestCandidateChunk(t, model, *im, request.candidates(),
-                          std::min<int64_t>(static_cast<int64_t>(H) * fs, session.chunk_size), reply.mutable_chunk());
+                          std::min<int64_t>(static_cast<int64_t>(H) * fs, session.chunk_size),
+                          reply.mutable_chunk());
   } else {
     session.warm_plan = im->plan;
     session.warm_plan_timestep = t;
@@ -227,9 +234,10 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session, cons
     SetPlanChunk(t, model, *im, session.chunk_size, reply.mutable_chunk());
   }
   const EncodedFrame& now = session.frames.at(t);
-  reply.set_observed_cost(static_cast<float>(
-      FrameCost(model, now.visual.data(), session.goal.visual.data(), {}, EmbedNormalizedProprio(model, now.proprio.data()),
-                EmbedNormalizedProprio(model, session.goal.proprio.data()), s.alpha)));
+  reply.set_observed_cost(
+      static_cast<float>(FrameCost(model, now.visual.data(), session.goal.visual.data(), {},
+                                   EmbedNormalizedProprio(model, now.proprio.data()),
+                                   EmbedNormalizedProprio(model, session.goal.proprio.data()), s.alpha)));
   FillReport(*im, s, model.predictor_tokens(), reply.mutable_imagination());
   FillTimings(timings, start, reply.mutable_timings());
   return reply;

@@ -2,7 +2,6 @@
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
-
 #include <malloc.h>
 
 #include <algorithm>
@@ -43,9 +42,9 @@ bool IsLoopbackAddress(const std::string& host_port) {
 absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const ServerOptions& options) {
   const bool tls = !options.tls.cert_file.empty();
   if (!tls && !IsLoopbackAddress(options.listen) && !options.allow_insecure_remote) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "listen: refusing plaintext on non-loopback address ", options.listen,
-        "; configure --tls-cert/--tls-key or pass --allow-insecure-remote"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("listen: refusing plaintext on non-loopback address ", options.listen,
+                     "; configure --tls-cert/--tls-key or pass --allow-insecure-remote"));
   }
   // Addresses are checked before anything slow (model loads) happens.
   for (const auto& [flag, address] : {std::pair{"http-listen", &options.http_listen},
@@ -111,7 +110,8 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
       auto ca = ReadFile(options.tls.client_ca_file, "tls-client-ca");
       if (!ca.ok()) return ca.status();
       ssl.pem_root_certs = *ca;
-      if (!options.tls.require_client_cert) ssl.client_certificate_request = GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY;
+      if (!options.tls.require_client_cert)
+        ssl.client_certificate_request = GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY;
     }
     ssl.pem_key_cert_pairs.push_back({*key, *cert});
     creds = grpc::SslServerCredentials(ssl);

@@ -38,20 +38,20 @@ struct ServerOptions {
   SessionStoreOptions sessions;
   PlannerCoreOptions planner;
   AuthPolicy auth;
-  TlsOptions tls;                           // for the gRPC port and the JSON gateway alike
-  bool allow_insecure_remote = false;       // serve plaintext on a non-loopback address
-  int max_message_bytes = 64 << 20;         // also the largest JSON gateway request body
+  TlsOptions tls;                                  // for the gRPC port and the JSON gateway alike
+  bool allow_insecure_remote = false;              // serve plaintext on a non-loopback address
+  int max_message_bytes = 64 << 20;                // also the largest JSON gateway request body
   absl::Duration drain_grace = absl::Seconds(10);  // in-flight work may finish within this on drain
   // On Drain, first stay fully serving this long while readiness (/readyz, gRPC health) already
   // reports not-ready, so load balancers stop routing here before new calls are refused.
   absl::Duration drain_delay = absl::ZeroDuration();
-  bool log_requests = true;                 // one JSON line per RPC on stderr
-  std::string http_listen;                  // JSON gateway host:port; "" (default): no gateway
-  int http_threads = 16;                    // gateway workers: HTTP requests handled at once
-  double http_header_timeout_s = 10;        // gateway: a request head must arrive within this
-  double http_read_timeout_s = 30;          // gateway: a request body must arrive within this
-  double http_keep_alive_timeout_s = 5;     // gateway: idle keep-alive connections close after this
-  int http_max_connections = 1024;          // gateway: open connections (more are closed at once)
+  bool log_requests = true;              // one JSON line per RPC on stderr
+  std::string http_listen;               // JSON gateway host:port; "" (default): no gateway
+  int http_threads = 16;                 // gateway workers: HTTP requests handled at once
+  double http_header_timeout_s = 10;     // gateway: a request head must arrive within this
+  double http_read_timeout_s = 30;       // gateway: a request body must arrive within this
+  double http_keep_alive_timeout_s = 5;  // gateway: idle keep-alive connections close after this
+  int http_max_connections = 1024;       // gateway: open connections (more are closed at once)
   // gRPC handler threads kept parked when idle. gRPC's sync server runs each call on its own thread and,
   // by default, ends a thread as soon as more than 2 are idle, so under steady concurrent load it creates
   // and destroys a thread per call; keeping up to this many idle ones removes that churn.
@@ -113,11 +113,11 @@ class PlanningServer {
   std::unique_ptr<SessionStore> sessions_;
   std::unique_ptr<ServerMetrics> metrics_;
   std::unique_ptr<PlannerCore> core_;
-  std::atomic<bool> serving_{false};      // every listener is up
-  std::atomic<bool> terminating_{false};  // Drain has begun: not ready
-  std::atomic<bool> draining_{false};     // new calls are refused
+  std::atomic<bool> serving_{false};               // every listener is up
+  std::atomic<bool> terminating_{false};           // Drain has begun: not ready
+  std::atomic<bool> draining_{false};              // new calls are refused
   Admission admission_{options_.auth, draining_};  // both transports' auth and drain checks
-  ReplyGate reply_gate_;                  // closed by Drain around gRPC's shutdown
+  ReplyGate reply_gate_;                           // closed by Drain around gRPC's shutdown
   std::unique_ptr<PlannerService> planner_service_;
   std::unique_ptr<ModelsService> models_service_;
   std::unique_ptr<grpc::Server> server_;
@@ -127,7 +127,7 @@ class PlanningServer {
   absl::Mutex log_mu_;
   absl::Mutex health_mu_;
   int health_serving_ ABSL_GUARDED_BY(health_mu_) = -1;  // last status set: -1 none, 0 NOT_SERVING, 1 SERVING
-  std::thread housekeeping_;  // idle-session sweeps and metrics samples
+  std::thread housekeeping_;                             // idle-session sweeps and metrics samples
   absl::Notification stop_housekeeping_;
   std::unique_ptr<JsonGateway> gateway_;
   std::unique_ptr<HttpListener> metrics_endpoint_;

@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <string_view>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string_view>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -69,8 +68,8 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
       const std::string& bytes = image.encoded();
       if (bytes.empty()) return absl::InvalidArgumentError(field + ".encoded: empty");
       if (static_cast<int64_t>(bytes.size()) > limits.max_image_bytes) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(field, ".encoded: ", bytes.size(), " bytes exceeds the limit of ", limits.max_image_bytes));
+        return absl::InvalidArgumentError(absl::StrCat(
+            field, ".encoded: ", bytes.size(), " bytes exceeds the limit of ", limits.max_image_bytes));
       }
       // Read the header size before decoding so a small file cannot claim a huge canvas (a
       // decompression bomb allocates and fills it). Only PNG and JPEG reach a decoder at all.
@@ -80,7 +79,8 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
       }
       if (width > limits.max_image_side || height > limits.max_image_side) {
         return absl::InvalidArgumentError(absl::StrCat(field, ".encoded: ", width, "x", height,
-                                                       " exceeds the limit of ", limits.max_image_side, " px a side"));
+                                                       " exceeds the limit of ", limits.max_image_side,
+                                                       " px a side"));
       }
       cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
       cv::Mat bgr;
@@ -89,10 +89,12 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
       } catch (const cv::Exception&) {
         bgr.release();
       }
-      if (bgr.empty()) return absl::InvalidArgumentError(field + ".encoded: not a decodable PNG or JPEG image");
+      if (bgr.empty())
+        return absl::InvalidArgumentError(field + ".encoded: not a decodable PNG or JPEG image");
       if (bgr.cols > limits.max_image_side || bgr.rows > limits.max_image_side) {
         return absl::InvalidArgumentError(absl::StrCat(field, ".encoded: ", bgr.cols, "x", bgr.rows,
-                                                       " exceeds the limit of ", limits.max_image_side, " px a side"));
+                                                       " exceeds the limit of ", limits.max_image_side,
+                                                       " px a side"));
       }
       cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
       break;
@@ -100,7 +102,8 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
     case v1::Image::kRaw: {
       const v1::RawImage& raw = image.raw();
       if (raw.channels() != 3) {
-        return absl::InvalidArgumentError(absl::StrCat(field, ".raw.channels: must be 3, got ", raw.channels()));
+        return absl::InvalidArgumentError(
+            absl::StrCat(field, ".raw.channels: must be 3, got ", raw.channels()));
       }
       if (raw.width() <= 0 || raw.height() <= 0 || raw.width() > limits.max_image_side ||
           raw.height() > limits.max_image_side) {
@@ -109,13 +112,14 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
       }
       const int64_t expected = static_cast<int64_t>(raw.width()) * raw.height() * 3;
       if (expected > limits.max_image_bytes) {
-        return absl::InvalidArgumentError(absl::StrCat(field, ".raw: ", raw.width(), "x", raw.height(), "x3 = ",
-                                                       expected, " bytes exceeds the limit of ",
+        return absl::InvalidArgumentError(absl::StrCat(field, ".raw: ", raw.width(), "x", raw.height(),
+                                                       "x3 = ", expected, " bytes exceeds the limit of ",
                                                        limits.max_image_bytes));
       }
       if (static_cast<int64_t>(raw.data().size()) != expected) {
         return absl::InvalidArgumentError(absl::StrCat(field, ".raw.data: ", raw.data().size(), " bytes, ",
-                                                       raw.width(), "x", raw.height(), "x3 needs ", expected));
+                                                       raw.width(), "x", raw.height(), "x3 needs ",
+                                                       expected));
       }
       rgb = cv::Mat(raw.height(), raw.width(), CV_8UC3, const_cast<char*>(raw.data().data())).clone();
       break;
@@ -130,7 +134,8 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
     resized = rgb;
   } else {
     const bool shrink = rgb.cols > image_size || rgb.rows > image_size;
-    cv::resize(rgb, resized, cv::Size(image_size, image_size), 0, 0, shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
+    cv::resize(rgb, resized, cv::Size(image_size, image_size), 0, 0,
+               shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
   }
   if (!resized.isContinuous()) resized = resized.clone();
   out.pixels.assign(resized.data, resized.data + static_cast<size_t>(image_size) * image_size * 3);
@@ -142,10 +147,12 @@ absl::StatusOr<std::vector<float>> DecodeProprio(const WorldModel& model,
                                                  const std::string& field) {
   const int dim = model.proprio_dim();
   if (raw.size() != dim) {
-    return absl::InvalidArgumentError(absl::StrCat(field, ": ", raw.size(), " values, the model needs ", dim));
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ": ", raw.size(), " values, the model needs ", dim));
   }
   for (int i = 0; i < dim; ++i) {
-    if (!std::isfinite(raw[i])) return absl::InvalidArgumentError(absl::StrCat(field, "[", i, "]: not finite"));
+    if (!std::isfinite(raw[i]))
+      return absl::InvalidArgumentError(absl::StrCat(field, "[", i, "]: not finite"));
   }
   std::vector<float> out(dim);
   NormalizeVectors(model.config().proprio, raw.data(), dim, out.data());
@@ -155,8 +162,8 @@ absl::StatusOr<std::vector<float>> DecodeProprio(const WorldModel& model,
   for (int i = 0; i < dim; ++i) {
     if (!(std::abs(out[i]) <= kMaxNormalizedProprio)) {
       return absl::InvalidArgumentError(absl::StrFormat(
-          "%s[%d]: %g is %.3g standard deviations from the model's mean (%g); at most %g are accepted", field, i,
-          raw[i], std::abs(out[i]), n.mean.empty() ? 0.0f : n.mean[i], kMaxNormalizedProprio));
+          "%s[%d]: %g is %.3g standard deviations from the model's mean (%g); at most %g are accepted", field,
+          i, raw[i], std::abs(out[i]), n.mean.empty() ? 0.0f : n.mean[i], kMaxNormalizedProprio));
     }
   }
   return out;
@@ -164,7 +171,8 @@ absl::StatusOr<std::vector<float>> DecodeProprio(const WorldModel& model,
 
 absl::Status CheckFloatArray(const v1::FloatArray& array, int rank, const std::string& field) {
   if (array.shape_size() != rank) {
-    return absl::InvalidArgumentError(absl::StrCat(field, ".shape: rank ", array.shape_size(), ", expected ", rank));
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ".shape: rank ", array.shape_size(), ", expected ", rank));
   }
   int64_t n = 1;
   for (int i = 0; i < rank; ++i) {
@@ -197,8 +205,8 @@ absl::Status CheckBounds(const WorldModel& model, const float* raw, int64_t rows
       // A small tolerance admits values that round-tripped through text.
       const float tol = 1e-5f * (a.high[j] - a.low[j]);
       if (v < a.low[j] - tol || v > a.high[j] + tol) {
-        return absl::InvalidArgumentError(absl::StrCat(field, ": action ", r, " dim ", j, " = ", v, " outside [",
-                                                       a.low[j], ", ", a.high[j], "]"));
+        return absl::InvalidArgumentError(absl::StrCat(field, ": action ", r, " dim ", j, " = ", v,
+                                                       " outside [", a.low[j], ", ", a.high[j], "]"));
       }
     }
   }
@@ -210,16 +218,19 @@ absl::Status CheckBounds(const WorldModel& model, const float* raw, int64_t rows
 absl::StatusOr<std::vector<float>> DecodeActions(const WorldModel& model, const v1::FloatArray& actions,
                                                  int64_t expected_rows, const std::string& field) {
   const int A = model.config().action.dim;
-  if (expected_rows == 0 && actions.shape_size() == 0 && actions.values_size() == 0) return std::vector<float>{};
+  if (expected_rows == 0 && actions.shape_size() == 0 && actions.values_size() == 0)
+    return std::vector<float>{};
   if (absl::Status st = CheckFloatArray(actions, 2, field); !st.ok()) return st;
   if (actions.shape(1) != A) {
-    return absl::InvalidArgumentError(absl::StrCat(field, ".shape[1]: ", actions.shape(1), ", the model's action_dim is ", A));
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ".shape[1]: ", actions.shape(1), ", the model's action_dim is ", A));
   }
   if (expected_rows >= 0 && actions.shape(0) != expected_rows) {
     return absl::InvalidArgumentError(
         absl::StrCat(field, ".shape[0]: ", actions.shape(0), " actions, expected ", expected_rows));
   }
-  if (absl::Status st = CheckBounds(model, actions.values().data(), actions.shape(0), field); !st.ok()) return st;
+  if (absl::Status st = CheckBounds(model, actions.values().data(), actions.shape(0), field); !st.ok())
+    return st;
   std::vector<float> out(actions.values_size());
   NormalizeVectors(model.config().action, actions.values().data(), actions.values_size(), out.data());
   return out;
@@ -232,7 +243,8 @@ absl::StatusOr<std::vector<float>> DecodeCandidates(const WorldModel& model, con
   const int fs = model.config().frameskip, A = model.config().action.dim;
   if (candidates.shape(0) > limits.max_candidates) {
     return absl::InvalidArgumentError(absl::StrCat("candidates.shape[0]: ", candidates.shape(0),
-                                                   " candidates exceeds the limit of ", limits.max_candidates));
+                                                   " candidates exceeds the limit of ",
+                                                   limits.max_candidates));
   }
   if (candidates.shape(1) % fs != 0 || candidates.shape(1) / fs > kMaxHorizon) {
     return absl::InvalidArgumentError(absl::StrCat("candidates.shape[1]: ", candidates.shape(1),
@@ -260,7 +272,8 @@ absl::StatusOr<DecodedSettings> DecodeSettings(const v1::PlanningSettings& s) {
   }
   if (s.has_drop_ratio()) {
     if (!(s.drop_ratio() >= 0.0f && s.drop_ratio() < 1.0f)) {
-      return absl::InvalidArgumentError(absl::StrCat("settings.drop_ratio: ", s.drop_ratio(), " outside [0, 1)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("settings.drop_ratio: ", s.drop_ratio(), " outside [0, 1)"));
     }
     d.has_drop_ratio = true;
     d.drop_ratio = s.drop_ratio();

@@ -53,9 +53,10 @@ StreamRead ReadRequest(grpc::ServerReaderWriter<v1::StreamResponse, v1::StreamRe
 }
 
 absl::Status Unparsable(const char* which) {
-  return absl::InvalidArgumentError(absl::StrCat(
-      "stream: ", which, " does not parse as sparseplan.v1.StreamRequest (malformed or truncated protobuf "
-      "bytes, or a string field that is not valid UTF-8)"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("stream: ", which,
+                   " does not parse as sparseplan.v1.StreamRequest (malformed or truncated protobuf "
+                   "bytes, or a string field that is not valid UTF-8)"));
 }
 
 }  // namespace

@@ -23,8 +23,10 @@ class PlannerService final : public v1::Planner::Service {
   PlannerService(PlannerCore& core, const Admission& admission, ReplyGate& gate, RpcObserver observer)
       : core_(core), admission_(admission), gate_(gate), observer_(std::move(observer)) {}
 
-  grpc::Status Rank(grpc::ServerContext* context, const v1::RankRequest* request, v1::RankResponse* response) override;
-  grpc::Status Plan(grpc::ServerContext* context, const v1::PlanRequest* request, v1::PlanResponse* response) override;
+  grpc::Status Rank(grpc::ServerContext* context, const v1::RankRequest* request,
+                    v1::RankResponse* response) override;
+  grpc::Status Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
+                    v1::PlanResponse* response) override;
   grpc::Status Stream(grpc::ServerContext* context,
                       grpc::ServerReaderWriter<v1::StreamResponse, v1::StreamRequest>* stream) override;
 

@@ -15,7 +15,7 @@ namespace sparseplan::server {
 
 struct SessionStoreOptions {
   absl::Duration idle_timeout = absl::Minutes(5);  // a session unused this long is freed
-  int max_sessions = 4096;                          // beyond it, opening returns RESOURCE_EXHAUSTED
+  int max_sessions = 4096;                         // beyond it, opening returns RESOURCE_EXHAUSTED
 };
 
 // Thread-safe.

@@ -26,9 +26,9 @@ constexpr int64_t kTargetShardBytes = 256ll << 20;
 bool SameSettings(const DatasetInfo& a, const DatasetInfo& b) {
   return a.env == b.env && a.variant == b.variant && a.policy == b.policy &&
          a.action_noise == b.action_noise && a.expert_max_step == b.expert_max_step &&
-         a.image_size == b.image_size &&
-         a.num_episodes == b.num_episodes && a.episode_length == b.episode_length &&
-         a.episodes_per_shard == b.episodes_per_shard && a.frameskip == b.frameskip && a.seed == b.seed;
+         a.image_size == b.image_size && a.num_episodes == b.num_episodes &&
+         a.episode_length == b.episode_length && a.episodes_per_shard == b.episodes_per_shard &&
+         a.frameskip == b.frameskip && a.seed == b.seed;
 }
 
 // Runs one episode and appends it to `out`.

@@ -71,7 +71,8 @@ int main(int argc, char** argv) {
       "Generate (or verify) a dataset of simulated trajectories: sharded safetensors + dataset.json."};
   app.add_option("--env", options.env, "Environment: pointmaze, wall, pusht, blockpush")
       ->capture_default_str();
-  app.add_option("--variant", options.variant, "Env layout variant (pointmaze: umaze, medium; wall: reference, random-door)");
+  app.add_option("--variant", options.variant,
+                 "Env layout variant (pointmaze: umaze, medium; wall: reference, random-door)");
   app.add_option("--out", options.out_dir, "Output folder (resumed if it holds a partial dataset)")
       ->required();
   app.add_option("--episodes", options.episodes, "Number of trajectories")->capture_default_str();
@@ -85,7 +86,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed", options.seed, "Dataset seed")->capture_default_str();
   app.add_option("--threads", options.threads, "Worker threads (0: all cores)")->capture_default_str();
   app.add_option("--policy", options.policy,
-                 "random, walk (heading walk) or expert (default: random for pointmaze, walk for wall, expert for pusht and blockpush)");
+                 "random, walk (heading walk) or expert (default: random for pointmaze, walk for wall, "
+                 "expert for pusht and blockpush)");
   app.add_option("--noise", options.expert.action_noise, "Expert action noise std (action units)")
       ->capture_default_str();
   app.add_option("--expert-max-step", options.expert.max_step,

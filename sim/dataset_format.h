@@ -38,16 +38,16 @@ struct ShardEntry {
 };
 
 struct DatasetInfo {
-  std::string env;          // registry name
-  std::string variant;      // EnvOptions::variant
-  std::string policy;       // "random" or "expert"
+  std::string env;             // registry name
+  std::string variant;         // EnvOptions::variant
+  std::string policy;          // "random" or "expert"
   double action_noise = 0;     // std of the Gaussian noise added to expert actions
   double expert_max_step = 0;  // the expert's largest target offset per step (0: not an expert)
-  int image_size = 0;       // H = W
-  int action_dim = 0;       // A
-  int state_dim = 0;        // S
-  int proprio_dim = 0;      // P
-  double control_dt = 0;    // seconds per env step
+  int image_size = 0;          // H = W
+  int action_dim = 0;          // A
+  int state_dim = 0;           // S
+  int proprio_dim = 0;         // P
+  double control_dt = 0;       // seconds per env step
   int64_t num_episodes = 0;
   int64_t episode_length = 0;  // steps per episode (the maximum when episodes end early)
   int64_t episodes_per_shard = 0;

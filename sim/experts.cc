@@ -114,9 +114,11 @@ std::vector<double> Expert::Act(const Env& env) {
   return action;
 }
 
-absl::StatusOr<std::unique_ptr<Expert>> MakeExpert(const std::string& env_name, const ExpertOptions& options) {
+absl::StatusOr<std::unique_ptr<Expert>> MakeExpert(const std::string& env_name,
+                                                   const ExpertOptions& options) {
   if (!(options.action_noise >= 0)) {
-    return absl::InvalidArgumentError(absl::StrCat("expert action_noise: ", options.action_noise, ", must be >= 0"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("expert action_noise: ", options.action_noise, ", must be >= 0"));
   }
   if (!(options.max_step > 0)) {
     return absl::InvalidArgumentError(absl::StrCat("expert max_step: ", options.max_step, ", must be > 0"));

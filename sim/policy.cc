@@ -43,7 +43,8 @@ void HeadingWalkPolicy::Begin(const Env&, uint64_t seed) {
 
 std::vector<double> HeadingWalkPolicy::Act(const Env& env) {
   const ActionBounds bounds = env.action_bounds();
-  heading_ = std::remainder(heading_ + SampleVonMises(rng_, options_.turn_concentration), 2.0 * std::numbers::pi);
+  heading_ =
+      std::remainder(heading_ + SampleVonMises(rng_, options_.turn_concentration), 2.0 * std::numbers::pi);
   double length = options_.length_low;
   for (int tries = 0; tries < 64; ++tries) {  // truncated normal by rejection (the window holds most mass)
     const double v = options_.length_mean + options_.length_std * rng_.Normal();

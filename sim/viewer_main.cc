@@ -88,8 +88,10 @@ int main(int argc, char** argv) {
   ViewerFlags f;
   CLI::App app{"Render an episode (live rollout or dataset) as a PNG contact sheet or an MP4."};
   app.add_option("--env", f.env, "Environment for a live rollout")->capture_default_str();
-  app.add_option("--variant", f.variant, "Env layout variant (pointmaze: umaze, medium; wall: reference, random-door)");
-  app.add_option("--policy", f.policy, "random, walk (heading walk) or expert (default: the env's dataset policy)");
+  app.add_option("--variant", f.variant,
+                 "Env layout variant (pointmaze: umaze, medium; wall: reference, random-door)");
+  app.add_option("--policy", f.policy,
+                 "random, walk (heading walk) or expert (default: the env's dataset policy)");
   app.add_option("--noise", f.expert.action_noise, "Expert action noise")->capture_default_str();
   app.add_option("--expert-max-step", f.expert.max_step, "Expert's largest pusher target offset per step")
       ->capture_default_str();

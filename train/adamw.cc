@@ -19,7 +19,8 @@ AdamW::AdamW(const ParamStore& store, const std::vector<std::string>& prefixes, 
     params_.push_back(t);
     m_.push_back(torch::zeros_like(t).detach());
     v_.push_back(torch::zeros_like(t).detach());
-    const bool embedding = name.find("pos_embed") != std::string::npos || name.find("cls_token") != std::string::npos ||
+    const bool embedding = name.find("pos_embed") != std::string::npos ||
+                           name.find("cls_token") != std::string::npos ||
                            name.find("mask_token") != std::string::npos;
     decay_.push_back(t.dim() >= 2 && !embedding);
   }
@@ -62,8 +63,8 @@ absl::Status AdamW::LoadState(const std::map<std::string, torch::Tensor>& tensor
     auto v = tensors.find("adam_v/" + names_[i]);
     if (m == tensors.end() || v == tensors.end() || m->second.sizes() != m_[i].sizes() ||
         v->second.sizes() != v_[i].sizes()) {
-      return absl::InvalidArgumentError(absl::StrCat("checkpoint: optimizer state for ", names_[i],
-                                                     " is missing or has the wrong shape"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("checkpoint: optimizer state for ", names_[i], " is missing or has the wrong shape"));
     }
     m_[i].copy_(m->second);
     v_[i].copy_(v->second);

@@ -3,12 +3,12 @@
 #ifndef SPARSEPLAN_TRAIN_ADAMW_H_
 #define SPARSEPLAN_TRAIN_ADAMW_H_
 
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <torch/torch.h>
 
 #include "absl/status/status.h"
 #include "train/param_store.h"
@@ -17,7 +17,8 @@ namespace sparseplan::train {
 
 struct AdamWOptions {
   double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
-  double weight_decay = 0.01;  // applied to matrices only (dim >= 2), not to biases, norms or embeddings' rows
+  double weight_decay =
+      0.01;  // applied to matrices only (dim >= 2), not to biases, norms or embeddings' rows
 };
 
 class AdamW {

@@ -43,13 +43,15 @@ absl::Status ExportBundle(const ParamStore& store, const io::ModelConfig& config
       if (name.rfind(prefix, 0) == 0) tensors.emplace_back(name, store.tensors()[i]);
     }
   }
-  if (auto s = WriteTensors(dir + "/" + config.weights_file, tensors, {{"format", "sparseplan.bundle/1"}}); !s.ok()) {
+  if (auto s = WriteTensors(dir + "/" + config.weights_file, tensors, {{"format", "sparseplan.bundle/1"}});
+      !s.ok()) {
     return s;
   }
   if (auto s = WriteTextFile(dir + "/model.json", io::ModelConfigToJson(config)); !s.ok()) return s;
   auto check = io::LoadModelBundle(dir);
   if (!check.ok()) {
-    return absl::InternalError(absl::StrCat("export: the engine rejects the written bundle: ", check.status().message()));
+    return absl::InternalError(
+        absl::StrCat("export: the engine rejects the written bundle: ", check.status().message()));
   }
   return absl::OkStatus();
 }
@@ -64,7 +66,8 @@ absl::Status LoadBundleParams(const std::string& dir, io::ModelConfig* config, P
   if (auto s = ReadTensors(dir + "/" + config->weights_file, &tensors); !s.ok()) return s;
   for (const auto& e : io::ExpectedTensors(*config)) {
     auto it = tensors.find(e.name);
-    if (it == tensors.end()) return absl::InvalidArgumentError(absl::StrCat(dir, ": missing tensor ", e.name));
+    if (it == tensors.end())
+      return absl::InvalidArgumentError(absl::StrCat(dir, ": missing tensor ", e.name));
     store->Add(e.name, it->second);
   }
   return absl::OkStatus();

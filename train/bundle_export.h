@@ -11,7 +11,8 @@
 namespace sparseplan::train {
 
 // The bundle's tensor prefixes; parameters under other prefixes (the MAE decoder) are not exported.
-inline constexpr const char* kBundlePrefixes[] = {"encoder.", "predictor.", "action_encoder.", "proprio_encoder."};
+inline constexpr const char* kBundlePrefixes[] = {"encoder.", "predictor.", "action_encoder.",
+                                                  "proprio_encoder."};
 
 // Writes `dir`/model.json and `dir`/weights.safetensors (F32), then loads the result with the engine's
 // LoadModelBundle, so a bundle that the engine would reject is an error here, not later.

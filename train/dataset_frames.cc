@@ -10,8 +10,8 @@ absl::StatusOr<DatasetFrames> DatasetFrames::Open(const std::string& dir) {
   auto info = sim::ReadDatasetInfo(dir);
   if (!info.ok()) return info.status();
   if (!info->complete) {
-    return absl::FailedPreconditionError(
-        absl::StrCat(dir, ": dataset is incomplete (datagen still running or interrupted; rerun it to finish)"));
+    return absl::FailedPreconditionError(absl::StrCat(
+        dir, ": dataset is incomplete (datagen still running or interrupted; rerun it to finish)"));
   }
   DatasetFrames out;
   out.info_ = *info;

@@ -20,8 +20,8 @@
 namespace sparseplan::train {
 
 struct EncoderTrainOptions {
-  std::string data_dir;   // a sparseplan-datagen dataset; REQUIRED
-  std::string out_dir;    // REQUIRED
+  std::string data_dir;       // a sparseplan-datagen dataset; REQUIRED
+  std::string out_dir;        // REQUIRED
   io::EncoderConfig encoder;  // image_size must equal the dataset's frame size or frames are resized
   MaeOptions mae;
   int64_t steps = 2000;
@@ -31,8 +31,9 @@ struct EncoderTrainOptions {
   double weight_decay = 0.05;
   uint64_t seed = 0;
   int64_t checkpoint_every = 500;
-  bool bf16 = true;       // CPU autocast to bfloat16 for the matrix products
-  int64_t stop_after = 0; // > 0: stop (checkpointed) after this many steps of this invocation; rerun to go on
+  bool bf16 = true;  // CPU autocast to bfloat16 for the matrix products
+  int64_t stop_after =
+      0;  // > 0: stop (checkpointed) after this many steps of this invocation; rerun to go on
 };
 
 absl::StatusOr<TrainSummary> TrainEncoder(const EncoderTrainOptions& options);

@@ -17,7 +17,8 @@ absl::Status LoadEncoderRun(const std::string& dir, io::ModelConfig* config, Par
   auto text = ReadTextFile(dir + "/encoder.json");
   if (!text.ok()) return text.status();
   auto parsed = io::ParseModelConfig(*text);
-  if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat(dir, "/encoder.json: ", parsed.status().message()));
+  if (!parsed.ok())
+    return absl::InvalidArgumentError(absl::StrCat(dir, "/encoder.json: ", parsed.status().message()));
   *config = *parsed;
   InitEncoder(config->encoder, store);
   std::map<std::string, torch::Tensor> tensors;
@@ -45,7 +46,8 @@ absl::Status BuildFeatureCache(const std::string& dataset_dir, const std::string
     const int64_t n = std::min<int64_t>(batch, N - b0);
     ptrs.clear();
     for (int64_t i = 0; i < n; ++i) ptrs.push_back(data->frame(b0 + i));
-    EncodedFrames enc = EncodeImages(store, config.encoder, FramesToTensor(ptrs.data(), n, data->image_size(), config.encoder));
+    EncodedFrames enc = EncodeImages(store, config.encoder,
+                                     FramesToTensor(ptrs.data(), n, data->image_size(), config.encoder));
     torch::Tensor half = enc.patches.to(torch::kHalf).contiguous();
     std::memcpy(visual.data() + b0 * P * E, half.data_ptr<at::Half>(), sizeof(uint16_t) * n * P * E);
     torch::Tensor c = enc.cls.contiguous();
@@ -77,15 +79,17 @@ absl::StatusOr<FeatureCache> LoadFeatureCache(const std::string& path) {
   const auto& meta = (*file)->metadata();
   auto fmt = meta.find("format");
   if (fmt == meta.end() || fmt->second != kFeatureCacheFormat) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": not a feature cache (metadata format != ",
-                                                   kFeatureCacheFormat, "; build one with sparseplan-train cache)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": not a feature cache (metadata format != ", kFeatureCacheFormat,
+                     "; build one with sparseplan-train cache)"));
   }
   FeatureCache out;
   auto info = sim::DatasetInfoFromJson(meta.count("dataset") ? meta.at("dataset") : "", path + " [dataset]");
   if (!info.ok()) return info.status();
   out.dataset = *info;
   auto enc = io::ParseModelConfig(meta.count("encoder") ? meta.at("encoder") : "");
-  if (!enc.ok()) return absl::InvalidArgumentError(absl::StrCat(path, " [encoder]: ", enc.status().message()));
+  if (!enc.ok())
+    return absl::InvalidArgumentError(absl::StrCat(path, " [encoder]: ", enc.status().message()));
   out.encoder_config = *enc;
   auto read = [&](const char* name, torch::Tensor* t) -> absl::Status {
     const io::TensorView* view = (*file)->Find(name);
@@ -95,7 +99,9 @@ absl::StatusOr<FeatureCache> LoadFeatureCache(const std::string& path) {
     *t = FromFloats(values->data(), view->shape);
     return absl::OkStatus();
   };
-  for (auto [name, t] : {std::pair{"visual", &out.visual}, {"cls", &out.cls}, {"proprio", &out.proprio},
+  for (auto [name, t] : {std::pair{"visual", &out.visual},
+                         {"cls", &out.cls},
+                         {"proprio", &out.proprio},
                          {"actions", &out.actions}}) {
     if (auto s = read(name, t); !s.ok()) return s;
   }
@@ -111,14 +117,14 @@ absl::StatusOr<FeatureCache> LoadFeatureCache(const std::string& path) {
   if (total != N || out.cls.size(0) != N || out.proprio.size(0) != N || out.actions.size(0) != N ||
       out.visual.dim() != 3 || out.visual.size(1) != out.encoder_config.num_patches() ||
       out.visual.size(2) != out.encoder_config.encoder.width) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": inconsistent shapes (episode lengths sum to ", total,
-                                                   ", visual ", c10::str(out.visual.sizes()), ")"));
+    return absl::InvalidArgumentError(absl::StrCat(path, ": inconsistent shapes (episode lengths sum to ",
+                                                   total, ", visual ", c10::str(out.visual.sizes()), ")"));
   }
   return out;
 }
 
-WindowIndex MakeWindowIndex(const std::vector<int64_t>& lengths, int num_hist, int frameskip, int64_t first_episode,
-                            int64_t last_episode) {
+WindowIndex MakeWindowIndex(const std::vector<int64_t>& lengths, int num_hist, int frameskip,
+                            int64_t first_episode, int64_t last_episode) {
   WindowIndex index;
   index.num_hist = num_hist;
   index.frameskip = frameskip;
@@ -132,22 +138,25 @@ WindowIndex MakeWindowIndex(const std::vector<int64_t>& lengths, int num_hist, i
   return index;
 }
 
-WindowBatch GatherWindows(const FeatureCache& cache, const io::ModelConfig& c, const std::vector<int64_t>& rows,
-                          int num_hist, int frameskip, bool cls) {
+WindowBatch GatherWindows(const FeatureCache& cache, const io::ModelConfig& c,
+                          const std::vector<int64_t>& rows, int num_hist, int frameskip, bool cls) {
   const int64_t B = static_cast<int64_t>(rows.size()), Fr = num_hist + 1, fs = frameskip;
   torch::Tensor start = torch::tensor(rows, torch::kLong).view({B, 1});
   torch::Tensor frame_rows = (start + torch::arange(Fr, torch::kLong).view({1, Fr}) * fs).flatten();  // (B*F)
-  torch::Tensor action_rows = (frame_rows.view({B * Fr, 1}) + torch::arange(fs, torch::kLong).view({1, fs})).flatten();
+  torch::Tensor action_rows =
+      (frame_rows.view({B * Fr, 1}) + torch::arange(fs, torch::kLong).view({1, fs})).flatten();
   WindowBatch out;
   if (cls) {
     out.visual = cache.cls.index_select(0, frame_rows).view({B, Fr, 1, -1});
   } else {
-    out.visual = cache.visual.index_select(0, frame_rows).view({B, Fr, cache.visual.size(1), cache.visual.size(2)});
+    out.visual =
+        cache.visual.index_select(0, frame_rows).view({B, Fr, cache.visual.size(1), cache.visual.size(2)});
   }
   torch::Tensor pm = torch::tensor(c.proprio.mean), ps = torch::tensor(c.proprio.std);
   torch::Tensor am = torch::tensor(c.action.mean), as = torch::tensor(c.action.std);
   out.proprio = ((cache.proprio.index_select(0, frame_rows) - pm) / ps).view({B, Fr, -1});
-  out.actions = ((cache.actions.index_select(0, action_rows) - am) / as).view({B, Fr, fs * cache.actions.size(1)});
+  out.actions =
+      ((cache.actions.index_select(0, action_rows) - am) / as).view({B, Fr, fs * cache.actions.size(1)});
   return out;
 }
 

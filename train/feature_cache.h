@@ -6,11 +6,11 @@
 #ifndef SPARSEPLAN_TRAIN_FEATURE_CACHE_H_
 #define SPARSEPLAN_TRAIN_FEATURE_CACHE_H_
 
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <torch/torch.h>
 
 #include "absl/status/statusor.h"
 #include "core/io/model_config.h"
@@ -48,16 +48,16 @@ struct WindowIndex {
   std::vector<int64_t> starts;  // global rows
   int num_hist = 3, frameskip = 5;
 };
-WindowIndex MakeWindowIndex(const std::vector<int64_t>& lengths, int num_hist, int frameskip, int64_t first_episode,
-                            int64_t last_episode);
+WindowIndex MakeWindowIndex(const std::vector<int64_t>& lengths, int num_hist, int frameskip,
+                            int64_t first_episode, int64_t last_episode);
 
 // A batch of windows `rows` (B global start rows): visual (B, F, S, E) (S = P, or 1 with `cls`), proprio
 // (B, F, Pd) and step actions (B, F, fs * A), normalized with the config's statistics; F = num_hist + 1.
 struct WindowBatch {
   torch::Tensor visual, proprio, actions;
 };
-WindowBatch GatherWindows(const FeatureCache& cache, const io::ModelConfig& config, const std::vector<int64_t>& rows,
-                          int num_hist, int frameskip, bool cls);
+WindowBatch GatherWindows(const FeatureCache& cache, const io::ModelConfig& config,
+                          const std::vector<int64_t>& rows, int num_hist, int frameskip, bool cls);
 
 }  // namespace sparseplan::train
 

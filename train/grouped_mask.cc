@@ -27,7 +27,8 @@ torch::Tensor AttentionMask(int frames, int tokens_per_frame, const std::vector<
   torch::Tensor frame = torch::arange(N, torch::kLong).div(S, "floor");
   torch::Tensor allowed = frame.unsqueeze(1) >= frame.unsqueeze(0);  // query frame >= key frame
   if (!groups.empty()) {
-    torch::Tensor g = torch::from_blob(const_cast<int32_t*>(groups.data()), {S}, torch::kInt32).to(torch::kLong);
+    torch::Tensor g =
+        torch::from_blob(const_cast<int32_t*>(groups.data()), {S}, torch::kInt32).to(torch::kLong);
     torch::Tensor per_token = g.repeat({frames});
     allowed = allowed & (per_token.unsqueeze(1) == per_token.unsqueeze(0));
   }

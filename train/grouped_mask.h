@@ -6,10 +6,10 @@
 #ifndef SPARSEPLAN_TRAIN_GROUPED_MASK_H_
 #define SPARSEPLAN_TRAIN_GROUPED_MASK_H_
 
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <vector>
-
-#include <torch/torch.h>
 
 namespace sparseplan::train {
 

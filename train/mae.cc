@@ -28,7 +28,8 @@ torch::Tensor MaeLoss(const ParamStore& s, const io::EncoderConfig& e, const Mae
                       const torch::Tensor& images) {
   const int64_t B = images.size(0), P = e.num_patches(), W = o.decoder_width;
   const int64_t keep = std::max<int64_t>(1, std::llround(static_cast<double>(P) * (1.0 - o.mask_ratio)));
-  torch::Tensor order = torch::argsort(torch::rand({B, P}), /*dim=*/1, /*descending=*/false);  // (B, P) random permutation per image
+  torch::Tensor order = torch::argsort(torch::rand({B, P}), /*dim=*/1,
+                                       /*descending=*/false);  // (B, P) random permutation per image
   torch::Tensor kept = order.slice(1, 0, keep);
   EncodedFrames enc = EncodeImages(s, e, images, kept);
   torch::Tensor x = torch::cat({enc.cls.unsqueeze(1), enc.patches}, 1);
@@ -41,7 +42,8 @@ torch::Tensor MaeLoss(const ParamStore& s, const io::EncoderConfig& e, const Mae
     x = VitBlock(s, absl::StrCat("mae.blocks.", i, "."), x, o.decoder_heads, 1e-6, false);
   }
   x = torch::layer_norm(x, {W}, s.at("mae.norm.weight"), s.at("mae.norm.bias"), 1e-6);
-  torch::Tensor pred = F::linear(x.slice(1, 1), s.at("mae.pred.weight"), s.at("mae.pred.bias"));  // (B, P, p*p*3)
+  torch::Tensor pred =
+      F::linear(x.slice(1, 1), s.at("mae.pred.weight"), s.at("mae.pred.bias"));  // (B, P, p*p*3)
   torch::Tensor target = Patchify(images, e.patch_size);
   torch::Tensor hidden = torch::ones({B, P}).scatter(1, kept, 0.0);  // 1 = hidden
   torch::Tensor per_patch = (pred.to(torch::kFloat32) - target).pow(2).mean(-1);

@@ -48,8 +48,8 @@ void ParamStore::SetTrainable(const std::string& prefix, bool trainable) {
   for (auto& t : WithPrefix(prefix)) t.set_requires_grad(trainable);
 }
 
-absl::Status ParamStore::Assign(const std::map<std::string, torch::Tensor>& tensors, const std::string& prefix,
-                                const std::string& source) {
+absl::Status ParamStore::Assign(const std::map<std::string, torch::Tensor>& tensors,
+                                const std::string& prefix, const std::string& source) {
   std::vector<std::string> problems;
   for (size_t i = 0; i < names_.size(); ++i) {
     if (names_[i].rfind(prefix, 0) != 0) continue;
@@ -84,7 +84,8 @@ absl::Status ReadTensors(const std::string& path, std::map<std::string, torch::T
   return absl::OkStatus();
 }
 
-absl::Status WriteTensors(const std::string& path, const std::vector<std::pair<std::string, torch::Tensor>>& tensors,
+absl::Status WriteTensors(const std::string& path,
+                          const std::vector<std::pair<std::string, torch::Tensor>>& tensors,
                           const std::map<std::string, std::string>& metadata) {
   std::vector<torch::Tensor> hold;
   std::vector<io::TensorToWrite> entries;

@@ -1,14 +1,15 @@
 // ParamStore: named float32 tensors, the trainer's parameters. Names are the engine bundle's checkpoint
-// names (docs/BUNDLE.md: "encoder.blocks.0.attn.qkv.weight", "predictor.transformer.layers.0.0.to_qkv.weight",
+// names (docs/BUNDLE.md: "encoder.blocks.0.attn.qkv.weight",
+// "predictor.transformer.layers.0.0.to_qkv.weight",
 // ...), so export is a copy and the model code reads like the layout it implements.
 #ifndef SPARSEPLAN_TRAIN_PARAM_STORE_H_
 #define SPARSEPLAN_TRAIN_PARAM_STORE_H_
 
+#include <torch/torch.h>
+
 #include <map>
 #include <string>
 #include <vector>
-
-#include <torch/torch.h>
 
 #include "absl/status/status.h"
 
@@ -47,7 +48,8 @@ class ParamStore {
 absl::Status ReadTensors(const std::string& path, std::map<std::string, torch::Tensor>* out,
                          std::map<std::string, std::string>* metadata = nullptr);
 // Writes name -> tensor pairs (in the given order) as F32 safetensors, atomically.
-absl::Status WriteTensors(const std::string& path, const std::vector<std::pair<std::string, torch::Tensor>>& tensors,
+absl::Status WriteTensors(const std::string& path,
+                          const std::vector<std::pair<std::string, torch::Tensor>>& tensors,
                           const std::map<std::string, std::string>& metadata = {});
 
 // Host copies as float vectors (contiguous float32).

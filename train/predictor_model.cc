@@ -32,11 +32,13 @@ void InitWorldModelHeads(const io::ModelConfig& c, int P, ParamStore* store) {
   store->Add("predictor.transformer.norm.bias", torch::zeros({D}));
   const int ain = c.step_action_dim(), pin = c.proprio.dim;
   // Conv1d's default init: uniform(-1/sqrt(in), 1/sqrt(in)).
-  store->Add("action_encoder.patch_embed.weight",
-             torch::rand({c.action.emb_dim, ain, 1}).mul_(2.0).sub_(1.0).div_(std::sqrt(static_cast<double>(ain))));
+  store->Add(
+      "action_encoder.patch_embed.weight",
+      torch::rand({c.action.emb_dim, ain, 1}).mul_(2.0).sub_(1.0).div_(std::sqrt(static_cast<double>(ain))));
   store->Add("action_encoder.patch_embed.bias", torch::zeros({c.action.emb_dim}));
-  store->Add("proprio_encoder.patch_embed.weight",
-             torch::rand({c.proprio.emb_dim, pin, 1}).mul_(2.0).sub_(1.0).div_(std::sqrt(static_cast<double>(pin))));
+  store->Add(
+      "proprio_encoder.patch_embed.weight",
+      torch::rand({c.proprio.emb_dim, pin, 1}).mul_(2.0).sub_(1.0).div_(std::sqrt(static_cast<double>(pin))));
   store->Add("proprio_encoder.patch_embed.bias", torch::zeros({c.proprio.emb_dim}));
 }
 
@@ -54,9 +56,9 @@ torch::Tensor MakeTokens(const ParamStore& s, const torch::Tensor& visual, const
   return torch::cat({visual.to(pe.scalar_type()), pe, ae}, -1);
 }
 
-torch::Tensor PredictorForward(const ParamStore& s, const io::ModelConfig& c, int P, const torch::Tensor& tokens,
-                               int frames, const torch::Tensor& patch_index, const torch::Tensor& allowed,
-                               double dropout, bool training) {
+torch::Tensor PredictorForward(const ParamStore& s, const io::ModelConfig& c, int P,
+                               const torch::Tensor& tokens, int frames, const torch::Tensor& patch_index,
+                               const torch::Tensor& allowed, double dropout, bool training) {
   const int64_t D = c.token_width();
   const int64_t S = tokens.size(1) / frames;
   const torch::Tensor& pos = s.at("predictor.pos_embedding").squeeze(0);  // (rows, D)
@@ -71,7 +73,8 @@ torch::Tensor PredictorForward(const ParamStore& s, const io::ModelConfig& c, in
   for (int i = 0; i < c.predictor.depth; ++i) {
     const std::string p = absl::StrCat("predictor.transformer.layers.", i, ".");
     torch::Tensor h = torch::layer_norm(x, {D}, s.at(p + "0.norm.weight"), s.at(p + "0.norm.bias"), eps);
-    h = MultiHeadAttention(h, s.at(p + "0.to_qkv.weight"), {}, c.predictor.heads, c.predictor.dim_head, allowed);
+    h = MultiHeadAttention(h, s.at(p + "0.to_qkv.weight"), {}, c.predictor.heads, c.predictor.dim_head,
+                           allowed);
     h = F::linear(h, s.at(p + "0.to_out.0.weight"), s.at(p + "0.to_out.0.bias"));
     x = x + F::dropout(h, F::DropoutFuncOptions().p(dropout).training(training));
     h = torch::layer_norm(x, {D}, s.at(p + "1.net.0.weight"), s.at(p + "1.net.0.bias"), eps);
@@ -80,22 +83,25 @@ torch::Tensor PredictorForward(const ParamStore& s, const io::ModelConfig& c, in
     h = F::linear(h, s.at(p + "1.net.4.weight"), s.at(p + "1.net.4.bias"));
     x = x + F::dropout(h, F::DropoutFuncOptions().p(dropout).training(training));
   }
-  return torch::layer_norm(x, {D}, s.at("predictor.transformer.norm.weight"), s.at("predictor.transformer.norm.bias"),
-                           eps);
+  return torch::layer_norm(x, {D}, s.at("predictor.transformer.norm.weight"),
+                           s.at("predictor.transformer.norm.bias"), eps);
 }
 
-RolloutResult Rollout(const ParamStore& s, const io::ModelConfig& c, int P, const torch::Tensor& history_visual,
-                      const torch::Tensor& history_proprio, const torch::Tensor& history_actions,
-                      const torch::Tensor& goal_visual, const torch::Tensor& goal_proprio, const torch::Tensor& subset,
+RolloutResult Rollout(const ParamStore& s, const io::ModelConfig& c, int P,
+                      const torch::Tensor& history_visual, const torch::Tensor& history_proprio,
+                      const torch::Tensor& history_actions, const torch::Tensor& goal_visual,
+                      const torch::Tensor& goal_proprio, const torch::Tensor& subset,
                       const torch::Tensor& candidates, double alpha) {
   torch::NoGradGuard no_grad;
-  const int64_t K = candidates.size(0), H = candidates.size(1), F0 = history_visual.size(0), S = subset.size(0);
+  const int64_t K = candidates.size(0), H = candidates.size(1), F0 = history_visual.size(0),
+                S = subset.size(0);
   const int64_t E = c.encoder.width, Pe = c.proprio.emb_dim, nh = c.predictor.num_hist;
   // History tokens (F0, S, D); the last observed frame's action slot is candidate step 0.
   torch::Tensor visual = history_visual.index_select(1, subset);
   torch::Tensor actions = torch::zeros({F0, c.step_action_dim()});
   if (F0 > 1) actions.slice(0, 0, F0 - 1).copy_(history_actions);
-  torch::Tensor hist = MakeTokens(s, visual.unsqueeze(0), history_proprio.unsqueeze(0), actions.unsqueeze(0))[0];
+  torch::Tensor hist =
+      MakeTokens(s, visual.unsqueeze(0), history_proprio.unsqueeze(0), actions.unsqueeze(0))[0];
   torch::Tensor window = hist.unsqueeze(0).repeat({K, 1, 1, 1});  // (K, F, S, D)
   const int64_t a0 = E + Pe;
   auto set_action = [&](torch::Tensor& frames, int64_t t) {
@@ -116,7 +122,8 @@ RolloutResult Rollout(const ParamStore& s, const io::ModelConfig& c, int P, cons
   torch::Tensor goal = goal_visual.index_select(0, subset);
   torch::Tensor visual_cost = (last.slice(-1, 0, E) - goal.unsqueeze(0)).pow(2).mean({1, 2});
   torch::Tensor goal_pe = EmbedVector(s, "proprio_encoder", goal_proprio);
-  torch::Tensor proprio_cost = (last.select(1, 0).slice(-1, E, E + Pe) - goal_pe.unsqueeze(0)).pow(2).mean(-1);
+  torch::Tensor proprio_cost =
+      (last.select(1, 0).slice(-1, E, E + Pe) - goal_pe.unsqueeze(0)).pow(2).mean(-1);
   return {visual_cost + alpha * proprio_cost, last};
 }
 

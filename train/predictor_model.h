@@ -39,9 +39,10 @@ struct RolloutResult {
 // The engine's rollout (docs/BUNDLE.md "The computation") for one history and K candidates:
 // history_visual (F0, P, E), history_proprio (F0, Pd), history_actions (F0 - 1, fs*A), goal_visual (P, E),
 // goal_proprio (Pd), subset (S) int64 kept patches, candidates (K, H, fs*A); all normalized.
-RolloutResult Rollout(const ParamStore& store, const io::ModelConfig& config, int P, const torch::Tensor& history_visual,
-                      const torch::Tensor& history_proprio, const torch::Tensor& history_actions,
-                      const torch::Tensor& goal_visual, const torch::Tensor& goal_proprio, const torch::Tensor& subset,
+RolloutResult Rollout(const ParamStore& store, const io::ModelConfig& config, int P,
+                      const torch::Tensor& history_visual, const torch::Tensor& history_proprio,
+                      const torch::Tensor& history_actions, const torch::Tensor& goal_visual,
+                      const torch::Tensor& goal_proprio, const torch::Tensor& subset,
                       const torch::Tensor& candidates, double alpha);
 
 }  // namespace sparseplan::train

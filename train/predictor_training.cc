@@ -25,14 +25,18 @@ absl::StatusOr<AttentionMode> ParseAttentionMode(const std::string& name) {
   if (name == "grouped") return AttentionMode::kGrouped;
   if (name == "full") return AttentionMode::kFull;
   if (name == "cls") return AttentionMode::kCls;
-  return absl::InvalidArgumentError(absl::StrCat("--mode: unknown '", name, "' (expected grouped, full or cls)"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("--mode: unknown '", name, "' (expected grouped, full or cls)"));
 }
 
 const char* AttentionModeName(AttentionMode mode) {
   switch (mode) {
-    case AttentionMode::kGrouped: return "grouped";
-    case AttentionMode::kFull: return "full";
-    case AttentionMode::kCls: return "cls";
+    case AttentionMode::kGrouped:
+      return "grouped";
+    case AttentionMode::kFull:
+      return "full";
+    case AttentionMode::kCls:
+      return "cls";
   }
   return "?";
 }
@@ -50,10 +54,15 @@ std::string CheckOptions(const PredictorTrainOptions& o) {
   if (o.cache_path.empty()) problems.push_back("--cache: required");
   if (o.encoder_dir.empty()) problems.push_back("--encoder: required");
   if (o.out_dir.empty()) problems.push_back("--out: required");
-  for (auto [name, v] : {std::pair{"--steps", double(o.steps)}, {"--batch", double(o.batch)}, {"--lr", o.lr},
-                         {"--depth", double(o.predictor.depth)}, {"--heads", double(o.predictor.heads)},
-                         {"--dim-head", double(o.predictor.dim_head)}, {"--mlp", double(o.predictor.mlp_width)},
-                         {"--num-hist", double(o.predictor.num_hist)}, {"--eval-every", double(o.eval_every)},
+  for (auto [name, v] : {std::pair{"--steps", double(o.steps)},
+                         {"--batch", double(o.batch)},
+                         {"--lr", o.lr},
+                         {"--depth", double(o.predictor.depth)},
+                         {"--heads", double(o.predictor.heads)},
+                         {"--dim-head", double(o.predictor.dim_head)},
+                         {"--mlp", double(o.predictor.mlp_width)},
+                         {"--num-hist", double(o.predictor.num_hist)},
+                         {"--eval-every", double(o.eval_every)},
                          {"--checkpoint-every", double(o.checkpoint_every)}}) {
     if (std::string p = CheckPositive(name, v); !p.empty()) problems.push_back(p);
   }
@@ -64,23 +73,25 @@ std::string CheckOptions(const PredictorTrainOptions& o) {
   return absl::StrJoin(problems, "; ");
 }
 
-
 }  // namespace
 
 torch::Tensor PredictorLoss(const ParamStore& s, const io::ModelConfig& c, int P, const WindowBatch& w,
-                         const torch::Tensor& allowed, double dropout, bool training, int rollout) {
+                            const torch::Tensor& allowed, double dropout, bool training, int rollout) {
   const int nh = c.predictor.num_hist;
   const int64_t B = w.visual.size(0), S = w.visual.size(2), keep = c.encoder.width + c.proprio.emb_dim;
   torch::Tensor tokens = MakeTokens(s, w.visual, w.proprio, w.actions);  // (B, nh + rollout, S, D)
   torch::Tensor window = tokens.slice(1, 0, nh);
   torch::Tensor target = tokens.slice(1, 1, nh + 1).reshape({B, nh * S, -1}).slice(-1, 0, keep).detach();
   torch::Tensor index = torch::arange(S, torch::kLong);
-  torch::Tensor out = PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
-  torch::Tensor loss = torch::mse_loss(out.slice(-1, 0, keep).to(torch::kFloat32), target.to(torch::kFloat32));
+  torch::Tensor out =
+      PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
+  torch::Tensor loss =
+      torch::mse_loss(out.slice(-1, 0, keep).to(torch::kFloat32), target.to(torch::kFloat32));
   for (int r = 1; r < rollout; ++r) {
     const int64_t f = nh + r - 1;  // the frame just predicted
     torch::Tensor predicted = out.view({B, nh, S, -1}).select(1, nh - 1).slice(-1, 0, keep);
-    torch::Tensor next = torch::cat({predicted.to(tokens.scalar_type()), tokens.select(1, f).slice(-1, keep)}, -1);
+    torch::Tensor next =
+        torch::cat({predicted.to(tokens.scalar_type()), tokens.select(1, f).slice(-1, keep)}, -1);
     window = torch::cat({window.slice(1, 1), next.unsqueeze(1)}, 1);
     out = PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
     torch::Tensor last = out.view({B, nh, S, -1}).select(1, nh - 1).slice(-1, 0, keep);
@@ -98,7 +109,8 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
   ParamStore store;
   if (auto s = LoadEncoderRun(o.encoder_dir, &config, &store); !s.ok()) return s;
   if (io::ModelConfigToJson(config) != io::ModelConfigToJson(cache->encoder_config)) {
-    return absl::FailedPreconditionError(absl::StrCat(o.cache_path, ": made with another encoder than ", o.encoder_dir));
+    return absl::FailedPreconditionError(
+        absl::StrCat(o.cache_path, ": made with another encoder than ", o.encoder_dir));
   }
   store.SetTrainable("encoder.", false);
   const bool cls = o.mode == AttentionMode::kCls;
@@ -119,7 +131,8 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
     config.action.high.assign(bounds.high.begin(), bounds.high.end());
   }
   const int P = config.predictor_tokens(), nh = config.predictor.num_hist, fs = config.frameskip;
-  if (o.mode == AttentionMode::kGrouped && P < 2) return absl::InvalidArgumentError("--mode grouped: needs >= 2 patches");
+  if (o.mode == AttentionMode::kGrouped && P < 2)
+    return absl::InvalidArgumentError("--mode grouped: needs >= 2 patches");
 
   const int64_t episodes = static_cast<int64_t>(cache->lengths.size());
   const int64_t first_val = FirstValidationEpisode(episodes, o.val_fraction);
@@ -128,19 +141,23 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
   const WindowIndex val_windows = MakeWindowIndex(cache->lengths, nh, fs, first_val, episodes);
   const WindowIndex val_rollout_windows = MakeWindowIndex(cache->lengths, span, fs, first_val, episodes);
   if (train_windows.starts.empty() || val_rollout_windows.starts.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(o.cache_path, ": episodes too short for windows of ", span + 1,
-                                                   " frames every ", fs, " steps (or too few episodes to hold out)"));
+    return absl::InvalidArgumentError(absl::StrCat(o.cache_path, ": episodes too short for windows of ",
+                                                   span + 1, " frames every ", fs,
+                                                   " steps (or too few episodes to hold out)"));
   }
   std::filesystem::create_directories(o.out_dir);
   const std::string config_text = absl::StrCat(
       io::ModelConfigToJson(config),
-      absl::StrFormat(" mode %s steps %d batch %d lr %g warmup %d wd %g dropout %g val %g seed %d bf16 %d cache %s",
-                      AttentionModeName(o.mode), o.steps, o.batch, o.lr, o.warmup, o.weight_decay, o.dropout,
-                      o.val_fraction, o.seed, o.bf16, o.cache_path),
-      o.init_bundle.empty() ? "" : absl::StrCat(" init ", o.init_bundle), R == 1 ? "" : absl::StrCat(" rollout ", R));
+      absl::StrFormat(
+          " mode %s steps %d batch %d lr %g warmup %d wd %g dropout %g val %g seed %d bf16 %d cache %s",
+          AttentionModeName(o.mode), o.steps, o.batch, o.lr, o.warmup, o.weight_decay, o.dropout,
+          o.val_fraction, o.seed, o.bf16, o.cache_path),
+      o.init_bundle.empty() ? "" : absl::StrCat(" init ", o.init_bundle),
+      R == 1 ? "" : absl::StrCat(" rollout ", R));
   SeedStep(o.seed, -1);
   InitWorldModelHeads(config, P, &store);
-  AdamW optimizer(store, {"predictor.", "action_encoder.", "proprio_encoder."}, {.weight_decay = o.weight_decay});
+  AdamW optimizer(store, {"predictor.", "action_encoder.", "proprio_encoder."},
+                  {.weight_decay = o.weight_decay});
   const std::string checkpoint = o.out_dir + "/checkpoint.safetensors";
   int64_t step = 0;
   if (!o.init_bundle.empty() && !std::filesystem::exists(checkpoint)) {
@@ -153,13 +170,14 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
   }
   if (auto s = MaybeResume(checkpoint, config_text, &store, &optimizer, &step); !s.ok()) return s;
 
-  Progress progress(absl::StrCat("predictor/", AttentionModeName(o.mode)), o.steps, step, o.out_dir + "/train.log");
-  progress.Note(absl::StrFormat("predictor (%s) on %s: %d train / %d held-out windows, %d trainable params, from step %d",
-                                AttentionModeName(o.mode), o.cache_path, train_windows.starts.size(),
-                                val_windows.starts.size(),
-                                store.NumElements("predictor.") + store.NumElements("action_encoder.") +
-                                    store.NumElements("proprio_encoder."),
-                                step));
+  Progress progress(absl::StrCat("predictor/", AttentionModeName(o.mode)), o.steps, step,
+                    o.out_dir + "/train.log");
+  progress.Note(absl::StrFormat(
+      "predictor (%s) on %s: %d train / %d held-out windows, %d trainable params, from step %d",
+      AttentionModeName(o.mode), o.cache_path, train_windows.starts.size(), val_windows.starts.size(),
+      store.NumElements("predictor.") + store.NumElements("action_encoder.") +
+          store.NumElements("proprio_encoder."),
+      step));
   const torch::Tensor full_mask = AttentionMask(nh, P);
   // Held-out loss over `rollout` terms (1: teacher-forced, comparable across runs), full attention mask.
   auto held_out_loss = [&](const WindowIndex& windows, int rollout) {
@@ -196,7 +214,8 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
     ++step;
     const double value = loss.item<double>();
     if (!std::isfinite(value)) {
-      return absl::InternalError(absl::StrCat("predictor: loss is not finite at step ", step, " (lower --lr)"));
+      return absl::InternalError(
+          absl::StrCat("predictor: loss is not finite at step ", step, " (lower --lr)"));
     }
     progress.Update(step, value, static_cast<int64_t>(o.batch) * nh * P);
     track.Add(step, value);
@@ -204,21 +223,25 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
       const double held = held_out_loss(val_windows, 1);
       if (summary.held_out_first < 0) summary.held_out_first = held;
       summary.held_out_last = held;
-      const std::string rolled =
-          R == 1 ? "" : absl::StrFormat(", held-out %d-step rollout loss %.6f", R, held_out_loss(val_rollout_windows, R));
-      progress.Note(absl::StrFormat("predictor/%s step %d: train loss %.6f, held-out loss %.6f (full attention)%s",
-                                    AttentionModeName(o.mode), step, value, held, rolled));
+      const std::string rolled = R == 1 ? ""
+                                        : absl::StrFormat(", held-out %d-step rollout loss %.6f", R,
+                                                          held_out_loss(val_rollout_windows, R));
+      progress.Note(
+          absl::StrFormat("predictor/%s step %d: train loss %.6f, held-out loss %.6f (full attention)%s",
+                          AttentionModeName(o.mode), step, value, held, rolled));
     }
     if (step % o.checkpoint_every == 0 || step == end) {
-      if (auto s = SaveCheckpoint(checkpoint, store, optimizer, step, {{"config", config_text}}); !s.ok()) return s;
+      if (auto s = SaveCheckpoint(checkpoint, store, optimizer, step, {{"config", config_text}}); !s.ok())
+        return s;
     }
   }
   track.Fill(&summary);
   summary.seconds = progress.Elapsed();
   if (step < o.steps) return summary;  // stopped early: checkpointed, nothing exported
   if (auto s = ExportBundle(store, config, o.out_dir + "/bundle"); !s.ok()) return s;
-  progress.Note(absl::StrFormat("predictor/%s: done, %d steps in %s, bundle in %s/bundle", AttentionModeName(o.mode),
-                                o.steps, FormatDuration(progress.Elapsed()), o.out_dir));
+  progress.Note(absl::StrFormat("predictor/%s: done, %d steps in %s, bundle in %s/bundle",
+                                AttentionModeName(o.mode), o.steps, FormatDuration(progress.Elapsed()),
+                                o.out_dir));
   return summary;
 }
 

@@ -12,13 +12,13 @@
 #ifndef SPARSEPLAN_TRAIN_PREDICTOR_TRAINING_H_
 #define SPARSEPLAN_TRAIN_PREDICTOR_TRAINING_H_
 
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <string>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include <torch/torch.h>
-
 #include "core/io/model_config.h"
 #include "train/feature_cache.h"
 #include "train/param_store.h"
@@ -51,9 +51,9 @@ struct PredictorTrainOptions {
   double val_fraction = 0.1;  // the last episodes, held out (the validation report uses the same split)
   uint64_t seed = 0;
   int64_t checkpoint_every = 500;
-  int64_t eval_every = 500;   // held-out loss every this many steps
+  int64_t eval_every = 500;  // held-out loss every this many steps
   bool bf16 = true;
-  int64_t stop_after = 0;     // > 0: stop (checkpointed) after this many steps of this invocation
+  int64_t stop_after = 0;  // > 0: stop (checkpointed) after this many steps of this invocation
   // A bundle of the same architecture (and encoder) whose predictor, action and proprio encoders start
   // this run (continued training: a fresh optimizer and learning-rate schedule); "": random init.
   // Ignored when resuming from this run's own checkpoint.
@@ -71,8 +71,9 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& options
 // result is the mean over the rollout terms (rollout 1: the teacher-forced loss alone).
 // `w` holds windows of num_hist + rollout frames (GatherWindows with num_hist + rollout - 1), `allowed`
 // the attention mask of num_hist frames (grouped or full), P the predictor's tokens per frame.
-torch::Tensor PredictorLoss(const ParamStore& store, const io::ModelConfig& config, int P, const WindowBatch& w,
-                            const torch::Tensor& allowed, double dropout, bool training, int rollout);
+torch::Tensor PredictorLoss(const ParamStore& store, const io::ModelConfig& config, int P,
+                            const WindowBatch& w, const torch::Tensor& allowed, double dropout, bool training,
+                            int rollout);
 
 // The first held-out episode for a dataset of `episodes` episodes (the split every stage shares).
 int64_t FirstValidationEpisode(int64_t episodes, double val_fraction);

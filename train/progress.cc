@@ -55,15 +55,15 @@ void Progress::Update(int64_t step, double loss, int64_t tokens) {
     const int filled = static_cast<int>(width * static_cast<double>(step) / static_cast<double>(total_));
     std::string bar(filled, '#');
     bar.resize(width, '.');
-    std::fprintf(stderr, "\r\033[K%s [%s] %lld/%lld loss %.5f  %.3g tok/s  ETA %s", title_.c_str(), bar.c_str(),
-                 static_cast<long long>(step), static_cast<long long>(total_), loss_ema_, rate,
+    std::fprintf(stderr, "\r\033[K%s [%s] %lld/%lld loss %.5f  %.3g tok/s  ETA %s", title_.c_str(),
+                 bar.c_str(), static_cast<long long>(step), static_cast<long long>(total_), loss_ema_, rate,
                  FormatDuration(eta).c_str());
     std::fflush(stderr);
   }
   if (log_ != nullptr && (step % log_every == 0 || step == total_)) {
     std::fprintf(log_, "%s step %lld/%lld loss %.6f (smoothed %.6f) tokens/s %.4g elapsed %s eta %s\n",
-                 title_.c_str(), static_cast<long long>(step), static_cast<long long>(total_), loss, loss_ema_,
-                 rate, FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str());
+                 title_.c_str(), static_cast<long long>(step), static_cast<long long>(total_), loss,
+                 loss_ema_, rate, FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str());
     std::fflush(log_);
   }
 }

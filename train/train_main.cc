@@ -56,16 +56,19 @@ int Run(int argc, char** argv) {
   enc.encoder.depth = 4;
   enc.encoder.heads = 4;
   enc.encoder.mlp_width = 128;
-  CLI::App* encoder = app.add_subcommand("encoder", "MAE pre-training of the ViT encoder on a dataset's frames");
+  CLI::App* encoder =
+      app.add_subcommand("encoder", "MAE pre-training of the ViT encoder on a dataset's frames");
   encoder->add_option("--data", enc.data_dir, "dataset folder (sparseplan-datagen)")->required();
-  encoder->add_option("--out", enc.out_dir, "run folder (encoder.json, encoder.safetensors, checkpoint)")->required();
+  encoder->add_option("--out", enc.out_dir, "run folder (encoder.json, encoder.safetensors, checkpoint)")
+      ->required();
   encoder->add_option("--image-size", enc.encoder.image_size, "input side in pixels")->capture_default_str();
   encoder->add_option("--patch", enc.encoder.patch_size, "patch side in pixels")->capture_default_str();
   encoder->add_option("--width", enc.encoder.width, "token width E")->capture_default_str();
   encoder->add_option("--depth", enc.encoder.depth, "blocks")->capture_default_str();
   encoder->add_option("--heads", enc.encoder.heads, "attention heads")->capture_default_str();
   encoder->add_option("--mlp", enc.encoder.mlp_width, "MLP width")->capture_default_str();
-  encoder->add_option("--mask-ratio", enc.mae.mask_ratio, "fraction of patches hidden")->capture_default_str();
+  encoder->add_option("--mask-ratio", enc.mae.mask_ratio, "fraction of patches hidden")
+      ->capture_default_str();
   encoder->add_option("--decoder-width", enc.mae.decoder_width, "MAE decoder width")->capture_default_str();
   encoder->add_option("--decoder-depth", enc.mae.decoder_depth, "MAE decoder blocks")->capture_default_str();
   encoder->add_option("--steps", enc.steps, "optimizer steps")->capture_default_str();
@@ -74,9 +77,11 @@ int Run(int argc, char** argv) {
   encoder->add_option("--warmup", enc.warmup, "warmup steps")->capture_default_str();
   encoder->add_option("--weight-decay", enc.weight_decay, "AdamW weight decay")->capture_default_str();
   encoder->add_option("--seed", enc.seed, "seed (batches, masks, init)")->capture_default_str();
-  encoder->add_option("--checkpoint-every", enc.checkpoint_every, "steps between checkpoints")->capture_default_str();
+  encoder->add_option("--checkpoint-every", enc.checkpoint_every, "steps between checkpoints")
+      ->capture_default_str();
   encoder->add_option("--bf16", enc.bf16, "bfloat16 autocast for matrix products")->capture_default_str();
-  encoder->add_option("--stop-after", enc.stop_after, "stop after N steps of this run (checkpointed; rerun resumes)");
+  encoder->add_option("--stop-after", enc.stop_after,
+                      "stop after N steps of this run (checkpointed; rerun resumes)");
 
   std::string cache_data, cache_encoder, cache_out;
   int cache_batch = 256;
@@ -92,52 +97,69 @@ int Run(int argc, char** argv) {
   pred.predictor.dim_head = 16;
   pred.predictor.mlp_width = 128;
   std::string mode = "grouped", pos = "spatiotemporal";
-  CLI::App* predictor = app.add_subcommand("predictor", "train a predictor on a feature cache and export the bundle");
+  CLI::App* predictor =
+      app.add_subcommand("predictor", "train a predictor on a feature cache and export the bundle");
   predictor->add_option("--cache", pred.cache_path, "feature cache file")->required();
   predictor->add_option("--encoder", pred.encoder_dir, "encoder run folder of the cache")->required();
   predictor->add_option("--out", pred.out_dir, "run folder (checkpoint, log, bundle/)")->required();
   predictor->add_option("--name", pred.name, "model name in model.json")->capture_default_str();
-  predictor->add_option("--mode", mode, "grouped (randomized grouped attention), full or cls")->capture_default_str();
+  predictor->add_option("--mode", mode, "grouped (randomized grouped attention), full or cls")
+      ->capture_default_str();
   predictor->add_option("--pos", pos, "positional embedding: spatiotemporal or frame")->capture_default_str();
   predictor->add_option("--depth", pred.predictor.depth, "blocks")->capture_default_str();
   predictor->add_option("--heads", pred.predictor.heads, "attention heads")->capture_default_str();
   predictor->add_option("--dim-head", pred.predictor.dim_head, "width per head")->capture_default_str();
   predictor->add_option("--mlp", pred.predictor.mlp_width, "MLP width")->capture_default_str();
   predictor->add_option("--num-hist", pred.predictor.num_hist, "history frames")->capture_default_str();
-  predictor->add_option("--frameskip", pred.frameskip, "env steps per frame (0: the dataset's)")->capture_default_str();
-  predictor->add_option("--alpha", pred.alpha, "proprio weight in the bundle's objective")->capture_default_str();
-  predictor->add_option("--rollout", pred.rollout,
-                        "loss terms per window: 1 teacher-forced; R > 1 adds R - 1 steps fed the model's own "
-                        "predictions, as planning rolls out")->capture_default_str();
+  predictor->add_option("--frameskip", pred.frameskip, "env steps per frame (0: the dataset's)")
+      ->capture_default_str();
+  predictor->add_option("--alpha", pred.alpha, "proprio weight in the bundle's objective")
+      ->capture_default_str();
+  predictor
+      ->add_option("--rollout", pred.rollout,
+                   "loss terms per window: 1 teacher-forced; R > 1 adds R - 1 steps fed the model's own "
+                   "predictions, as planning rolls out")
+      ->capture_default_str();
   predictor->add_option("--steps", pred.steps, "optimizer steps")->capture_default_str();
   predictor->add_option("--batch", pred.batch, "windows per step")->capture_default_str();
   predictor->add_option("--lr", pred.lr, "peak learning rate (warmup + cosine)")->capture_default_str();
   predictor->add_option("--warmup", pred.warmup, "warmup steps")->capture_default_str();
   predictor->add_option("--weight-decay", pred.weight_decay, "AdamW weight decay")->capture_default_str();
   predictor->add_option("--dropout", pred.dropout, "dropout (DINO-WM: 0.1)")->capture_default_str();
-  predictor->add_option("--val-fraction", pred.val_fraction, "held-out fraction of episodes")->capture_default_str();
+  predictor->add_option("--val-fraction", pred.val_fraction, "held-out fraction of episodes")
+      ->capture_default_str();
   predictor->add_option("--seed", pred.seed, "seed")->capture_default_str();
-  predictor->add_option("--checkpoint-every", pred.checkpoint_every, "steps between checkpoints")->capture_default_str();
-  predictor->add_option("--eval-every", pred.eval_every, "steps between held-out losses")->capture_default_str();
+  predictor->add_option("--checkpoint-every", pred.checkpoint_every, "steps between checkpoints")
+      ->capture_default_str();
+  predictor->add_option("--eval-every", pred.eval_every, "steps between held-out losses")
+      ->capture_default_str();
   predictor->add_option("--bf16", pred.bf16, "bfloat16 autocast for matrix products")->capture_default_str();
-  predictor->add_option("--stop-after", pred.stop_after, "stop after N steps of this run (checkpointed; rerun resumes)");
-  predictor->add_option("--init", pred.init_bundle,
-                        "bundle folder (same architecture and encoder) whose predictor starts this run (continued "
-                        "training with a fresh optimizer and schedule)");
+  predictor->add_option("--stop-after", pred.stop_after,
+                        "stop after N steps of this run (checkpointed; rerun resumes)");
+  predictor->add_option(
+      "--init", pred.init_bundle,
+      "bundle folder (same architecture and encoder) whose predictor starts this run (continued "
+      "training with a fresh optimizer and schedule)");
 
   std::string val_cache, val_out;
   std::vector<std::string> val_bundles;
   ValidationOptions val;
-  CLI::App* validate = app.add_subcommand("validate", "next-frame error of kept tokens at drop ratios 0..0.9");
-  validate->add_option("--cache", val_cache, "feature cache of held-out data (the training cache)")->required();
+  CLI::App* validate =
+      app.add_subcommand("validate", "next-frame error of kept tokens at drop ratios 0..0.9");
+  validate->add_option("--cache", val_cache, "feature cache of held-out data (the training cache)")
+      ->required();
   validate->add_option("--bundle", val_bundles, "NAME=DIR of a bundle; repeat to compare")->required();
   validate->add_option("--windows", val.windows, "held-out windows per ratio")->capture_default_str();
-  validate->add_option("--val-fraction", val.val_fraction, "held-out fraction (as in training)")->capture_default_str();
+  validate->add_option("--val-fraction", val.val_fraction, "held-out fraction (as in training)")
+      ->capture_default_str();
   validate->add_option("--seed", val.seed, "subset seed")->capture_default_str();
-  validate->add_option("--rollout-steps", val.rollout_steps,
-                       "open-loop horizon of the second error table (0: teacher-forced only)")->capture_default_str();
-  validate->add_flag("--shuffle-actions", val.shuffle_actions,
-                     "diagnostic: give each window another window's actions (how much the predictor uses them)");
+  validate
+      ->add_option("--rollout-steps", val.rollout_steps,
+                   "open-loop horizon of the second error table (0: teacher-forced only)")
+      ->capture_default_str();
+  validate->add_flag(
+      "--shuffle-actions", val.shuffle_actions,
+      "diagnostic: give each window another window's actions (how much the predictor uses them)");
   validate->add_option("--out", val_out, "also write the report as JSON here");
 
   CLI11_PARSE(app, argc, argv);
@@ -148,7 +170,8 @@ int Run(int argc, char** argv) {
     return s.ok() ? 0 : Fail(s.status());
   }
   if (*cache) {
-    if (auto s = BuildFeatureCache(cache_data, cache_encoder, cache_out, cache_batch); !s.ok()) return Fail(s);
+    if (auto s = BuildFeatureCache(cache_data, cache_encoder, cache_out, cache_batch); !s.ok())
+      return Fail(s);
     return 0;
   }
   if (*predictor) {
@@ -209,32 +232,43 @@ int Run(int argc, char** argv) {
   };
   auto f4 = [](double v) { return absl::StrFormat("%.4f", v); };
   table([](const std::string& name) { return std::vector<std::string>{name}; },
-        [&](const ValidationRow& m) { return std::vector<std::string>{f4(m.error)}; }, "copy-last-frame", true);
+        [&](const ValidationRow& m) { return std::vector<std::string>{f4(m.error)}; }, "copy-last-frame",
+        true);
   // The same on the tokens that change between frames (the agent, moved objects), against copying.
   std::printf("\nChanged tokens only (normalized L2 error; copy = predict no change):\n\n");
-  table([](const std::string& name) { return std::vector<std::string>{name, name + " copy", name + " changed share"}; },
-        [&](const ValidationRow& m) {
-          return std::vector<std::string>{f4(m.changed_error), f4(m.changed_copy),
-                                          absl::StrFormat("%.3f", m.changed_fraction)};
-        });
+  table(
+      [](const std::string& name) {
+        return std::vector<std::string>{name, name + " copy", name + " changed share"};
+      },
+      [&](const ValidationRow& m) {
+        return std::vector<std::string>{f4(m.changed_error), f4(m.changed_copy),
+                                        absl::StrFormat("%.3f", m.changed_fraction)};
+      });
   if (val.rollout_steps > 0) {
-    std::printf("\nOpen loop, %d steps fed the model's own predictions (the H-th frame; copy = the last observed "
-                "frame):\n\n", val.rollout_steps);
-    table([](const std::string& name) {
-            return std::vector<std::string>{name, "copy", name + " changed", "changed copy", name + " proprio",
-                                            "proprio copy"};
-          },
-          [&](const ValidationRow& m) {
-            return std::vector<std::string>{f4(m.rollout_error),         f4(m.rollout_copy),
-                                            f4(m.rollout_changed_error), f4(m.rollout_changed_copy),
-                                            f4(m.rollout_proprio_error), f4(m.rollout_proprio_copy)};
-          });
+    std::printf(
+        "\nOpen loop, %d steps fed the model's own predictions (the H-th frame; copy = the last observed "
+        "frame):\n\n",
+        val.rollout_steps);
+    table(
+        [](const std::string& name) {
+          return std::vector<std::string>{
+              name, "copy", name + " changed", "changed copy", name + " proprio", "proprio copy"};
+        },
+        [&](const ValidationRow& m) {
+          return std::vector<std::string>{f4(m.rollout_error),         f4(m.rollout_copy),
+                                          f4(m.rollout_changed_error), f4(m.rollout_changed_copy),
+                                          f4(m.rollout_proprio_error), f4(m.rollout_proprio_copy)};
+        });
   }
   for (auto& [name, rows] : results) {
     nlohmann::json list = nlohmann::json::array();
     for (const auto& row : rows) {
-      list.push_back({{"drop_ratio", row.drop_ratio}, {"kept", row.kept}, {"error", row.error}, {"copy", row.copy},
-                      {"changed_error", row.changed_error}, {"changed_copy", row.changed_copy},
+      list.push_back({{"drop_ratio", row.drop_ratio},
+                      {"kept", row.kept},
+                      {"error", row.error},
+                      {"copy", row.copy},
+                      {"changed_error", row.changed_error},
+                      {"changed_copy", row.changed_copy},
                       {"changed_fraction", row.changed_fraction}});
       if (val.rollout_steps > 0) {
         list.back()["rollout_steps"] = val.rollout_steps;

@@ -1,9 +1,9 @@
 #include "train/training_common.h"
 
+#include <ATen/autocast_mode.h>
+
 #include <algorithm>
 #include <filesystem>
-
-#include <ATen/autocast_mode.h>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -29,10 +29,11 @@ Bf16Autocast::~Bf16Autocast() {
   at::autocast::clear_cache();
 }
 
-absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, const AdamW& optimizer, int64_t step,
-                            const std::map<std::string, std::string>& extra) {
+absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, const AdamW& optimizer,
+                            int64_t step, const std::map<std::string, std::string>& extra) {
   std::vector<std::pair<std::string, torch::Tensor>> tensors;
-  for (size_t i = 0; i < store.names().size(); ++i) tensors.emplace_back("param/" + store.names()[i], store.tensors()[i]);
+  for (size_t i = 0; i < store.names().size(); ++i)
+    tensors.emplace_back("param/" + store.names()[i], store.tensors()[i]);
   optimizer.AppendState(&tensors);
   std::map<std::string, std::string> meta = extra;
   meta["step"] = absl::StrCat(step);
@@ -40,8 +41,8 @@ absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, co
   return WriteTensors(path, tensors, meta);
 }
 
-absl::Status MaybeResume(const std::string& path, const std::string& config_text, ParamStore* store, AdamW* optimizer,
-                         int64_t* step) {
+absl::Status MaybeResume(const std::string& path, const std::string& config_text, ParamStore* store,
+                         AdamW* optimizer, int64_t* step) {
   *step = 0;
   if (!std::filesystem::exists(path)) return absl::OkStatus();
   std::map<std::string, torch::Tensor> tensors;
@@ -49,10 +50,12 @@ absl::Status MaybeResume(const std::string& path, const std::string& config_text
   if (auto s = ReadTensors(path, &tensors, &meta); !s.ok()) return s;
   if (meta["config"] != config_text) {
     return absl::FailedPreconditionError(absl::StrCat(
-        path, ": the checkpoint was made with other settings; use another --out folder or delete the checkpoint"));
+        path,
+        ": the checkpoint was made with other settings; use another --out folder or delete the checkpoint"));
   }
   int64_t saved = 0;
-  if (!absl::SimpleAtoi(meta["step"], &saved)) return absl::InvalidArgumentError(absl::StrCat(path, ": bad step"));
+  if (!absl::SimpleAtoi(meta["step"], &saved))
+    return absl::InvalidArgumentError(absl::StrCat(path, ": bad step"));
   std::map<std::string, torch::Tensor> params;
   for (auto& [name, t] : tensors) {
     if (name.rfind("param/", 0) == 0) params[name.substr(6)] = t;

@@ -3,12 +3,12 @@
 #ifndef SPARSEPLAN_TRAIN_TRAINING_COMMON_H_
 #define SPARSEPLAN_TRAIN_TRAINING_COMMON_H_
 
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <torch/torch.h>
 
 #include "absl/status/status.h"
 #include "train/adamw.h"
@@ -30,8 +30,8 @@ class Bf16Autocast {
 };
 
 // checkpoint.safetensors: parameters ("param/<name>"), optimizer state, metadata step + `extra`.
-absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, const AdamW& optimizer, int64_t step,
-                            const std::map<std::string, std::string>& extra);
+absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, const AdamW& optimizer,
+                            int64_t step, const std::map<std::string, std::string>& extra);
 // Loads a checkpoint into store + optimizer when `path` exists; *step = 0 when there is none. A checkpoint
 // whose "config" metadata differs from `config_text` is refused (FailedPrecondition), so a changed command
 // line never resumes into a different model.

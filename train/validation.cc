@@ -49,7 +49,8 @@ struct ErrorSums {
 
 }  // namespace
 
-absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bundle_dir, const FeatureCache& cache,
+absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bundle_dir,
+                                                          const FeatureCache& cache,
                                                           const ValidationOptions& o) {
   io::ModelConfig config;
   ParamStore store;
@@ -62,8 +63,8 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
   const int P = config.predictor_tokens(), nh = config.predictor.num_hist, fs = config.frameskip;
   const int64_t E = config.encoder.width;
   const int64_t episodes = static_cast<int64_t>(cache.lengths.size());
-  const WindowIndex val = MakeWindowIndex(cache.lengths, nh, fs, FirstValidationEpisode(episodes, o.val_fraction),
-                                          episodes);
+  const WindowIndex val =
+      MakeWindowIndex(cache.lengths, nh, fs, FirstValidationEpisode(episodes, o.val_fraction), episodes);
   if (val.starts.empty()) return absl::InvalidArgumentError("validation: no held-out windows");
   const int H = std::max(0, o.rollout_steps);
   const WindowIndex val_open = MakeWindowIndex(cache.lengths, nh + std::max(H, 1) - 1, fs,
@@ -93,8 +94,13 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
       torch::Tensor pred = out.view({B, nh, kept, -1}).slice(-1, 0, E);
       next.Add(pred, visual.slice(1, 0, nh), visual.slice(1, 1));
     }
-    ValidationRow row{ratio, kept, next.err / next.norm, next.copy / next.norm, next.changed_error(),
-                      next.changed_copy(), next.count > 0 ? next.ch_count / next.count : 0.0};
+    ValidationRow row{ratio,
+                      kept,
+                      next.err / next.norm,
+                      next.copy / next.norm,
+                      next.changed_error(),
+                      next.changed_copy(),
+                      next.count > 0 ? next.ch_count / next.count : 0.0};
     if (H > 0) {
       std::mt19937_64 open_rng(o.seed + 1);
       ErrorSums open;
@@ -112,10 +118,12 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
         const torch::Tensor mask = AttentionMask(nh, kept);
         torch::Tensor last;
         for (int t = 0; t < H; ++t) {
-          torch::Tensor out = PredictorForward(store, config, P, window.reshape({B, nh * kept, -1}), nh, index, mask);
+          torch::Tensor out =
+              PredictorForward(store, config, P, window.reshape({B, nh * kept, -1}), nh, index, mask);
           last = out.view({B, nh, kept, -1}).select(1, nh - 1);
           if (t + 1 < H) {
-            torch::Tensor next = torch::cat({last.slice(-1, 0, keep), tokens.select(1, nh + t).slice(-1, keep)}, -1);
+            torch::Tensor next =
+                torch::cat({last.slice(-1, 0, keep), tokens.select(1, nh + t).slice(-1, keep)}, -1);
             window = torch::cat({window.slice(1, 1), next.unsqueeze(1)}, 1);
           }
         }
@@ -123,7 +131,8 @@ absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bun
         // The proprio embedding (what the objective's alpha term compares; first kept token, as the cost).
         torch::Tensor real_pe = tokens.select(1, nh + H - 1).select(1, 0).slice(-1, E, keep);
         p_err += (last.select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
-        p_copy += (tokens.select(1, nh - 1).select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
+        p_copy +=
+            (tokens.select(1, nh - 1).select(1, 0).slice(-1, E, keep) - real_pe).pow(2).sum().item<double>();
         p_norm += real_pe.pow(2).sum().item<double>();
       }
       row.rollout_error = open.err / open.norm;

@@ -25,11 +25,11 @@ namespace sparseplan::train {
 
 struct ValidationOptions {
   std::vector<double> drop_ratios = {0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9};
-  int64_t windows = 1024;      // held-out windows per ratio (sampled with replacement)
-  int batch = 64;              // windows per subset draw
-  double val_fraction = 0.1;   // must match training's split
+  int64_t windows = 1024;     // held-out windows per ratio (sampled with replacement)
+  int batch = 64;             // windows per subset draw
+  double val_fraction = 0.1;  // must match training's split
   uint64_t seed = 7;
-  int rollout_steps = 5;       // open-loop horizon; 0: teacher-forced errors only
+  int rollout_steps = 5;  // open-loop horizon; 0: teacher-forced errors only
   // Diagnostic: each window is given another window's actions (the batch rolled by one), so the errors
   // show how much the predictor uses its actions (errors equal to the real actions' mean it ignores them).
   bool shuffle_actions = false;
@@ -37,9 +37,9 @@ struct ValidationOptions {
 
 struct ValidationRow {
   double drop_ratio = 0;
-  int kept = 0;        // tokens kept per frame
-  double error = 0;    // normalized L2 (above)
-  double copy = 0;     // the nothing-changes baseline's error on the same windows and tokens
+  int kept = 0;      // tokens kept per frame
+  double error = 0;  // normalized L2 (above)
+  double copy = 0;   // the nothing-changes baseline's error on the same windows and tokens
   // The same two errors on the tokens that change between frames only (squared change above 1% of the
   // target token's squared norm): the static background dominates the errors above.
   double changed_error = 0;
@@ -58,7 +58,8 @@ struct ValidationRow {
 
 // Evaluates the bundle in `bundle_dir` on `cache` (which must come from the bundle's encoder). CLS-token
 // bundles have one token per frame: only drop ratio 0 is reported for them.
-absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bundle_dir, const FeatureCache& cache,
+absl::StatusOr<std::vector<ValidationRow>> ValidateBundle(const std::string& bundle_dir,
+                                                          const FeatureCache& cache,
                                                           const ValidationOptions& options);
 
 }  // namespace sparseplan::train

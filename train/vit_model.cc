@@ -13,13 +13,16 @@ torch::Tensor TruncNormal(std::vector<int64_t> shape, double std) {
   return torch::randn(shape).clamp_(-2.0, 2.0).mul_(std);
 }
 
-torch::Tensor MultiHeadAttention(const torch::Tensor& x, const torch::Tensor& qkv_w, const torch::Tensor& qkv_b,
-                                 int heads, int dim_head, const torch::Tensor& allowed) {
+torch::Tensor MultiHeadAttention(const torch::Tensor& x, const torch::Tensor& qkv_w,
+                                 const torch::Tensor& qkv_b, int heads, int dim_head,
+                                 const torch::Tensor& allowed) {
   const int64_t B = x.size(0), N = x.size(1);
   torch::Tensor qkv = F::linear(x, qkv_w, qkv_b).view({B, N, 3, heads, dim_head}).permute({2, 0, 3, 1, 4});
   torch::Tensor q = qkv[0], k = qkv[1], v = qkv[2];  // (B, h, N, dh)
-  torch::Tensor logits = torch::matmul(q, k.transpose(-2, -1)) * (1.0 / std::sqrt(static_cast<double>(dim_head)));
-  if (allowed.defined()) logits = logits.masked_fill(allowed.logical_not(), -std::numeric_limits<float>::infinity());
+  torch::Tensor logits =
+      torch::matmul(q, k.transpose(-2, -1)) * (1.0 / std::sqrt(static_cast<double>(dim_head)));
+  if (allowed.defined())
+    logits = logits.masked_fill(allowed.logical_not(), -std::numeric_limits<float>::infinity());
   torch::Tensor attn = torch::softmax(logits, -1);
   return torch::matmul(attn.to(v.scalar_type()), v).transpose(1, 2).reshape({B, N, heads * dim_head});
 }
@@ -41,8 +44,8 @@ void InitVitBlock(const std::string& prefix, int width, int mlp_width, bool laye
   if (layer_scale) store->Add(prefix + "ls2.gamma", torch::full({width}, 1e-1));
 }
 
-torch::Tensor VitBlock(const ParamStore& s, const std::string& p, const torch::Tensor& x, int heads, double eps,
-                       bool layer_scale) {
+torch::Tensor VitBlock(const ParamStore& s, const std::string& p, const torch::Tensor& x, int heads,
+                       double eps, bool layer_scale) {
   const int64_t W = x.size(-1);
   torch::Tensor h = torch::layer_norm(x, {W}, s.at(p + "norm1.weight"), s.at(p + "norm1.bias"), eps);
   h = MultiHeadAttention(h, s.at(p + "attn.qkv.weight"), s.at(p + "attn.qkv.bias"), heads,
@@ -62,7 +65,8 @@ void InitEncoder(const io::EncoderConfig& c, ParamStore* store) {
   store->Add("encoder.pos_embed", TruncNormal({1, 1 + g * g, E}, 0.02));
   store->Add("encoder.patch_embed.proj.weight", TruncNormal({E, 3, p, p}, 0.02));
   store->Add("encoder.patch_embed.proj.bias", torch::zeros({E}));
-  for (int i = 0; i < c.depth; ++i) InitVitBlock(absl::StrCat("encoder.blocks.", i, "."), E, c.mlp_width, ls, store);
+  for (int i = 0; i < c.depth; ++i)
+    InitVitBlock(absl::StrCat("encoder.blocks.", i, "."), E, c.mlp_width, ls, store);
   store->Add("encoder.norm.weight", torch::ones({E}));
   store->Add("encoder.norm.bias", torch::zeros({E}));
 }
@@ -88,8 +92,9 @@ EncodedFrames EncodeImages(const ParamStore& s, const io::EncoderConfig& c, cons
                            const torch::Tensor& keep) {
   const int64_t B = images.size(0), E = c.width;
   const bool ls = c.variant == io::EncoderVariant::kDinoV2;
-  torch::Tensor x = F::conv2d(images, s.at("encoder.patch_embed.proj.weight"),
-                              F::Conv2dFuncOptions().bias(s.at("encoder.patch_embed.proj.bias")).stride(c.patch_size));
+  torch::Tensor x =
+      F::conv2d(images, s.at("encoder.patch_embed.proj.weight"),
+                F::Conv2dFuncOptions().bias(s.at("encoder.patch_embed.proj.bias")).stride(c.patch_size));
   x = x.flatten(2).transpose(1, 2);  // (B, P, E)
   const torch::Tensor& pos = s.at("encoder.pos_embed");
   x = x + pos.slice(1, 1);

@@ -5,10 +5,10 @@
 #ifndef SPARSEPLAN_TRAIN_VIT_MODEL_H_
 #define SPARSEPLAN_TRAIN_VIT_MODEL_H_
 
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <string>
-
-#include <torch/torch.h>
 
 #include "core/io/model_config.h"
 #include "train/param_store.h"
@@ -19,9 +19,11 @@ namespace sparseplan::train {
 torch::Tensor TruncNormal(std::vector<int64_t> shape, double std);
 
 // Multi-head attention of x (B, N, W): qkv = x qkv_w^T (+ qkv_b), rows q|k|v, head h = rows h*dim_head..;
-// softmax(q k^T / sqrt(dim_head)) over keys where `allowed` (N, N) is true (undefined: all). -> (B, N, inner).
-torch::Tensor MultiHeadAttention(const torch::Tensor& x, const torch::Tensor& qkv_w, const torch::Tensor& qkv_b,
-                                 int heads, int dim_head, const torch::Tensor& allowed);
+// softmax(q k^T / sqrt(dim_head)) over keys where `allowed` (N, N) is true (undefined: all). -> (B, N,
+// inner).
+torch::Tensor MultiHeadAttention(const torch::Tensor& x, const torch::Tensor& qkv_w,
+                                 const torch::Tensor& qkv_b, int heads, int dim_head,
+                                 const torch::Tensor& allowed);
 
 // A DINO pre-norm block under `prefix` ("encoder.blocks.3."). Adds its parameters / runs it.
 void InitVitBlock(const std::string& prefix, int width, int mlp_width, bool layer_scale, ParamStore* store);
@@ -34,7 +36,8 @@ void InitEncoder(const io::EncoderConfig& config, ParamStore* store);
 
 // uint8 HWC frames -> (n, 3, image_size, image_size) float, normalized with the config's pixel mean/std
 // (x / 255 - mean) / std; resized bilinearly (align_corners false) when `size` != image_size, as the engine.
-torch::Tensor FramesToTensor(const uint8_t* const* frames, int64_t n, int size, const io::EncoderConfig& config);
+torch::Tensor FramesToTensor(const uint8_t* const* frames, int64_t n, int size,
+                             const io::EncoderConfig& config);
 
 struct EncodedFrames {
   torch::Tensor patches;  // (B, P or kept, E) after the final norm
@@ -42,8 +45,8 @@ struct EncodedFrames {
 };
 // Encodes preprocessed images (B, 3, S, S). With `keep` (B, K) int64 patch indices, only those patches
 // (plus CLS) enter the blocks, with their positional embeddings (the MAE encoder pass).
-EncodedFrames EncodeImages(const ParamStore& store, const io::EncoderConfig& config, const torch::Tensor& images,
-                           const torch::Tensor& keep = {});
+EncodedFrames EncodeImages(const ParamStore& store, const io::EncoderConfig& config,
+                           const torch::Tensor& images, const torch::Tensor& keep = {});
 
 // (B, 3, S, S) -> (B, P, p * p * 3), patches in raster order, pixels (row, col, channel) inside a patch.
 torch::Tensor Patchify(const torch::Tensor& images, int patch);

@@ -19,8 +19,9 @@ using nlohmann::json;
 
 absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
   if (f.pairs < 2 || f.max_pairs < f.pairs || f.min_near < 0) {
-    return absl::InvalidArgumentError(absl::StrCat("--pairs ", f.pairs, ", --max-pairs ", f.max_pairs, ", --min-near ",
-                                                   f.min_near, ": need 2 <= pairs <= max_pairs and min_near >= 0"));
+    return absl::InvalidArgumentError(absl::StrCat("--pairs ", f.pairs, ", --max-pairs ", f.max_pairs,
+                                                   ", --min-near ", f.min_near,
+                                                   ": need 2 <= pairs <= max_pairs and min_near >= 0"));
   }
   if (f.settle_steps < 0) {
     return absl::InvalidArgumentError(absl::StrCat("--settle-steps: ", f.settle_steps, " must be >= 0"));
@@ -116,18 +117,31 @@ absl::StatusOr<json> CalibrateStopRule(const CalibrationOptions& f) {
     }
     return q;
   };
-  json out = {{"threshold", threshold}, {"pairs", drawn}, {"arrived_pairs", arrived.size()}, {"away_pairs", away.size()},
-              {"arrived_cost_quantiles", quantiles(arrived)}, {"away_cost_quantiles", quantiles(away)},
-              {"near_pairs", near.size()}, {"near_distance", near_distance}, {"near_factor", f.near_factor},
-              {"near_cost_quantiles", quantiles(near)},
-              {"min_near", f.min_near}, {"max_false_stop", f.max_false_stop}, {"settle_steps", f.settle_steps}, {"data", f.data},
-              {"pairs_seed", f.seed},
-              {"rule", "stop once the cost between the newest observed frame and the goal is below threshold; calibrated on "
-                       "training frame pairs "
-                       "(cost between an encoded frame and a goal made of another frame's image with its state at rest, split by "
-                       "the env's success test on their recorded states, still met after settle_steps idle steps); at most "
-                       "max_false_stop of the near misses (not arrived, within near_factor x the farthest arrived pair's "
-                       "distance) below it; pairs drawn in rounds of the pairs option until min_near near misses (or max_pairs)"}};
+  json out = {
+      {"threshold", threshold},
+      {"pairs", drawn},
+      {"arrived_pairs", arrived.size()},
+      {"away_pairs", away.size()},
+      {"arrived_cost_quantiles", quantiles(arrived)},
+      {"away_cost_quantiles", quantiles(away)},
+      {"near_pairs", near.size()},
+      {"near_distance", near_distance},
+      {"near_factor", f.near_factor},
+      {"near_cost_quantiles", quantiles(near)},
+      {"min_near", f.min_near},
+      {"max_false_stop", f.max_false_stop},
+      {"settle_steps", f.settle_steps},
+      {"data", f.data},
+      {"pairs_seed", f.seed},
+      {"rule",
+       "stop once the cost between the newest observed frame and the goal is below threshold; calibrated on "
+       "training frame pairs "
+       "(cost between an encoded frame and a goal made of another frame's image with its state at rest, "
+       "split by "
+       "the env's success test on their recorded states, still met after settle_steps idle steps); at most "
+       "max_false_stop of the near misses (not arrived, within near_factor x the farthest arrived pair's "
+       "distance) below it; pairs drawn in rounds of the pairs option until min_near near misses (or "
+       "max_pairs)"}};
   return out;
 }
 

@@ -13,8 +13,8 @@ namespace sparseplan::eval {
 
 struct CalibrationOptions {
   std::string env = "pointmaze";
-  std::string model;  // bundle folder
-  std::string data;   // training dataset folder (sparseplan-datagen)
+  std::string model;      // bundle folder
+  std::string data;       // training dataset folder (sparseplan-datagen)
   int pairs = 2000;       // pairs per round: rounds are drawn until min_near near misses or max_pairs
   int min_near = 100;     // near misses the false-stop quantile needs (0: one round)
   int max_pairs = 50000;  // the most pairs drawn
@@ -37,7 +37,8 @@ struct CalibrationOptions {
 // (often within the success radius), half from two random windows (mostly far apart), split by the env's
 // own success test on their recorded states (after settle_steps idle steps); then CalibrateStopThreshold
 // over the arrived pairs and the near misses (all pairs not arrived when there are none). Returns
-// {"threshold", pair counts, cost quantiles of the sets, the settings}. Errors name the option ("--data: ...").
+// {"threshold", pair counts, cost quantiles of the sets, the settings}. Errors name the option ("--data:
+// ...").
 absl::StatusOr<nlohmann::json> CalibrateStopRule(const CalibrationOptions& options);
 
 }  // namespace sparseplan::eval

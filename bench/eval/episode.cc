@@ -63,7 +63,10 @@ class StepLog {
 class Episode {
  public:
   Episode(sim::Env& env, EpisodePlanner& planner, const EpisodeSpec& spec)
-      : env_(env), planner_(planner), spec_(spec), log_(spec.frameskip, planner.history_frames()),
+      : env_(env),
+        planner_(planner),
+        spec_(spec),
+        log_(spec.frameskip, planner.history_frames()),
         rgb_(static_cast<size_t>(env.image_size()) * env.image_size() * 3) {}
 
   absl::StatusOr<EpisodeResult> Run() {
@@ -157,7 +160,8 @@ class Episode {
       }
       const size_t n = plan->actions.size() / A;
       for (size_t i = 0; i < n; ++i) {
-        if (absl::Status st = Act(std::span<const double>(plan->actions.data() + i * A, A), false); !st.ok()) return st;
+        if (absl::Status st = Act(std::span<const double>(plan->actions.data() + i * A, A), false); !st.ok())
+          return st;
       }
       if (env_.IsSuccess(goal_.state)) r_.reached = true;  // judged here; the planner never sees it
     }
@@ -176,7 +180,8 @@ class Episode {
         const int64_t observed_at = r_.env_steps;
         // Real-time chunking: the queue's head, which the robot executes while the planner works, is held
         // as the plan's first rows (at most chunk - 1; the whole contiguous head, there being no budget).
-        const std::vector<float> head = spec_.queued_actions ? queue.Head(observed_at, chunk - 1) : std::vector<float>{};
+        const std::vector<float> head =
+            spec_.queued_actions ? queue.Head(observed_at, chunk - 1) : std::vector<float>{};
         auto plan = PlanNow(std::vector<double>(head.begin(), head.end()));
         if (!plan.ok()) return plan.status();
         if (spec_.stop.ShouldStop(plan->observed_cost)) {  // arrived when it observed: stop acting

@@ -25,13 +25,13 @@ struct EpisodeSpec {
   // Start from the env's reference evaluation start state (Env::SampleStartState, drawn from a seed
   // mixed from reset_seed) where it has one; false: from Reset's state, as the datasets do.
   bool reference_start = true;
-  uint64_t goal_seed = 0;   // the goal state
-  GoalSpec goal;            // how the goal state is drawn from goal_seed
-  int frameskip = 5;        // env steps per observed frame (the model's)
-  int max_mpc_steps = 15;   // lockstep budget: planning calls; realtime: the same number of env steps
-                            // (max_mpc_steps * horizon * frameskip); both: the episode's env steps when
-                            // the stopping rule ends acting early
-  int horizon = 5;          // planned steps per chunk (for the realtime budget and queue threshold)
+  uint64_t goal_seed = 0;  // the goal state
+  GoalSpec goal;           // how the goal state is drawn from goal_seed
+  int frameskip = 5;       // env steps per observed frame (the model's)
+  int max_mpc_steps = 15;  // lockstep budget: planning calls; realtime: the same number of env steps
+                           // (max_mpc_steps * horizon * frameskip); both: the episode's env steps when
+                           // the stopping rule ends acting early
+  int horizon = 5;         // planned steps per chunk (for the realtime budget and queue threshold)
   Clock clock = Clock::kLockstep;
   double queue_threshold = 0.5;  // realtime: observe when queue / chunk <= this (SmolVLA's g)
   bool queued_actions = true;    // realtime: the plan holds the queue's head as its first rows (as the
@@ -41,19 +41,19 @@ struct EpisodeSpec {
 };
 
 struct EpisodeResult {
-  bool reached = false;         // within the success radius after some executed chunk (lockstep) or step
-  bool final_success = false;   // within the success radius when the episode ended
-  bool stopped = false;         // the stopping rule ended acting before the budget (the rest held idle)
+  bool reached = false;        // within the success radius after some executed chunk (lockstep) or step
+  bool final_success = false;  // within the success radius when the episode ended
+  bool stopped = false;        // the stopping rule ended acting before the budget (the rest held idle)
   double initial_distance = 0, final_distance = 0, min_distance = 0;  // env distance units
-  std::vector<double> goal_state;  // the episode's goal (the env's state layout)
-  int mpc_steps = 0;            // planning calls
-  int64_t env_steps = 0;        // actions executed (holds included)
-  int64_t underruns = 0;        // realtime: control ticks with an empty queue
-  int64_t stale_rows = 0;       // realtime: planned actions that arrived after their timestep
-  std::vector<double> plan_seconds;     // wall time of each planning call
-  std::vector<double> predicted_costs;  // the planner's cost of each plan
-  std::vector<double> observed_costs;   // the objective of the newest frame at each plan (< 0: none)
-  int kept_tokens = 0;                  // of the last plan
+  std::vector<double> goal_state;            // the episode's goal (the env's state layout)
+  int mpc_steps = 0;                         // planning calls
+  int64_t env_steps = 0;                     // actions executed (holds included)
+  int64_t underruns = 0;                     // realtime: control ticks with an empty queue
+  int64_t stale_rows = 0;                    // realtime: planned actions that arrived after their timestep
+  std::vector<double> plan_seconds;          // wall time of each planning call
+  std::vector<double> predicted_costs;       // the planner's cost of each plan
+  std::vector<double> observed_costs;        // the objective of the newest frame at each plan (< 0: none)
+  int kept_tokens = 0;                       // of the last plan
   std::vector<std::vector<uint8_t>> frames;  // record_frames: (env_steps + 1) frames
 };
 

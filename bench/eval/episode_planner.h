@@ -20,10 +20,10 @@ namespace sparseplan::eval {
 
 // One observed frame: taken every frameskip env steps.
 struct ObservedFrame {
-  int64_t id = 0;                    // running index within the episode (for encoder caches)
-  std::vector<uint8_t> rgb;          // (S, S, 3)
-  std::vector<double> proprio;       // (Pd) raw
-  std::vector<double> actions_after; // (fs, A) raw actions executed after this frame; empty for the newest
+  int64_t id = 0;                     // running index within the episode (for encoder caches)
+  std::vector<uint8_t> rgb;           // (S, S, 3)
+  std::vector<double> proprio;        // (Pd) raw
+  std::vector<double> actions_after;  // (fs, A) raw actions executed after this frame; empty for the newest
 };
 
 struct EpisodeGoal {
@@ -59,7 +59,8 @@ class EpisodePlanner {
   // `queued`: (q, A) raw actions the robot executes from the newest frame on before the plan can reach it
   // (real time; empty in lockstep): the plan holds them as its first q rows (real-time chunking).
   virtual absl::StatusOr<PlanResult> Plan(std::span<const ObservedFrame* const> history,
-                                          std::span<const double> sim_state, std::span<const double> queued) = 0;
+                                          std::span<const double> sim_state,
+                                          std::span<const double> queued) = 0;
 };
 
 }  // namespace sparseplan::eval

@@ -28,7 +28,8 @@ absl::string_view GoalSourceName(GoalSource source) {
 absl::StatusOr<std::vector<double>> MakeGoalState(sim::Env& env, const GoalSpec& spec, uint64_t seed) {
   if (spec.source == GoalSource::kRandomState) return env.SampleGoalState(seed);
   if (spec.segment_steps < 1) {
-    return absl::InvalidArgumentError(absl::StrCat("goal segment_steps: ", spec.segment_steps, ", must be >= 1"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("goal segment_steps: ", spec.segment_steps, ", must be >= 1"));
   }
   absl::StatusOr<std::unique_ptr<sim::Policy>> policy = sim::MakeDatasetPolicy(env.name(), "", spec.policy);
   if (!policy.ok()) return policy.status();

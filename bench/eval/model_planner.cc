@@ -13,8 +13,9 @@
 
 namespace sparseplan::eval {
 
-absl::StatusOr<std::unique_ptr<ModelPlanner>> ModelPlanner::Create(const WorldModel& model, const MpcOptions& options,
-                                                                    float alpha, ComputePool& pool) {
+absl::StatusOr<std::unique_ptr<ModelPlanner>> ModelPlanner::Create(const WorldModel& model,
+                                                                   const MpcOptions& options, float alpha,
+                                                                   ComputePool& pool) {
   if (absl::Status st = ValidateCemOptions(options.cem); !st.ok()) return st;
   std::unique_ptr<ModelPlanner> planner(new ModelPlanner(model, options, alpha, pool));
   return planner;
@@ -25,11 +26,13 @@ int ModelPlanner::history_frames() const { return model_.config().predictor.num_
 absl::StatusOr<ModelPlanner::Encoded> ModelPlanner::Encode(const std::vector<uint8_t>& rgb) const {
   const int side = static_cast<int>(std::lround(std::sqrt(static_cast<double>(rgb.size() / 3))));
   if (side <= 0 || static_cast<size_t>(side) * side * 3 != rgb.size()) {
-    return absl::InvalidArgumentError(absl::StrCat("frame: ", rgb.size(), " bytes is not a square RGB image"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame: ", rgb.size(), " bytes is not a square RGB image"));
   }
   ImageView view{rgb.data(), side, side, 3, 0};
   EncoderOutput out;
-  if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out); !st.ok()) {
+  if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out);
+      !st.ok()) {
     return st;
   }
   Encoded e;
@@ -61,8 +64,8 @@ std::vector<float> ModelPlanner::NormalizedProprio(const std::vector<double>& ra
 
 absl::Status ModelPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal& goal) {
   if (goal.proprio.size() != static_cast<size_t>(model_.proprio_dim())) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("goal proprio: ", goal.proprio.size(), " values, the model expects ", model_.proprio_dim()));
+    return absl::InvalidArgumentError(absl::StrCat("goal proprio: ", goal.proprio.size(),
+                                                   " values, the model expects ", model_.proprio_dim()));
   }
   MpcOptions options = options_;
   options.cem.seed = sim::MixSeed(options_.cem.seed, episode_seed);
@@ -102,8 +105,8 @@ absl::StatusOr<PlanResult> ModelPlanner::Plan(std::span<const ObservedFrame* con
     if (f + 1 < F0) {
       const auto& raw = history[f]->actions_after;
       if (raw.size() != static_cast<size_t>(fsA)) {
-        return absl::InvalidArgumentError(absl::StrCat("history[", f, "].actions_after: ", raw.size(),
-                                                       " values, expected ", fsA));
+        return absl::InvalidArgumentError(
+            absl::StrCat("history[", f, "].actions_after: ", raw.size(), " values, expected ", fsA));
       }
       const std::vector<float> norm = NormalizeRaw(model_.config().action, raw);
       std::copy(norm.begin(), norm.end(), actions.begin() + static_cast<size_t>(f) * fsA);
@@ -124,8 +127,9 @@ absl::StatusOr<PlanResult> ModelPlanner::Plan(std::span<const ObservedFrame* con
   PlanResult r;
   r.actions = DenormalizeToRaw(model_.config().action, step->plan);
   r.predicted_cost = step->best_cost;
-  r.observed_cost = sparseplan::FrameCost(model_, last->visual.data(), goal_.visual.data(), {},
-                                  EmbedRawProprio(model_, history.back()->proprio), goal_proprio_emb_, alpha_);
+  r.observed_cost =
+      sparseplan::FrameCost(model_, last->visual.data(), goal_.visual.data(), {},
+                            EmbedRawProprio(model_, history.back()->proprio), goal_proprio_emb_, alpha_);
   r.kept_tokens = step->subset.size();
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
@@ -136,8 +140,9 @@ absl::StatusOr<double> ModelPlanner::FrameCost(const ObservedFrame& a, const Obs
   if (!ea.ok()) return ea.status();
   auto eb = Encode(b.rgb);
   if (!eb.ok()) return eb.status();
-  return sparseplan::FrameCost(model_, ea->visual.data(), eb->visual.data(), {}, EmbedRawProprio(model_, a.proprio),
-                       EmbedRawProprio(model_, b.proprio), alpha_);
+  return sparseplan::FrameCost(model_, ea->visual.data(), eb->visual.data(), {},
+                               EmbedRawProprio(model_, a.proprio), EmbedRawProprio(model_, b.proprio),
+                               alpha_);
 }
 
 }  // namespace sparseplan::eval

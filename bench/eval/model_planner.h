@@ -20,8 +20,9 @@ class ModelPlanner : public EpisodePlanner {
  public:
   // options.cem.seed is the base seed; StartEpisode derives each episode's seed from it and the episode
   // seed, so results do not depend on which worker ran an episode. alpha < 0: the model's own.
-  static absl::StatusOr<std::unique_ptr<ModelPlanner>> Create(const WorldModel& model, const MpcOptions& options,
-                                                              float alpha, ComputePool& pool);
+  static absl::StatusOr<std::unique_ptr<ModelPlanner>> Create(const WorldModel& model,
+                                                              const MpcOptions& options, float alpha,
+                                                              ComputePool& pool);
 
   std::string kind() const override { return "model"; }
   int history_frames() const override;
@@ -54,7 +55,7 @@ class ModelPlanner : public EpisodePlanner {
   Encoded goal_;
   std::vector<float> goal_proprio_;
   std::vector<float> goal_proprio_emb_;  // for the observed cost
-  std::map<int64_t, Encoded> cache_;  // frame id -> encoding, the last few frames of this episode
+  std::map<int64_t, Encoded> cache_;     // frame id -> encoding, the last few frames of this episode
 };
 
 }  // namespace sparseplan::eval

@@ -18,8 +18,8 @@ struct Cell {
   std::string model;    // model label (its folder name)
   std::string planner;  // "model", "sim-state", "sim-latent"
   double drop_ratio = 0;
-  bool cls = false;     // a CLS-token model (drop ratio does not apply)
-  double stop_cost = 0; // the stopping rule's threshold (0: off)
+  bool cls = false;      // a CLS-token model (drop ratio does not apply)
+  double stop_cost = 0;  // the stopping rule's threshold (0: off)
   std::string label() const;
 };
 
@@ -43,7 +43,8 @@ CellSummary Summarize(const std::vector<EpisodeRecord>& episodes);
 nlohmann::json CellJson(const Cell& cell, const CellSummary& s, const std::vector<EpisodeRecord>& episodes);
 
 // The Markdown table of all cells (one row each).
-std::string MarkdownTable(const std::vector<Cell>& cells, const std::vector<CellSummary>& summaries, bool realtime);
+std::string MarkdownTable(const std::vector<Cell>& cells, const std::vector<CellSummary>& summaries,
+                          bool realtime);
 
 // success.png (reached, with Wilson intervals) and time.png (median seconds per MPC step) in `dir`, one
 // series per (model, planner) over drop ratio; CLS models and sim-state appear as flat reference lines.

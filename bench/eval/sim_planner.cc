@@ -13,8 +13,8 @@
 
 namespace sparseplan::eval {
 
-SimPlanner::SimPlanner(const WorldModel& model, std::unique_ptr<sim::Env> sim_copy, const SimPlannerOptions& options,
-                       ComputePool& pool)
+SimPlanner::SimPlanner(const WorldModel& model, std::unique_ptr<sim::Env> sim_copy,
+                       const SimPlannerOptions& options, ComputePool& pool)
     : model_(model), sim_(std::move(sim_copy)), options_(options), pool_(pool) {}
 
 absl::Status SimPlanner::StartEpisode(uint64_t episode_seed, const EpisodeGoal& goal) {
@@ -40,7 +40,8 @@ absl::StatusOr<std::vector<float>> SimPlanner::EncodeOne(const std::vector<uint8
   const int side = sim_->image_size();
   ImageView view{rgb.data(), side, side, 3, 0};
   EncoderOutput out;
-  if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out); !st.ok()) {
+  if (absl::Status st = model_.encoder().Encode(std::span<const ImageView>(&view, 1), pool_, &out);
+      !st.ok()) {
     return st;
   }
   const float* v = model_.PredictorVisual(out, 0);
@@ -64,8 +65,8 @@ absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<c
   }
   for (int n = 0; n < N; ++n) {
     if (absl::Status st = sim_->SetState(sim_state); !st.ok()) return st;
-    raw = DenormalizeToRaw(ac, std::span<const float>(candidates).subspan(static_cast<size_t>(n) * H * fsA,
-                                                                             static_cast<size_t>(H) * fsA));
+    raw = DenormalizeToRaw(ac, std::span<const float>(candidates)
+                                   .subspan(static_cast<size_t>(n) * H * fsA, static_cast<size_t>(H) * fsA));
     bool unstable = false;
     for (int i = 0; i < H * fsA / A && !unstable; ++i) {
       for (int d = 0; d < A; ++d) action[d] = raw[static_cast<size_t>(i) * A + d];
@@ -91,15 +92,16 @@ absl::Status SimPlanner::Score(const std::vector<float>& candidates, std::span<c
   if (absl::Status st = model_.encoder().Encode(views, pool_, &out); !st.ok()) return st;
   for (int n = 0; n < N; ++n) {
     if ((*costs)[n] == std::numeric_limits<float>::max()) continue;
-    (*costs)[n] = static_cast<float>(sparseplan::FrameCost(model_, model_.PredictorVisual(out, n), goal_visual_.data(), subset,
-                                                   EmbedRawProprio(model_, proprios[n]), goal_proprio_emb_,
-                                                   options_.alpha));
+    (*costs)[n] = static_cast<float>(
+        sparseplan::FrameCost(model_, model_.PredictorVisual(out, n), goal_visual_.data(), subset,
+                              EmbedRawProprio(model_, proprios[n]), goal_proprio_emb_, options_.alpha));
   }
   return absl::OkStatus();
 }
 
 absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const> history,
-                                            std::span<const double> sim_state, std::span<const double> queued) {
+                                            std::span<const double> sim_state,
+                                            std::span<const double> queued) {
   if (!selector_) return absl::FailedPreconditionError("Plan before StartEpisode");
   const auto t0 = std::chrono::steady_clock::now();
   const int fsA = model_.step_action_dim();
@@ -117,7 +119,8 @@ absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const
   const std::vector<float> pinned = NormalizeRaw(model_.config().action, queued);
   if (pinned.size() > static_cast<size_t>(cem.horizon) * fsA) {
     return absl::InvalidArgumentError(absl::StrCat("queued: ", pinned.size() / model_.config().action.dim,
-                                                   " actions, the plan has ", cem.horizon * fsA / model_.config().action.dim));
+                                                   " actions, the plan has ",
+                                                   cem.horizon * fsA / model_.config().action.dim));
   }
   CemSearch search(cem, fsA, model_.normalized_action_low(), model_.normalized_action_high(), {}, pinned);
   std::vector<float> costs;
@@ -134,8 +137,8 @@ absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const
     auto visual = EncodeOne(history.back()->rgb);
     if (!visual.ok()) return visual.status();
     r.observed_cost = sparseplan::FrameCost(model_, visual->data(), goal_visual_.data(), {},
-                                    EmbedRawProprio(model_, history.back()->proprio), goal_proprio_emb_,
-                                    options_.alpha);
+                                            EmbedRawProprio(model_, history.back()->proprio),
+                                            goal_proprio_emb_, options_.alpha);
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;

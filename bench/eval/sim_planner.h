@@ -58,7 +58,7 @@ class SimPlanner : public EpisodePlanner {
   SimPlannerOptions options_;
   ComputePool& pool_;
   EpisodeGoal goal_;
-  std::vector<float> goal_visual_;    // (T, E)
+  std::vector<float> goal_visual_;  // (T, E)
   std::vector<float> goal_proprio_emb_;
   uint64_t episode_seed_ = 0;
   uint64_t step_count_ = 0;

@@ -21,8 +21,8 @@ double CalibrateStopThreshold(std::span<const double> arrived_costs, std::span<c
   // k = floor(max_false_stop * |away|) (costs below it are the allowed false stops).
   const size_t k = static_cast<size_t>(std::floor(max_false_stop * static_cast<double>(away.size())));
   const double threshold = away[std::min(k, away.size() - 1)];
-  const size_t accepted = static_cast<size_t>(std::lower_bound(arrived.begin(), arrived.end(), threshold) -
-                                              arrived.begin());
+  const size_t accepted =
+      static_cast<size_t>(std::lower_bound(arrived.begin(), arrived.end(), threshold) - arrived.begin());
   if (2 * accepted < arrived.size()) return 0;
   return threshold;
 }

@@ -21,16 +21,22 @@ absl::StatusOr<SelectorKind> ParseSelectorKind(const std::string& name) {
 
 const char* SelectorKindName(SelectorKind kind) {
   switch (kind) {
-    case SelectorKind::kFull: return "full";
-    case SelectorKind::kRandom: return "random";
-    case SelectorKind::kFixed: return "fixed";
-    case SelectorKind::kLhs: return "lhs";
-    case SelectorKind::kAttention: return "attention";
+    case SelectorKind::kFull:
+      return "full";
+    case SelectorKind::kRandom:
+      return "random";
+    case SelectorKind::kFixed:
+      return "fixed";
+    case SelectorKind::kLhs:
+      return "lhs";
+    case SelectorKind::kAttention:
+      return "attention";
   }
   return "unknown";
 }
 
-TokenSelector::TokenSelector(SelectorKind kind, int grid, uint64_t seed) : kind_(kind), grid_(grid), rng_(seed) {}
+TokenSelector::TokenSelector(SelectorKind kind, int grid, uint64_t seed)
+    : kind_(kind), grid_(grid), rng_(seed) {}
 
 absl::StatusOr<TokenSubset> TokenSelector::Select(float drop_ratio, std::span<const float> cls_attention) {
   const int P = grid_ * grid_;
@@ -50,8 +56,8 @@ absl::StatusOr<TokenSubset> TokenSelector::Select(float drop_ratio, std::span<co
       return SelectLhs(keep);
     case SelectorKind::kAttention: {
       if (static_cast<int>(cls_attention.size()) != P) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("cls_attention: the attention selector needs ", P, " values, got ", cls_attention.size()));
+        return absl::InvalidArgumentError(absl::StrCat("cls_attention: the attention selector needs ", P,
+                                                       " values, got ", cls_attention.size()));
       }
       std::vector<int32_t> order(P);
       std::iota(order.begin(), order.end(), 0);

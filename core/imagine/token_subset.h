@@ -10,8 +10,8 @@
 namespace sparseplan {
 
 struct TokenSubset {
-  int num_patches = 0;            // P
-  std::vector<int32_t> indices;   // (S) strictly increasing, in [0, P)
+  int num_patches = 0;           // P
+  std::vector<int32_t> indices;  // (S) strictly increasing, in [0, P)
 
   int size() const { return static_cast<int>(indices.size()); }
   float drop_ratio() const { return num_patches ? 1.0f - static_cast<float>(size()) / num_patches : 0.0f; }

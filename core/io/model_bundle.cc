@@ -108,8 +108,9 @@ std::vector<TensorSlot> BindSlots(const ModelConfig& c, ModelWeights* w) {
 std::string PosEmbeddingHint(const ModelConfig& c, const std::vector<int64_t>& stored) {
   const PredictorConfig& pc = c.predictor;
   const bool spatial = pc.pos_embedding == PosEmbedding::kSpatioTemporal;
-  std::string hint = absl::StrCat(" (predictor.visual_tokens '", VisualTokensName(pc.visual_tokens),
-                                  "' with predictor.pos_embedding '", spatial ? "spatiotemporal" : "frame", "': ");
+  std::string hint =
+      absl::StrCat(" (predictor.visual_tokens '", VisualTokensName(pc.visual_tokens),
+                   "' with predictor.pos_embedding '", spatial ? "spatiotemporal" : "frame", "': ");
   if (spatial) {
     absl::StrAppend(&hint, "num_hist ", pc.num_hist, " x ", c.predictor_tokens(),
                     c.cls_tokens() ? " CLS token" : " patches", " = ", c.pos_embedding_rows(), " rows");
@@ -121,7 +122,8 @@ std::string PosEmbeddingHint(const ModelConfig& c, const std::vector<int64_t>& s
     if (c.cls_tokens() && rows == static_cast<int64_t>(pc.num_hist) * P) {
       absl::StrAppend(&hint, "; the stored rows fit patch tokens: is this a patch-token model (\"patch\")?");
     } else if (!c.cls_tokens() && rows == pc.num_hist && P != 1) {
-      absl::StrAppend(&hint, "; the stored rows fit one token per frame: is this a CLS-token model (\"cls\")?");
+      absl::StrAppend(&hint,
+                      "; the stored rows fit one token per frame: is this a CLS-token model (\"cls\")?");
     }
   }
   return hint + ")";
@@ -164,14 +166,14 @@ absl::StatusOr<std::unique_ptr<ModelBundle>> LoadModelBundleFiles(const ModelCon
     }
     used.insert(slot.name);
     if (view->shape != slot.shape) {
-      errors.push_back(absl::StrCat(slot.name, ": shape ", ShapeString(view->shape), " but the config needs ",
-                                    ShapeString(slot.shape),
-                                    slot.name == "predictor.pos_embedding" ? PosEmbeddingHint(config, view->shape)
-                                                                           : std::string()));
+      errors.push_back(absl::StrCat(
+          slot.name, ": shape ", ShapeString(view->shape), " but the config needs ", ShapeString(slot.shape),
+          slot.name == "predictor.pos_embedding" ? PosEmbeddingHint(config, view->shape) : std::string()));
       continue;
     }
     if (view->dtype != DType::kF32 && view->dtype != DType::kF16 && view->dtype != DType::kBF16) {
-      errors.push_back(absl::StrCat(slot.name, ": dtype ", DTypeName(view->dtype), " (expected F32, F16 or BF16)"));
+      errors.push_back(
+          absl::StrCat(slot.name, ": dtype ", DTypeName(view->dtype), " (expected F32, F16 or BF16)"));
       continue;
     }
     slot.buffer->resize(static_cast<size_t>(NumElements(slot.shape)));
@@ -196,8 +198,8 @@ absl::StatusOr<std::unique_ptr<ModelBundle>> LoadModelBundleFiles(const ModelCon
       more = absl::StrCat("; and ", errors.size() - kMaxListed, " more");
       errors.resize(kMaxListed);
     }
-    return absl::InvalidArgumentError(absl::StrCat(weights_path, ": ", total, " problem(s): ",
-                                                   absl::StrJoin(errors, "; "), more));
+    return absl::InvalidArgumentError(
+        absl::StrCat(weights_path, ": ", total, " problem(s): ", absl::StrJoin(errors, "; "), more));
   }
   return bundle;
 }
@@ -236,7 +238,8 @@ absl::Status WriteModelBundle(const ModelBundle& bundle, const std::string& dir)
     }
     tensors.push_back({s.name, DType::kF32, s.shape, s.buffer->data()});
   }
-  if (absl::Status st = WriteSafetensors(dir + "/" + bundle.config.weights_file, tensors); !st.ok()) return st;
+  if (absl::Status st = WriteSafetensors(dir + "/" + bundle.config.weights_file, tensors); !st.ok())
+    return st;
   std::ofstream out(dir + "/model.json");
   out << ModelConfigToJson(bundle.config);
   out.close();

@@ -27,28 +27,28 @@ struct NormWeights {
 
 struct EncoderBlockWeights {
   NormWeights norm1, norm2;
-  LinearWeights qkv;    // (3E, E), with bias
-  LinearWeights proj;   // (E, E)
-  LinearWeights fc1;    // (mlp, E)
-  LinearWeights fc2;    // (E, mlp)
+  LinearWeights qkv;            // (3E, E), with bias
+  LinearWeights proj;           // (E, E)
+  LinearWeights fc1;            // (mlp, E)
+  LinearWeights fc2;            // (E, mlp)
   std::vector<float> ls1, ls2;  // (E) LayerScale; all ones for dino_v1
 };
 
 struct EncoderWeights {
-  LinearWeights patch_embed;       // (E, 3*p*p): conv weight flattened over (c, ky, kx)
-  std::vector<float> cls_token;    // (E)
-  std::vector<float> pos_embed;    // (1 + g*g, E) as stored; the encoder interpolates it to G x G
+  LinearWeights patch_embed;     // (E, 3*p*p): conv weight flattened over (c, ky, kx)
+  std::vector<float> cls_token;  // (E)
+  std::vector<float> pos_embed;  // (1 + g*g, E) as stored; the encoder interpolates it to G x G
   std::vector<EncoderBlockWeights> blocks;
   NormWeights norm;
 };
 
 struct PredictorLayerWeights {
   NormWeights attn_norm;
-  LinearWeights to_qkv;   // (3*inner, D), no bias
-  LinearWeights to_out;   // (D, inner)
+  LinearWeights to_qkv;  // (3*inner, D), no bias
+  LinearWeights to_out;  // (D, inner)
   NormWeights mlp_norm;
-  LinearWeights fc1;      // (mlp, D)
-  LinearWeights fc2;      // (D, mlp)
+  LinearWeights fc1;  // (mlp, D)
+  LinearWeights fc2;  // (D, mlp)
 };
 
 struct PredictorWeights {

@@ -225,7 +225,8 @@ absl::StatusOr<ModelConfig> ParseModelConfig(const std::string& json_text) {
     } else if (pe == "frame") {
       pc.pos_embedding = PosEmbedding::kFrame;
     } else {
-      r.Error("predictor.pos_embedding", absl::StrCat("unknown '", pe, "' (expected spatiotemporal or frame)"));
+      r.Error("predictor.pos_embedding",
+              absl::StrCat("unknown '", pe, "' (expected spatiotemporal or frame)"));
     }
     std::string vt = "patch";
     r.String(*p, "visual_tokens", "predictor.visual_tokens", &vt, false);
@@ -296,7 +297,10 @@ std::string ModelConfigToJson(const ModelConfig& c) {
         {"low", c.action.low},
         {"high", c.action.high}}},
       {"proprio",
-       {{"dim", c.proprio.dim}, {"emb_dim", c.proprio.emb_dim}, {"mean", c.proprio.mean}, {"std", c.proprio.std}}},
+       {{"dim", c.proprio.dim},
+        {"emb_dim", c.proprio.emb_dim},
+        {"mean", c.proprio.mean},
+        {"std", c.proprio.std}}},
       {"objective", {{"alpha", c.alpha}}},
   };
   return root.dump(2) + "\n";

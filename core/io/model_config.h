@@ -10,8 +10,8 @@
 
 namespace sparseplan::io {
 
-enum class EncoderVariant { kDinoV1, kDinoV2 };          // kDinoV2 adds LayerScale (ls1, ls2)
-enum class PosEmbedding { kSpatioTemporal, kFrame };    // (num_hist*T, D) rows or (num_hist, D) rows
+enum class EncoderVariant { kDinoV1, kDinoV2 };       // kDinoV2 adds LayerScale (ls1, ls2)
+enum class PosEmbedding { kSpatioTemporal, kFrame };  // (num_hist*T, D) rows or (num_hist, D) rows
 // Which encoder output the world model runs on (docs/BUNDLE.md, predictor.visual_tokens):
 // kPatch: the P patch tokens of each frame (DINO-WM, Sparse Imagination); kCls: the single CLS token
 // (the CLS-token baseline). T, the predictor's tokens per frame, is P or 1.
@@ -19,20 +19,20 @@ enum class VisualTokens { kPatch, kCls };
 
 struct EncoderConfig {
   EncoderVariant variant = EncoderVariant::kDinoV1;
-  int image_size = 224;        // square input side after preprocessing
+  int image_size = 224;  // square input side after preprocessing
   int patch_size = 16;
-  int width = 384;             // E
+  int width = 384;  // E
   int depth = 12;
   int heads = 6;
   int mlp_width = 1536;
   float layer_norm_eps = 1e-6f;
-  int pos_embed_grid = 14;     // side g of the stored pos_embed grid
+  int pos_embed_grid = 14;  // side g of the stored pos_embed grid
   float interpolate_offset = 0.1f;
   float pixel_mean[3] = {0.5f, 0.5f, 0.5f};
   float pixel_std[3] = {0.5f, 0.5f, 0.5f};
 
-  int grid() const { return image_size / patch_size; }        // G
-  int num_patches() const { return grid() * grid(); }         // P
+  int grid() const { return image_size / patch_size; }  // G
+  int num_patches() const { return grid() * grid(); }   // P
   int head_dim() const { return width / heads; }
 };
 
@@ -51,12 +51,12 @@ struct PredictorConfig {
 
 // A raw vector input (action or proprio) with its normalization statistics.
 struct VectorInputConfig {
-  int dim = 2;                 // raw dimensions
-  int emb_dim = 10;            // embedding width in the token
-  std::vector<float> mean;     // (dim) normalization: x' = (x - mean) / std
-  std::vector<float> std;      // (dim), all > 0
-  std::vector<float> low;      // (dim) raw bounds, actions only (empty for proprio)
-  std::vector<float> high;     // (dim)
+  int dim = 2;              // raw dimensions
+  int emb_dim = 10;         // embedding width in the token
+  std::vector<float> mean;  // (dim) normalization: x' = (x - mean) / std
+  std::vector<float> std;   // (dim), all > 0
+  std::vector<float> low;   // (dim) raw bounds, actions only (empty for proprio)
+  std::vector<float> high;  // (dim)
 };
 
 struct ModelConfig {
@@ -65,9 +65,9 @@ struct ModelConfig {
   EncoderConfig encoder;
   PredictorConfig predictor;
   VectorInputConfig action;
-  int frameskip = 5;           // raw actions per predictor step
+  int frameskip = 5;  // raw actions per predictor step
   VectorInputConfig proprio;
-  float alpha = 1.0f;          // proprio weight in the objective
+  float alpha = 1.0f;  // proprio weight in the objective
 
   // P: the encoder's patches per frame. Not the predictor's token count: see predictor_tokens().
   int num_patches() const { return encoder.num_patches(); }
@@ -81,7 +81,7 @@ struct ModelConfig {
                                                                     : predictor.num_hist;
   }
   int token_width() const { return encoder.width + proprio.emb_dim + action.emb_dim; }  // D
-  int step_action_dim() const { return frameskip * action.dim; }           // fs * A
+  int step_action_dim() const { return frameskip * action.dim; }                        // fs * A
 };
 
 // Parses and validates model.json text. Every problem names its field ("predictor.heads: must be > 0");

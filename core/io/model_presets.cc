@@ -25,8 +25,9 @@ void SetInputs(ModelConfig& c) {
 ModelConfig DinoWmConfig(int encoder_depth) {
   ModelConfig c;
   c.name = "dinowm-scale";
-  c.encoder = {EncoderVariant::kDinoV1, 224, 16, 384, encoder_depth, 6, 1536, 1e-6f, 14, 0.1f, {0.5f, 0.5f, 0.5f},
-               {0.5f, 0.5f, 0.5f}};
+  c.encoder = {
+      EncoderVariant::kDinoV1, 224, 16, 384, encoder_depth, 6, 1536, 1e-6f, 14, 0.1f, {0.5f, 0.5f, 0.5f},
+      {0.5f, 0.5f, 0.5f}};
   c.predictor = {6, 16, 64, 2048, 1e-5f, PosEmbedding::kSpatioTemporal, 3};
   SetInputs(c);
   return c;
@@ -35,7 +36,8 @@ ModelConfig DinoWmConfig(int encoder_depth) {
 ModelConfig SmallConfig() {
   ModelConfig c;
   c.name = "small";
-  c.encoder = {EncoderVariant::kDinoV1, 64, 8, 64, 4, 4, 256, 1e-6f, 8, 0.1f, {0.5f, 0.5f, 0.5f}, {0.5f, 0.5f, 0.5f}};
+  c.encoder = {EncoderVariant::kDinoV1, 64, 8, 64, 4, 4, 256, 1e-6f, 8, 0.1f, {0.5f, 0.5f, 0.5f},
+               {0.5f, 0.5f, 0.5f}};
   c.predictor = {3, 4, 32, 256, 1e-5f, PosEmbedding::kSpatioTemporal, 3};
   SetInputs(c);
   return c;

@@ -14,10 +14,10 @@ absl::StatusOr<std::unique_ptr<Predictor>> Predictor::Create(const io::ModelConf
   const int D = config.token_width(), T = config.predictor_tokens();
   const size_t pe_rows = static_cast<size_t>(config.pos_embedding_rows());
   if (weights.pos_embedding.size() != pe_rows * D) {
-    return absl::InvalidArgumentError(absl::StrCat("predictor.pos_embedding: ", weights.pos_embedding.size(),
-                                                   " values, the config needs ", pe_rows, " rows x ", D,
-                                                   " (predictor.visual_tokens '",
-                                                   io::VisualTokensName(config.predictor.visual_tokens), "')"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("predictor.pos_embedding: ", weights.pos_embedding.size(), " values, the config needs ",
+                     pe_rows, " rows x ", D, " (predictor.visual_tokens '",
+                     io::VisualTokensName(config.predictor.visual_tokens), "')"));
   }
   if (weights.layers.size() != static_cast<size_t>(config.predictor.depth)) {
     return absl::InvalidArgumentError("predictor: layer count does not match predictor.depth");
@@ -31,11 +31,12 @@ absl::Status Predictor::Validate(std::span<const PredictorSample> samples, int64
     const PredictorSample& s = samples[b];
     const std::string where = absl::StrCat("sample ", b, ": ");
     if (s.frames < 1 || s.frames > config_.num_hist) {
-      return absl::InvalidArgumentError(absl::StrCat(where, "frames ", s.frames, " outside 1..", config_.num_hist));
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, "frames ", s.frames, " outside 1..", config_.num_hist));
     }
     if (s.tokens_per_frame < 1 || s.tokens_per_frame > T_) {
-      return absl::InvalidArgumentError(absl::StrCat(where, "tokens_per_frame ", s.tokens_per_frame,
-                                                     " outside 1..", T_));
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, "tokens_per_frame ", s.tokens_per_frame, " outside 1..", T_));
     }
     if (s.patch_indices == nullptr) return absl::InvalidArgumentError(where + "no patch indices");
     for (int i = 0; i < s.tokens_per_frame; ++i) {
@@ -51,7 +52,8 @@ absl::Status Predictor::Validate(std::span<const PredictorSample> samples, int64
     expected_offset += static_cast<int64_t>(s.frames) * s.tokens_per_frame;
   }
   if (expected_offset != rows) {
-    return absl::InvalidArgumentError(absl::StrCat("samples cover ", expected_offset, " rows, buffer has ", rows));
+    return absl::InvalidArgumentError(
+        absl::StrCat("samples cover ", expected_offset, " rows, buffer has ", rows));
   }
   return absl::OkStatus();
 }
@@ -62,7 +64,8 @@ double Predictor::SampleFlops(int frames, int tokens_per_frame) const {
   const double linear = 2.0 * n * (D * 3 * inner + inner * D + 2 * D * mlp);
   // Frame f's queries see (f + 1) * S keys: QK^T and PV each cost 2 * S * keys * inner.
   double attention = 0;
-  for (int f = 0; f < frames; ++f) attention += 2.0 * 2.0 * tokens_per_frame * (f + 1.0) * tokens_per_frame * inner;
+  for (int f = 0; f < frames; ++f)
+    attention += 2.0 * 2.0 * tokens_per_frame * (f + 1.0) * tokens_per_frame * inner;
   return config_.depth * (linear + attention);
 }
 
@@ -117,7 +120,8 @@ void Predictor::ForwardChunk(std::span<const PredictorSample> samples, float* x,
 
   std::vector<AttentionSample> attn_samples(samples.size());
   for (size_t b = 0; b < samples.size(); ++b) {
-    attn_samples[b] = {samples[b].row_offset, samples[b].frames, samples[b].tokens_per_frame, samples[b].groups};
+    attn_samples[b] = {samples[b].row_offset, samples[b].frames, samples[b].tokens_per_frame,
+                       samples[b].groups};
   }
 
   for (const io::PredictorLayerWeights& w : weights_.layers) {

@@ -20,10 +20,10 @@ namespace sparseplan {
 // patch_indices[0..S) (sorted, < T) of each frame.
 struct PredictorSample {
   int64_t row_offset = 0;
-  int frames = 1;                     // 1..num_hist
-  int tokens_per_frame = 0;           // S
+  int frames = 1;                          // 1..num_hist
+  int tokens_per_frame = 0;                // S
   const int32_t* patch_indices = nullptr;  // (S) token indices in [0, T) ({0} for a CLS-token model)
-  const int32_t* groups = nullptr;    // (S) two-group attention mask ids, or nullptr
+  const int32_t* groups = nullptr;         // (S) two-group attention mask ids, or nullptr
 };
 
 // Per-caller scratch, grown on demand and reused across calls (allocation once per batch size).
@@ -44,8 +44,8 @@ class Predictor {
   // of frame f predicts frame f + 1. Samples are processed in chunks of at most max_chunk_rows rows
   // (memory bound); results do not depend on chunking or thread count.
   // REQUIRES: Validate(samples, rows).ok(). Thread-safe for distinct tokens/scratch.
-  void Forward(std::span<const PredictorSample> samples, float* tokens, int64_t rows, PredictorScratch& scratch,
-               ComputePool& pool, StageTimes* times = nullptr) const;
+  void Forward(std::span<const PredictorSample> samples, float* tokens, int64_t rows,
+               PredictorScratch& scratch, ComputePool& pool, StageTimes* times = nullptr) const;
 
   int token_width() const { return D_; }
   // T: tokens per frame (P for patch-token models, 1 for CLS-token models).

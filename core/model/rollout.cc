@@ -26,7 +26,8 @@ struct Item {
 void RunChunk(const WorldModel& model, std::span<Item> items, int64_t ring_rows, const float* goal_emb_all,
               RolloutScratch& scratch, ComputePool& pool, RolloutStats* stats) {
   const io::ModelConfig& c = model.config();
-  const int T = c.predictor_tokens(), E = c.encoder.width, D = c.token_width(), num_hist = c.predictor.num_hist;
+  const int T = c.predictor_tokens(), E = c.encoder.width, D = c.token_width(),
+            num_hist = c.predictor.num_hist;
   const int pe = c.proprio.emb_dim, fsA = c.step_action_dim();
   const int proprio_off = E, action_off = E + pe;
   StageTimes* times = stats ? &stats->times : nullptr;
@@ -40,16 +41,19 @@ void RunChunk(const WorldModel& model, std::span<Item> items, int64_t ring_rows,
     for (Item& it : items) {
       const RolloutContext& ctx = it.problem->context;
       const int S = static_cast<int>(ctx.subset.size());
-      const float* chunk = it.problem->candidates + static_cast<int64_t>(it.candidate) * it.problem->horizon * fsA;
+      const float* chunk =
+          it.problem->candidates + static_cast<int64_t>(it.candidate) * it.problem->horizon * fsA;
       float* ring = scratch.ring.data() + it.ring_offset;
       for (int f = 0; f < ctx.history_frames; ++f) {
         float proprio_emb[64], action_emb[64];
         model.EmbedProprio(ctx.history_proprio + static_cast<int64_t>(f) * c.proprio.dim, 1, proprio_emb, pe);
-        const float* act = f + 1 < ctx.history_frames ? ctx.history_actions + static_cast<int64_t>(f) * fsA : chunk;
+        const float* act =
+            f + 1 < ctx.history_frames ? ctx.history_actions + static_cast<int64_t>(f) * fsA : chunk;
         model.EmbedActions(act, 1, action_emb, c.action.emb_dim);
         for (int i = 0; i < S; ++i) {
           float* tok = ring + (static_cast<int64_t>(f) * S + i) * D;
-          std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * T + ctx.subset[i]) * E, E * sizeof(float));
+          std::memcpy(tok, ctx.history_visual + (static_cast<int64_t>(f) * T + ctx.subset[i]) * E,
+                      E * sizeof(float));
           std::memcpy(tok + proprio_off, proprio_emb, pe * sizeof(float));
           std::memcpy(tok + action_off, action_emb, c.action.emb_dim * sizeof(float));
         }
@@ -87,7 +91,8 @@ void RunChunk(const WorldModel& model, std::span<Item> items, int64_t ring_rows,
       const PredictorSample& smp = scratch.samples[sample_index++];
       const RolloutProblem& p = *it.problem;
       const int S = smp.tokens_per_frame;
-      const float* predicted = scratch.input.data() + (smp.row_offset + static_cast<int64_t>(smp.frames - 1) * S) * D;
+      const float* predicted =
+          scratch.input.data() + (smp.row_offset + static_cast<int64_t>(smp.frames - 1) * S) * D;
       if (step + 1 < p.horizon) {
         // Slide: drop the oldest frame when the ring is full, append the prediction with the next action.
         float* ring = scratch.ring.data() + it.ring_offset;
@@ -101,7 +106,8 @@ void RunChunk(const WorldModel& model, std::span<Item> items, int64_t ring_rows,
         float action_emb[64];
         const float* next = p.candidates + (static_cast<int64_t>(it.candidate) * p.horizon + step + 1) * fsA;
         model.EmbedActions(next, 1, action_emb, c.action.emb_dim);
-        for (int i = 0; i < S; ++i) std::memcpy(dst + i * D + action_off, action_emb, c.action.emb_dim * sizeof(float));
+        for (int i = 0; i < S; ++i)
+          std::memcpy(dst + i * D + action_off, action_emb, c.action.emb_dim * sizeof(float));
         ++it.frames_in_ring;
         continue;
       }
@@ -150,7 +156,8 @@ absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProble
   }
   const char* what = c.cls_tokens() ? " (a CLS-token model has one token per frame)" : "";
   if (ctx.subset.empty() || static_cast<int>(ctx.subset.size()) > T) {
-    return absl::InvalidArgumentError(absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", T, what));
+    return absl::InvalidArgumentError(
+        absl::StrCat("subset: size ", ctx.subset.size(), " outside 1..", T, what));
   }
   for (size_t i = 0; i < ctx.subset.size(); ++i) {
     if (ctx.subset[i] < 0 || ctx.subset[i] >= T || (i > 0 && ctx.subset[i] <= ctx.subset[i - 1])) {
@@ -166,7 +173,8 @@ absl::Status ValidateRolloutProblem(const WorldModel& model, const RolloutProble
     for (int t = 0; t < p.horizon; ++t)
       for (int d = 0; d < fsA; ++d)
         if (!std::isfinite(p.candidates[(static_cast<int64_t>(k) * p.horizon + t) * fsA + d])) {
-          return absl::InvalidArgumentError(absl::StrCat("candidates[", k, "][", t, "][", d, "]: not finite"));
+          return absl::InvalidArgumentError(
+              absl::StrCat("candidates[", k, "][", t, "][", d, "]: not finite"));
         }
   return absl::OkStatus();
 }
@@ -184,7 +192,8 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
 
   std::vector<Item> all;
   for (size_t i = 0; i < problems.size(); ++i)
-    for (int k = 0; k < problems[i].num_candidates; ++k) all.push_back({&problems[i], k, 0, 0, int64_t(i) * pe});
+    for (int k = 0; k < problems[i].num_candidates; ++k)
+      all.push_back({&problems[i], k, 0, 0, int64_t(i) * pe});
 
   const int threads = pool.num_threads();
   auto ring_rows_of = [&](const Item& it) -> int64_t {
@@ -197,7 +206,8 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
   // Only fewer items than threads with large predictor calls split every operator across the pool.
   auto large_calls = [&] {
     for (const RolloutProblem& p : problems) {
-      if (model.predictor().SampleFlops(num_hist, p.context.subset.size()) >= kSplitOperatorsMinFlops) return true;
+      if (model.predictor().SampleFlops(num_hist, p.context.subset.size()) >= kSplitOperatorsMinFlops)
+        return true;
     }
     return false;
   };
@@ -251,13 +261,13 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
     ComputePool inline_pool(1);
     ComputePool& run_on = side_by_side ? inline_pool : pool;
     for (size_t k = 0; k < chunks.size(); ++k) {
-      RunChunk(model, std::span<Item>(all.data() + chunks[k].first, chunks[k].second - chunks[k].first), chunk_rows[k],
-               goal_emb, scratch, run_on, stats);
+      RunChunk(model, std::span<Item>(all.data() + chunks[k].first, chunks[k].second - chunks[k].first),
+               chunk_rows[k], goal_emb, scratch, run_on, stats);
     }
     return;
   }
-  // Worker w owns scratch.workers[w] and takes chunks in order from a shared counter; results do not depend on
-  // which worker ran a chunk.
+  // Worker w owns scratch.workers[w] and takes chunks in order from a shared counter; results do not depend
+  // on which worker ran a chunk.
   if (scratch.workers.size() < static_cast<size_t>(threads)) scratch.workers.resize(threads);
   std::vector<RolloutStats> worker_stats(threads);
   std::atomic<size_t> next{0};
@@ -273,7 +283,8 @@ void RunRollouts(const WorldModel& model, std::span<const RolloutProblem> proble
     for (size_t w0 = 0; w0 < chunks.size(); w0 += threads) {
       int steps = 0;
       for (size_t k = w0; k < std::min(chunks.size(), w0 + threads); ++k) {
-        for (size_t i = chunks[k].first; i < chunks[k].second; ++i) steps = std::max(steps, all[i].problem->horizon);
+        for (size_t i = chunks[k].first; i < chunks[k].second; ++i)
+          steps = std::max(steps, all[i].problem->horizon);
       }
       stats->predictor_calls += steps;
     }

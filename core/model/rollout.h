@@ -25,8 +25,8 @@ struct RolloutContext {
   const float* history_actions = nullptr;  // (F0 - 1, fs*A) normalized actions executed between frames
   const float* goal_visual = nullptr;      // (T, E)
   const float* goal_proprio = nullptr;     // (Pd) normalized
-  std::span<const int32_t> subset;         // (S) kept token indices in [0, T), strictly increasing ({0} for cls)
-  float alpha = -1.0f;                     // proprio weight; < 0 means the model's objective.alpha
+  std::span<const int32_t> subset;  // (S) kept token indices in [0, T), strictly increasing ({0} for cls)
+  float alpha = -1.0f;              // proprio weight; < 0 means the model's objective.alpha
 };
 
 // K candidates to imagine for one context. Outputs are written by RunRollouts.

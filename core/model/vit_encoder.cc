@@ -23,9 +23,11 @@ absl::StatusOr<std::unique_ptr<VitEncoder>> VitEncoder::Create(const io::Encoder
   }
   enc->pos_embed_.resize(static_cast<size_t>(1 + G * G) * E);
   std::copy_n(weights.pos_embed.begin(), E, enc->pos_embed_.begin());  // the CLS row is not resampled
-  const double inv_scale = config.interpolate_offset > 0 ? g / (G + static_cast<double>(config.interpolate_offset))
-                                                         : static_cast<double>(g) / G;
-  BicubicResizeHWC(weights.pos_embed.data() + E, g, g, E, enc->pos_embed_.data() + E, G, G, inv_scale, inv_scale);
+  const double inv_scale = config.interpolate_offset > 0
+                               ? g / (G + static_cast<double>(config.interpolate_offset))
+                               : static_cast<double>(g) / G;
+  BicubicResizeHWC(weights.pos_embed.data() + E, g, g, E, enc->pos_embed_.data() + E, G, G, inv_scale,
+                   inv_scale);
   return enc;
 }
 
@@ -116,8 +118,7 @@ void VitEncoder::EncodePreprocessed(const float* images, int n, ComputePool& poo
     const bool last = b + 1 == weights_.blocks.size();
     LayerNorm(pool, x, rows, E, w.norm1, eps, h);
     Linear(pool, h, rows, E, w.qkv, qkv, 3 * E);
-    FrameCausalAttention(pool, qkv, config_.heads, E / config_.heads, samples, attn,
-                         last ? row0 : nullptr);
+    FrameCausalAttention(pool, qkv, config_.heads, E / config_.heads, samples, attn, last ? row0 : nullptr);
     if (layer_scale) {
       Linear(pool, attn, rows, E, w.proj, tmp, E);
       for (int64_t r = 0; r < rows; ++r)
@@ -144,7 +145,8 @@ void VitEncoder::EncodePreprocessed(const float* images, int n, ComputePool& poo
   for (int i = 0; i < n; ++i) {
     const float* xi = x + static_cast<size_t>(i) * T * E;
     std::copy_n(xi, E, out->cls.data() + static_cast<size_t>(i) * E);
-    std::copy_n(xi + E, static_cast<size_t>(P) * E, out->patch_tokens.data() + static_cast<size_t>(i) * P * E);
+    std::copy_n(xi + E, static_cast<size_t>(P) * E,
+                out->patch_tokens.data() + static_cast<size_t>(i) * P * E);
     for (int hd = 0; hd < config_.heads; ++hd) {
       const float* src = row0 + (static_cast<size_t>(i) * config_.heads + hd) * T + 1;  // skip CLS key
       std::copy_n(src, P, out->cls_attention.data() + (static_cast<size_t>(i) * config_.heads + hd) * P);

@@ -17,9 +17,9 @@ namespace sparseplan {
 // Encoder outputs for N frames.
 struct EncoderOutput {
   int num_frames = 0;
-  std::vector<float> patch_tokens;  // (N, P, E) after the final norm
-  std::vector<float> cls;           // (N, E) after the final norm
-  std::vector<float> cls_attention; // (N, heads, P): last block's CLS-query softmax over the patch keys
+  std::vector<float> patch_tokens;   // (N, P, E) after the final norm
+  std::vector<float> cls;            // (N, E) after the final norm
+  std::vector<float> cls_attention;  // (N, heads, P): last block's CLS-query softmax over the patch keys
 };
 
 // Immutable after Create; Encode may run concurrently from many threads (each with its own output).

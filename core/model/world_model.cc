@@ -4,7 +4,8 @@
 
 namespace sparseplan {
 
-absl::StatusOr<std::unique_ptr<WorldModel>> WorldModel::Create(std::shared_ptr<const io::ModelBundle> bundle) {
+absl::StatusOr<std::unique_ptr<WorldModel>> WorldModel::Create(
+    std::shared_ptr<const io::ModelBundle> bundle) {
   auto wm = std::unique_ptr<WorldModel>(new WorldModel());
   wm->bundle_ = std::move(bundle);
   const io::ModelConfig& c = wm->bundle_->config;

@@ -26,7 +26,7 @@ class WorldModel {
   const VitEncoder& encoder() const { return *encoder_; }
   const Predictor& predictor() const { return *predictor_; }
 
-  int num_patches() const { return config().num_patches(); }          // P, the encoder's patches
+  int num_patches() const { return config().num_patches(); }  // P, the encoder's patches
   // T: visual tokens per frame the predictor, goal and cost use (P, or 1 for a CLS-token model).
   int predictor_tokens() const { return config().predictor_tokens(); }
   bool cls_tokens() const { return config().cls_tokens(); }

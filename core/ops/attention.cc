@@ -1,10 +1,9 @@
 #include "core/ops/attention.h"
 
+#include <Eigen/Core>
 #include <cmath>
 #include <limits>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace sparseplan {
 namespace {
@@ -36,7 +35,8 @@ void SoftmaxRows(float* scores, int64_t rows, int64_t keys, int64_t ld) {
 
 // score_buffer: S x PaddedKeys(F * S) floats, aligned to EIGEN_MAX_ALIGN_BYTES.
 void AttendOneHead(const float* qkv, int64_t ld_qkv, int inner, int head, int dim_head,
-                   const AttentionSample& s, float* out, int64_t ld_out, float* row0_probs, float* score_buffer) {
+                   const AttentionSample& s, float* out, int64_t ld_out, float* row0_probs,
+                   float* score_buffer) {
   const int S = s.tokens_per_frame;
   const float scale = 1.0f / std::sqrt(static_cast<float>(dim_head));
   const float* base = qkv + s.row_offset * ld_qkv + static_cast<int64_t>(head) * dim_head;
@@ -62,7 +62,8 @@ void AttendOneHead(const float* qkv, int64_t ld_qkv, int inner, int head, int di
       const int64_t n = static_cast<int64_t>(s.frames) * S;
       for (int64_t j = 0; j < n; ++j) row0_probs[j] = j < keys ? scores(0, j) : 0.0f;
     }
-    float* o = out + (s.row_offset + static_cast<int64_t>(f) * S) * ld_out + static_cast<int64_t>(head) * dim_head;
+    float* o =
+        out + (s.row_offset + static_cast<int64_t>(f) * S) * ld_out + static_cast<int64_t>(head) * dim_head;
     const float* v = base + 2 * inner;
     ConstStrided V(v, keys, dim_head, Eigen::OuterStride<>(ld_qkv));
     Strided O(o, S, dim_head, Eigen::OuterStride<>(ld_out));
@@ -86,7 +87,8 @@ void FrameCausalAttention(ComputePool& pool, const float* qkv, int heads, int di
     // Aligned, because Eigen's vectorized row sums split by alignment: an unaligned buffer would make the
     // summation order (and the last bits) depend on which thread ran the task.
     thread_local std::vector<float, Eigen::aligned_allocator<float>> scores;
-    const size_t need = static_cast<size_t>(s.tokens_per_frame) * PaddedKeys(int64_t{s.frames} * s.tokens_per_frame);
+    const size_t need =
+        static_cast<size_t>(s.tokens_per_frame) * PaddedKeys(int64_t{s.frames} * s.tokens_per_frame);
     if (scores.size() < need) scores.resize(need);
     float* probs = nullptr;
     if (row0_probs != nullptr) {

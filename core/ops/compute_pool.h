@@ -45,9 +45,9 @@ class ComputePool {
   std::mutex mu_;
   std::condition_variable work_cv_;
   std::condition_variable done_cv_;
-  uint64_t generation_ = 0;     // guarded by mu_
-  bool stop_ = false;           // guarded by mu_
-  int active_workers_ = 0;      // guarded by mu_
+  uint64_t generation_ = 0;                           // guarded by mu_
+  bool stop_ = false;                                 // guarded by mu_
+  int active_workers_ = 0;                            // guarded by mu_
   const std::function<void(int64_t)>* fn_ = nullptr;  // guarded by mu_ for publication
   int64_t n_ = 0;
   std::atomic<int64_t> next_{0};

@@ -9,8 +9,10 @@ namespace {
 
 constexpr double kCubicA = -0.75;
 
-double CubicNear(double x) { return ((kCubicA + 2) * x - (kCubicA + 3)) * x * x + 1; }           // |x| <= 1
-double CubicFar(double x) { return ((kCubicA * x - 5 * kCubicA) * x + 8 * kCubicA) * x - 4 * kCubicA; }  // 1 < |x| < 2
+double CubicNear(double x) { return ((kCubicA + 2) * x - (kCubicA + 3)) * x * x + 1; }  // |x| <= 1
+double CubicFar(double x) {
+  return ((kCubicA * x - 5 * kCubicA) * x + 8 * kCubicA) * x - 4 * kCubicA;
+}  // 1 < |x| < 2
 
 struct CubicTaps {
   int index[4];

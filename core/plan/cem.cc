@@ -10,7 +10,8 @@ namespace sparseplan {
 
 absl::Status ValidateCemOptions(const CemOptions& o) {
   auto range = [](const char* field, int v, int lo, int hi) -> absl::Status {
-    if (v < lo || v > hi) return absl::InvalidArgumentError(absl::StrCat(field, ": ", v, " outside ", lo, "..", hi));
+    if (v < lo || v > hi)
+      return absl::InvalidArgumentError(absl::StrCat(field, ": ", v, " outside ", lo, "..", hi));
     return absl::OkStatus();
   };
   if (auto st = range("cem.horizon", o.horizon, 1, kMaxHorizon); !st.ok()) return st;
@@ -24,9 +25,14 @@ absl::Status ValidateCemOptions(const CemOptions& o) {
 }
 
 CemSearch::CemSearch(const CemOptions& options, int step_dim, std::span<const float> low,
-                     std::span<const float> high, std::span<const float> init_mean, std::span<const float> pinned)
-    : options_(options), step_dim_(step_dim), low_(low.begin(), low.end()), high_(high.begin(), high.end()),
-      pinned_(pinned.begin(), pinned.end()), rng_(options.seed) {
+                     std::span<const float> high, std::span<const float> init_mean,
+                     std::span<const float> pinned)
+    : options_(options),
+      step_dim_(step_dim),
+      low_(low.begin(), low.end()),
+      high_(high.begin(), high.end()),
+      pinned_(pinned.begin(), pinned.end()),
+      rng_(options.seed) {
   const size_t plan = static_cast<size_t>(options.horizon) * step_dim;
   mean_.assign(plan, 0.0f);
   if (init_mean.size() == plan) mean_.assign(init_mean.begin(), init_mean.end());
@@ -40,11 +46,13 @@ CemSearch::CemSearch(const CemOptions& options, int step_dim, std::span<const fl
 
 void CemSearch::Sample() {
   const size_t plan = mean_.size();
-  for (size_t i = 0; i < plan; ++i) candidates_[i] = std::clamp(mean_[i], low_[i % step_dim_], high_[i % step_dim_]);
+  for (size_t i = 0; i < plan; ++i)
+    candidates_[i] = std::clamp(mean_[i], low_[i % step_dim_], high_[i % step_dim_]);
   for (int k = 1; k < options_.samples; ++k) {
     float* c = candidates_.data() + static_cast<size_t>(k) * plan;
     for (size_t i = 0; i < plan; ++i) {
-      const float v = static_cast<float>(static_cast<double>(mean_[i]) + static_cast<double>(sigma_[i]) * rng_.Normal());
+      const float v =
+          static_cast<float>(static_cast<double>(mean_[i]) + static_cast<double>(sigma_[i]) * rng_.Normal());
       c[i] = std::clamp(v, low_[i % step_dim_], high_[i % step_dim_]);
     }
   }
@@ -74,26 +82,26 @@ void CemSearch::Update(std::span<const float> costs) {
   if (!done()) Sample();
 }
 
-absl::StatusOr<CemResult> CemPlan(const WorldModel& model, const RolloutContext& context, const CemOptions& options,
-                                  RolloutScratch& scratch, ComputePool& pool, std::span<const float> init_mean,
-                                  std::span<const float> pinned) {
+absl::StatusOr<CemResult> CemPlan(const WorldModel& model, const RolloutContext& context,
+                                  const CemOptions& options, RolloutScratch& scratch, ComputePool& pool,
+                                  std::span<const float> init_mean, std::span<const float> pinned) {
   if (absl::Status st = ValidateCemOptions(options); !st.ok()) return st;
   const int step_dim = model.step_action_dim();
   if (!init_mean.empty() && init_mean.size() != static_cast<size_t>(options.horizon) * step_dim) {
-    return absl::InvalidArgumentError(absl::StrCat("init_mean: ", init_mean.size(), " values, expected ",
-                                                   options.horizon * step_dim));
+    return absl::InvalidArgumentError(
+        absl::StrCat("init_mean: ", init_mean.size(), " values, expected ", options.horizon * step_dim));
   }
   if (pinned.size() > static_cast<size_t>(options.horizon) * step_dim) {
-    return absl::InvalidArgumentError(absl::StrCat("pinned: ", pinned.size(), " values, the plan has ",
-                                                   options.horizon * step_dim));
+    return absl::InvalidArgumentError(
+        absl::StrCat("pinned: ", pinned.size(), " values, the plan has ", options.horizon * step_dim));
   }
-  CemSearch search(options, step_dim, model.normalized_action_low(), model.normalized_action_high(), init_mean,
-                   pinned);
+  CemSearch search(options, step_dim, model.normalized_action_low(), model.normalized_action_high(),
+                   init_mean, pinned);
   CemResult result;
   std::vector<float> costs(options.samples);
   while (!search.done()) {
-    RolloutProblem problem{context, options.samples, options.horizon, search.candidates().data(), costs.data(),
-                           nullptr};
+    RolloutProblem problem{context,      options.samples, options.horizon, search.candidates().data(),
+                           costs.data(), nullptr};
     if (search.iteration() == 0) {
       if (absl::Status st = ValidateRolloutProblem(model, problem); !st.ok()) return st;
     }

@@ -19,15 +19,16 @@ inline constexpr int kMaxHorizon = 64;
 // The defaults are the paper's protocol (MPC-CEM, H 5, 100 samples, top 10, 10 iterations); requests that
 // leave a setting unset get these (server/request_decoder.cc).
 struct CemOptions {
-  int horizon = 5;         // H planned steps (each fs raw actions)
-  int samples = 100;       // N candidates per iteration, sample 0 is the current mean
-  int topk = 10;           // elites kept per iteration
+  int horizon = 5;    // H planned steps (each fs raw actions)
+  int samples = 100;  // N candidates per iteration, sample 0 is the current mean
+  int topk = 10;      // elites kept per iteration
   int iterations = 10;
-  float init_sigma = 1.0f; // initial std in normalized action space
-  uint64_t seed = 0;       // sampling seed: equal seeds give equal plans for any thread count
+  float init_sigma = 1.0f;  // initial std in normalized action space
+  uint64_t seed = 0;        // sampling seed: equal seeds give equal plans for any thread count
 };
 
-// InvalidArgument naming the field for out-of-range options (limits: H <= kMaxHorizon, N <= 4096, iters <= 100).
+// InvalidArgument naming the field for out-of-range options (limits: H <= kMaxHorizon, N <= 4096, iters <=
+// 100).
 absl::Status ValidateCemOptions(const CemOptions& options);
 
 // CEM as a state machine, so a batcher can interleave iterations of many sessions:
@@ -73,18 +74,18 @@ class CemSearch {
 };
 
 struct CemResult {
-  std::vector<float> mean;                 // (H, fs*A) normalized plan
-  std::vector<float> sigma;                // (H, fs*A)
-  std::vector<float> best_costs;           // (iterations)
+  std::vector<float> mean;                          // (H, fs*A) normalized plan
+  std::vector<float> sigma;                         // (H, fs*A)
+  std::vector<float> best_costs;                    // (iterations)
   std::vector<std::vector<float>> iteration_costs;  // (iterations, N)
   RolloutStats stats;
 };
 
 // Runs a whole CEM search on one context (one rollout batch per iteration). pinned: a normalized prefix of
 // the plan held fixed (CemSearch), at most H * step_dim values.
-absl::StatusOr<CemResult> CemPlan(const WorldModel& model, const RolloutContext& context, const CemOptions& options,
-                                  RolloutScratch& scratch, ComputePool& pool, std::span<const float> init_mean = {},
-                                  std::span<const float> pinned = {});
+absl::StatusOr<CemResult> CemPlan(const WorldModel& model, const RolloutContext& context,
+                                  const CemOptions& options, RolloutScratch& scratch, ComputePool& pool,
+                                  std::span<const float> init_mean = {}, std::span<const float> pinned = {});
 
 }  // namespace sparseplan
 

@@ -7,7 +7,8 @@
 
 namespace sparseplan {
 
-absl::StatusOr<std::unique_ptr<MpcPlanner>> MpcPlanner::Create(const WorldModel& model, const MpcOptions& options) {
+absl::StatusOr<std::unique_ptr<MpcPlanner>> MpcPlanner::Create(const WorldModel& model,
+                                                               const MpcOptions& options) {
   if (absl::Status st = ValidateCemOptions(options.cem); !st.ok()) return st;
   if (!(options.drop_ratio >= 0.0f && options.drop_ratio < 1.0f)) {
     return absl::InvalidArgumentError(absl::StrCat("drop_ratio: ", options.drop_ratio, " outside [0, 1)"));
@@ -26,11 +27,13 @@ void MpcPlanner::ResetEpisode() {
 }
 
 absl::StatusOr<MpcStep> MpcPlanner::Step(RolloutContext context, std::span<const float> cls_attention,
-                                         RolloutScratch& scratch, ComputePool& pool, std::span<const float> pinned) {
+                                         RolloutScratch& scratch, ComputePool& pool,
+                                         std::span<const float> pinned) {
   const int H = options_.cem.horizon;
   const int execute = options_.execute_steps == 0 ? H : options_.execute_steps;
-  const std::vector<float> warm =
-      options_.warm_start ? ShiftedPlan(previous_plan_, execute, H, model_.step_action_dim()) : std::vector<float>{};
+  const std::vector<float> warm = options_.warm_start
+                                      ? ShiftedPlan(previous_plan_, execute, H, model_.step_action_dim())
+                                      : std::vector<float>{};
   MpcSearchInputs inputs;
   inputs.context = context;
   inputs.cem = options_.cem;

@@ -14,9 +14,9 @@
 namespace sparseplan {
 
 struct MpcOptions {
-  CemOptions cem;                              // per-step CEM settings; cem.seed is the base seed
-  float drop_ratio = 0.5f;                     // fraction of patch tokens dropped, in [0, 1); a
-                                               // CLS-token model ignores it (and the selector): S = T = 1
+  CemOptions cem;           // per-step CEM settings; cem.seed is the base seed
+  float drop_ratio = 0.5f;  // fraction of patch tokens dropped, in [0, 1); a
+                            // CLS-token model ignores it (and the selector): S = T = 1
   SelectorKind selector = SelectorKind::kRandom;
   uint64_t selector_seed = 0;
   bool warm_start = false;  // start each CEM from the previous plan shifted by the executed steps
@@ -34,14 +34,16 @@ struct MpcStep {
 // Not thread-safe: one per robot session. The model must outlive the planner.
 class MpcPlanner {
  public:
-  static absl::StatusOr<std::unique_ptr<MpcPlanner>> Create(const WorldModel& model, const MpcOptions& options);
+  static absl::StatusOr<std::unique_ptr<MpcPlanner>> Create(const WorldModel& model,
+                                                            const MpcOptions& options);
 
   // Plans from `context` (its subset is ignored: the selector provides it). cls_attention (P) is used by
   // the attention selector only. Each call uses a fresh CEM seed derived from cem.seed and the step count.
   // pinned: normalized actions the robot executes before this plan can (real-time chunking), held as the
   // plan's first values (CemSearch); at most H * fs * A.
-  absl::StatusOr<MpcStep> Step(RolloutContext context, std::span<const float> cls_attention, RolloutScratch& scratch,
-                               ComputePool& pool, std::span<const float> pinned = {});
+  absl::StatusOr<MpcStep> Step(RolloutContext context, std::span<const float> cls_attention,
+                               RolloutScratch& scratch, ComputePool& pool,
+                               std::span<const float> pinned = {});
 
   // New episode: forget the warm-start plan and the fixed subset, restart the step counter.
   void ResetEpisode();

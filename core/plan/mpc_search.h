@@ -31,7 +31,8 @@ absl::StatusOr<TokenSubset> ChooseSubset(const WorldModel& model, TokenSelector&
 // The warm start of a plan made `executed_steps` planned steps after `previous` (H * step_dim values,
 // normalized): `previous` shifted left by that many steps, the tail at zero (the prior mean). Empty (a
 // cold start, which CEM also starts at zero) when `previous` is empty or executed_steps is outside 1..H-1.
-std::vector<float> ShiftedPlan(std::span<const float> previous, int executed_steps, int horizon, int step_dim);
+std::vector<float> ShiftedPlan(std::span<const float> previous, int executed_steps, int horizon,
+                               int step_dim);
 
 // The CEM seed of an episode's or session's step `step` (0, 1, ...): a fresh stream per step from one
 // base seed, the same for MpcPlanner and the server's Stream sessions.

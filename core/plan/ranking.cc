@@ -12,9 +12,9 @@ std::vector<int> StableArgsort(std::span<const float> costs) {
   return order;
 }
 
-absl::StatusOr<RankResult> RankCandidates(const WorldModel& model, const RolloutContext& context, int num_candidates,
-                                          int horizon, const float* candidates, RolloutScratch& scratch,
-                                          ComputePool& pool) {
+absl::StatusOr<RankResult> RankCandidates(const WorldModel& model, const RolloutContext& context,
+                                          int num_candidates, int horizon, const float* candidates,
+                                          RolloutScratch& scratch, ComputePool& pool) {
   RankResult result;
   result.costs.assign(std::max(num_candidates, 0), 0.0f);
   RolloutProblem problem{context, num_candidates, horizon, candidates, result.costs.data(), nullptr};

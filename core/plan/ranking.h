@@ -21,9 +21,9 @@ std::vector<int> StableArgsort(std::span<const float> costs);
 
 // Imagines each normalized candidate (K, H, fs*A) from `context` and ranks them.
 // InvalidArgument (naming the field) for bad shapes or non-finite values.
-absl::StatusOr<RankResult> RankCandidates(const WorldModel& model, const RolloutContext& context, int num_candidates,
-                                          int horizon, const float* candidates, RolloutScratch& scratch,
-                                          ComputePool& pool);
+absl::StatusOr<RankResult> RankCandidates(const WorldModel& model, const RolloutContext& context,
+                                          int num_candidates, int horizon, const float* candidates,
+                                          RolloutScratch& scratch, ComputePool& pool);
 
 }  // namespace sparseplan
 

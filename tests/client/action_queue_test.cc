@@ -83,7 +83,7 @@ TEST(ActionQueueTest, QueuedActionsPastAShorterChunkStay) {
 TEST(ActionQueueTest, HeadIsTheContiguousRunFromATimestep) {
   ActionQueue q(2, AggregateFn::kLatestOnly);
   q.Merge(0, std::vector<float>{0, 0, 1, 1, 2, 2});
-  q.Merge(4, std::vector<float>{4, 4});  // timestep 3 has no action
+  q.Merge(4, std::vector<float>{4, 4});                        // timestep 3 has no action
   EXPECT_EQ(q.Head(1, 10), (std::vector<float>{1, 1, 2, 2}));  // stops at the gap
   EXPECT_EQ(q.Head(0, 2), (std::vector<float>{0, 0, 1, 1}));   // at most max_rows
   EXPECT_TRUE(q.Head(3, 5).empty());

@@ -56,12 +56,14 @@ TEST(CalibrateStopRuleTest, SettlingOnlyRemovesPairsThatCoastAway) {
   EXPECT_GT(near, 0);
   EXPECT_LE(near, away);
   EXPECT_GT(static_cast<double>((*settled)["near_distance"]), 0.0);
-  EXPECT_LE(static_cast<double>((*settled)["near_distance"]), 2.0 * 0.5 + 1e-9) << "2 x at most the 0.5 radius";
+  EXPECT_LE(static_cast<double>((*settled)["near_distance"]), 2.0 * 0.5 + 1e-9)
+      << "2 x at most the 0.5 radius";
   o.near_factor = 100;
   auto all = CalibrateStopRule(o);
   ASSERT_TRUE(all.ok()) << all.status();
   EXPECT_EQ(static_cast<int>((*all)["near_pairs"]), away);
-  EXPECT_EQ((*all)["arrived_pairs"], (*settled)["arrived_pairs"]) << "the same pairs, only the near set differs";
+  EXPECT_EQ((*all)["arrived_pairs"], (*settled)["arrived_pairs"])
+      << "the same pairs, only the near set differs";
   o.near_factor = 2;
 
   // Too few near misses for the false-stop quantile: more rounds of the same size, never past max_pairs.

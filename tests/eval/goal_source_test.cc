@@ -85,7 +85,8 @@ TEST(GoalSourceTest, SegmentsBeginAtARandomOffsetIntoTheDatasetPolicysRun) {
     EXPECT_EQ(run[offset + 25], *goal) << "seed " << seed;
     offsets.push_back(offset);
   }
-  EXPECT_NE(*std::min_element(offsets.begin(), offsets.end()), *std::max_element(offsets.begin(), offsets.end()))
+  EXPECT_NE(*std::min_element(offsets.begin(), offsets.end()),
+            *std::max_element(offsets.begin(), offsets.end()))
       << "the offsets vary with the seed";
   auto env = ResetEnv("pusht", 1);
   spec.start_offset_max = -1;

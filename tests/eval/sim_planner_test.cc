@@ -122,7 +122,8 @@ TEST_F(SimPlannerTest, StateCostImaginesExactlyWhatTheSimulatorDoes) {
   auto plan = planner.Plan({}, moving, {});
   ASSERT_TRUE(plan.ok()) << plan.status();
   auto env = Execute(plan->actions, moving);
-  EXPECT_FLOAT_EQ(static_cast<float>(env->DistanceToGoal(goal_state_)), static_cast<float>(plan->predicted_cost));
+  EXPECT_FLOAT_EQ(static_cast<float>(env->DistanceToGoal(goal_state_)),
+                  static_cast<float>(plan->predicted_cost));
   EXPECT_GT(plan->predicted_cost, 0.0);
 }
 

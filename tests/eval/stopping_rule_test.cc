@@ -32,8 +32,8 @@ TEST(StoppingRuleTest, DisabledNeverStops) {
 
 TEST(CalibrateStopThresholdTest, SeparatesSeparableCosts) {
   std::vector<double> arrived, away;
-  for (int i = 0; i < 100; ++i) arrived.push_back(0.01 * i);      // 0 .. 0.99
-  for (int i = 0; i < 100; ++i) away.push_back(2.0 + 0.01 * i);   // 2 .. 2.99
+  for (int i = 0; i < 100; ++i) arrived.push_back(0.01 * i);     // 0 .. 0.99
+  for (int i = 0; i < 100; ++i) away.push_back(2.0 + 0.01 * i);  // 2 .. 2.99
   const double t = CalibrateStopThreshold(arrived, away, 0.02);
   // The third-smallest away cost: at most 2 of 100 far pairs (2%) fall below it.
   EXPECT_DOUBLE_EQ(t, 2.02);

@@ -103,7 +103,8 @@ void CapCost(v1::PlanningSettings* s) {
 
 // The decode and validate functions on their own, with the field names a request would give them.
 void DecodeAll(const WorldModel& model, const v1::History& history, const v1::Goal& goal,
-               const v1::PlanningSettings& settings, const v1::FloatArray* candidates, const DecodeLimits& limits) {
+               const v1::PlanningSettings& settings, const v1::FloatArray* candidates,
+               const DecodeLimits& limits) {
   (void)DecodeSettings(settings);
   const int size = model.config().encoder.image_size;
   for (int i = 0; i < history.observations_size(); ++i) {
@@ -122,7 +123,8 @@ void DecodeAll(const WorldModel& model, const v1::History& history, const v1::Go
     (void)CheckFloatArray(*candidates, 3, "candidates");
     int K = 0, H = 0;
     auto decoded = DecodeCandidates(model, *candidates, limits, &K, &H);
-    if (decoded.ok() && static_cast<int64_t>(decoded->size()) != static_cast<int64_t>(K) * H * model.step_action_dim()) {
+    if (decoded.ok() &&
+        static_cast<int64_t>(decoded->size()) != static_cast<int64_t>(K) * H * model.step_action_dim()) {
       abort();  // the contract: (K, H, fs*A) values
     }
   }
@@ -213,10 +215,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       std::shared_ptr<Session> session;
       size_t at = 0;
       for (int n = 0; n < 8 && at + 2 <= bytes.size(); ++n) {
-        const size_t len = static_cast<uint8_t>(bytes[at]) | (static_cast<size_t>(static_cast<uint8_t>(bytes[at + 1])) << 8);
+        const size_t len =
+            static_cast<uint8_t>(bytes[at]) | (static_cast<size_t>(static_cast<uint8_t>(bytes[at + 1])) << 8);
         at += 2;
         sparseplan::v1::StreamRequest request;
-        if (at + len > bytes.size() || !request.ParseFromArray(bytes.data() + at, static_cast<int>(len))) break;
+        if (at + len > bytes.size() || !request.ParseFromArray(bytes.data() + at, static_cast<int>(len)))
+          break;
         at += len;
         if (session == nullptr) {
           if (!request.has_open()) break;

@@ -70,7 +70,9 @@ std::vector<Row> UnaryRows() {
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, GatewayBadInputTest, ::testing::ValuesIn(UnaryRows()),
-                         [](const ::testing::TestParamInfo<Row>& info) { return std::string(info.param.name); });
+                         [](const ::testing::TestParamInfo<Row>& info) {
+                           return std::string(info.param.name);
+                         });
 
 }  // namespace
 }  // namespace sparseplan::testing

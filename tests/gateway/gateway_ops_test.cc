@@ -166,7 +166,8 @@ TEST(TlsTest, GatewayServesHttpsWithTheServerCertificate) {
       "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
       "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " +
       key + " -out " + cert + " >/dev/null 2>&1";
-  if (std::system(command.c_str()) != 0) FAIL() << "openssl cannot make a test certificate (scripts/setup.sh installs openssl)";
+  if (std::system(command.c_str()) != 0)
+    FAIL() << "openssl cannot make a test certificate (scripts/setup.sh installs openssl)";
   auto server =
       ServerProcess::Start({.args = {"--tls-cert", cert, "--tls-key", key}, .http = true, .threads = 1});
   ASSERT_TRUE(server.ok()) << server.status();

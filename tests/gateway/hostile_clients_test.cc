@@ -38,14 +38,17 @@ class Raw {
   }
   ~Raw() { close(fd_); }
   bool ok() const { return ok_; }
-  bool Send(const std::string& bytes) { return send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(bytes.size()); }
+  bool Send(const std::string& bytes) {
+    return send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(bytes.size());
+  }
   // Everything until the peer closes, `until` appears `times` times, or `timeout_ms` passes.
   std::string Read(int timeout_ms, const std::string& until = "", int times = 1) {
     std::string got;
     const auto end = Clock::now() + std::chrono::milliseconds(timeout_ms);
     while (Clock::now() < end) {
       pollfd p{fd_, POLLIN, 0};
-      const int left = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(end - Clock::now()).count());
+      const int left =
+          static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(end - Clock::now()).count());
       if (poll(&p, 1, std::max(1, left)) <= 0) continue;
       char buf[4096];
       const ssize_t n = recv(fd_, buf, sizeof(buf), 0);
@@ -73,7 +76,8 @@ class HostileClientsTest : public ::testing::Test {
       server.Get("/hello", [](const httplib::Request& req, httplib::Response& res) {
         res.set_content("hi " + req.get_param_value("i"), "text/plain");
       });
-      server.Post("/echo", [](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& read) {
+      server.Post("/echo", [](const httplib::Request& req, httplib::Response& res,
+                              const httplib::ContentReader& read) {
         std::string body;
         read([&body](const char* d, size_t n) {
           body.append(d, n);
@@ -91,7 +95,8 @@ class HostileClientsTest : public ::testing::Test {
     double worst = 0;
     for (int i = 0; i < n; ++i) {
       const auto t0 = Clock::now();
-      const auto r = testing::Get("http://127.0.0.1:" + std::to_string(port()) + "/hello?i=" + std::to_string(i));
+      const auto r =
+          testing::Get("http://127.0.0.1:" + std::to_string(port()) + "/hello?i=" + std::to_string(i));
       worst = std::max(worst, std::chrono::duration<double>(Clock::now() - t0).count());
       EXPECT_EQ(r.status, 200) << r.error;
       EXPECT_EQ(r.body, "hi " + std::to_string(i));
@@ -107,7 +112,9 @@ TEST_F(HostileClientsTest, TricklingHeadsHoldNoWorkerAndGet408AtTheDeadline) {
   options.header_timeout_s = 4;
   Start(options);
   // 50 connections send a head one byte every 100 ms (slower than the head deadline allows).
-  const std::string head = "GET /hello HTTP/1.1\r\nHost: x\r\nX-Padding: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\r\n\r\n";
+  const std::string head =
+      "GET /hello HTTP/1.1\r\nHost: x\r\nX-Padding: "
+      "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\r\n\r\n";
   std::vector<std::unique_ptr<Raw>> slow;
   for (int i = 0; i < 50; ++i) slow.push_back(std::make_unique<Raw>(port()));
   std::atomic<bool> stop{false};
@@ -150,8 +157,9 @@ TEST_F(HostileClientsTest, TricklingBodiesHoldNoWorkerAndGet408AtTheDeadline) {
   // Meanwhile normal requests, a chunked body among them, are served at once (2 workers).
   const double worst = ServeNormalRequests(20);
   Raw chunked(port());
-  ASSERT_TRUE(chunked.Send("POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
-                           "4\r\nabcd\r\n3;ext=1\r\nefg\r\n0\r\n\r\n"));
+  ASSERT_TRUE(
+      chunked.Send("POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
+                   "4\r\nabcd\r\n3;ext=1\r\nefg\r\n0\r\n\r\n"));
   const std::string echoed = chunked.Read(3000);
   EXPECT_NE(echoed.find("abcdefg"), std::string::npos) << echoed;
   EXPECT_LT(worst, 2.0) << "a normal request waited behind connections trickling their bodies";
@@ -174,7 +182,8 @@ TEST_F(HostileClientsTest, BadFramingIsRefusedFromTheHeadBeforeAnyBody) {
   const std::vector<Case> cases = {
       {"POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nContent-Length: 6\r\n\r\n", "400",
        "Content-Length: given twice with different values (5 and 6)"},
-      {"POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: -1\r\n\r\n", "400", "Content-Length: '-1' is not a number"},
+      {"POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: -1\r\n\r\n", "400",
+       "Content-Length: '-1' is not a number"},
       {"POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 100000000\r\n\r\n", "413",
        "100000000 bytes is larger than the limit of 1024 bytes"},
       {"POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nTransfer-Encoding: chunked\r\n\r\n", "400",
@@ -194,7 +203,8 @@ TEST_F(HostileClientsTest, BadFramingIsRefusedFromTheHeadBeforeAnyBody) {
   }
   // Identical duplicates are one length: served.
   Raw same(port());
-  ASSERT_TRUE(same.Send("POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nContent-Length: 5\r\n\r\nhello"));
+  ASSERT_TRUE(
+      same.Send("POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nContent-Length: 5\r\n\r\nhello"));
   const std::string answer = same.Read(3000, "hello");
   EXPECT_EQ(answer.rfind("HTTP/1.1 200 ", 0), 0u) << answer;
 }
@@ -203,9 +213,10 @@ TEST_F(HostileClientsTest, PipelinedRequestsAreAnsweredInOrder) {
   Start(HttpListenerOptions{});
   Raw raw(port());
   ASSERT_TRUE(raw.ok());
-  ASSERT_TRUE(raw.Send("GET /hello?i=1 HTTP/1.1\r\nHost: x\r\n\r\n"
-                       "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nbody"
-                       "GET /hello?i=3 HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"));
+  ASSERT_TRUE(
+      raw.Send("GET /hello?i=1 HTTP/1.1\r\nHost: x\r\n\r\n"
+               "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nbody"
+               "GET /hello?i=3 HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"));
   const std::string answer = raw.Read(5000, "HTTP/1.1 200", 3);
   const std::string rest = answer + raw.Read(2000);  // the last body, then the close
   const size_t a = rest.find("hi 1"), b = rest.find("body"), c = rest.find("hi 3");
@@ -229,11 +240,11 @@ TEST(HttpHeadTest, ChecksFramingHeaders) {
   EXPECT_TRUE(CheckRequestHead("POST / HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\n", 10).ok());
   EXPECT_EQ(CheckRequestHead("POST / HTTP/1.1\r\nContent-Length: 11\r\n\r\n", 10).code(),
             absl::StatusCode::kResourceExhausted);
-  for (const char* bad : {"POST / HTTP/1.1\r\nContent-Length: 1 1\r\n\r\n", "POST / HTTP/1.1\r\nContent-Length:\r\n\r\n",
-                          "POST / HTTP/1.1\r\nContent-Length: 0x10\r\n\r\n",
-                          "POST / HTTP/1.1\r\nContent-Length : 3\r\n\r\n",
-                          "POST / HTTP/1.1\r\nTransfer-Encoding: gzip\r\n\r\n", "POST / HTTP/1.1\r\nno colon\r\n\r\n",
-                          "GET /\r\n\r\n", "GET / SPDY/3\r\n\r\n"}) {
+  for (const char* bad :
+       {"POST / HTTP/1.1\r\nContent-Length: 1 1\r\n\r\n", "POST / HTTP/1.1\r\nContent-Length:\r\n\r\n",
+        "POST / HTTP/1.1\r\nContent-Length: 0x10\r\n\r\n", "POST / HTTP/1.1\r\nContent-Length : 3\r\n\r\n",
+        "POST / HTTP/1.1\r\nTransfer-Encoding: gzip\r\n\r\n", "POST / HTTP/1.1\r\nno colon\r\n\r\n",
+        "GET /\r\n\r\n", "GET / SPDY/3\r\n\r\n"}) {
     EXPECT_EQ(CheckRequestHead(bad, 1 << 20).code(), absl::StatusCode::kInvalidArgument) << bad;
   }
 }

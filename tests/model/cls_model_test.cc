@@ -108,7 +108,8 @@ class ClsModelTest : public testing::Test {
     std::vector<std::vector<float>> frames;
     for (int f = 0; f < 3; ++f) {
       std::vector<float> tok(D);
-      std::copy_n(enc_.cls.data() + static_cast<size_t>(f) * E, E, tok.begin());  // the CLS token, not a patch
+      std::copy_n(enc_.cls.data() + static_cast<size_t>(f) * E, E,
+                  tok.begin());  // the CLS token, not a patch
       model_->EmbedProprio(proprio_.data() + f * Pd, 1, tok.data() + E, pe);
       model_->EmbedActions(f < 2 ? actions_.data() + f * A : chunk, 1, tok.data() + E + pe, ae);
       frames.push_back(tok);
@@ -124,7 +125,8 @@ class ClsModelTest : public testing::Test {
         window.insert(window.end(), frames[f].begin(), frames[f].end());
       const PredictorSample sample{0, F, 1, &index, nullptr};
       EXPECT_TRUE(model_->predictor().Validate(std::span<const PredictorSample>(&sample, 1), F).ok());
-      model_->predictor().Forward(std::span<const PredictorSample>(&sample, 1), window.data(), F, scratch, pool);
+      model_->predictor().Forward(std::span<const PredictorSample>(&sample, 1), window.data(), F, scratch,
+                                  pool);
       predicted.assign(window.end() - D, window.end());
       if (t + 1 < H) {
         model_->EmbedActions(chunk + (t + 1) * A, 1, predicted.data() + E + pe, ae);
@@ -157,8 +159,8 @@ class ClsModelTest : public testing::Test {
 
 TEST_F(ClsModelTest, SizesDistinguishEncoderPatchesFromPredictorTokens) {
   EXPECT_TRUE(model_->cls_tokens());
-  EXPECT_EQ(model_->num_patches(), 64);       // the encoder still has P patches
-  EXPECT_EQ(model_->predictor_tokens(), 1);   // the predictor sees one token per frame
+  EXPECT_EQ(model_->num_patches(), 64);      // the encoder still has P patches
+  EXPECT_EQ(model_->predictor_tokens(), 1);  // the predictor sees one token per frame
   EXPECT_EQ(model_->predictor().tokens_per_frame(), 1);
   EXPECT_EQ(bundle_->weights.predictor.pos_embedding.size(), 3u * 84);  // num_hist x D
   EXPECT_EQ(enc_.patch_tokens.size(), 4u * 64 * 64);
@@ -172,7 +174,8 @@ TEST_F(ClsModelTest, PredictorVisualIsTheClsOutput) {
   // A patch-token model over the same encoder picks the patch tokens.
   io::ModelBundle patch = *bundle_;
   patch.config.predictor.visual_tokens = io::VisualTokens::kPatch;
-  patch.weights.predictor.pos_embedding.resize(static_cast<size_t>(patch.config.pos_embedding_rows()) * 84, 0.0f);
+  patch.weights.predictor.pos_embedding.resize(static_cast<size_t>(patch.config.pos_embedding_rows()) * 84,
+                                               0.0f);
   auto wm = WorldModel::Create(std::make_shared<const io::ModelBundle>(patch));
   ASSERT_TRUE(wm.ok()) << wm.status();
   EXPECT_EQ((*wm)->PredictorVisual(enc_, 2), enc_.patch_tokens.data() + 2 * 64 * 64);
@@ -186,10 +189,11 @@ TEST_F(ClsModelTest, RolloutCostsEqualADirectComputationFromTheClsTokens) {
   }
   EXPECT_NE(costs[0], costs[1]);
   // The CLS token is what matters: feeding patch 0 of each frame instead changes every cost.
-  std::vector<float> patch0, goal_patch0(enc_.patch_tokens.begin() + 3 * 64 * 64,
-                                         enc_.patch_tokens.begin() + 3 * 64 * 64 + 64);
+  std::vector<float> patch0,
+      goal_patch0(enc_.patch_tokens.begin() + 3 * 64 * 64, enc_.patch_tokens.begin() + 3 * 64 * 64 + 64);
   for (int f = 0; f < 3; ++f)
-    patch0.insert(patch0.end(), enc_.patch_tokens.begin() + f * 64 * 64, enc_.patch_tokens.begin() + f * 64 * 64 + 64);
+    patch0.insert(patch0.end(), enc_.patch_tokens.begin() + f * 64 * 64,
+                  enc_.patch_tokens.begin() + f * 64 * 64 + 64);
   const std::vector<float> other = RunCosts(*model_, Context(patch0.data(), goal_patch0.data()));
   for (int k = 0; k < K; ++k) EXPECT_GT(std::abs(other[k] - costs[k]), 1e-4 * costs[k]) << k;
 }
@@ -206,13 +210,14 @@ TEST_F(ClsModelTest, SpatioTemporalAndFrameEmbeddingsCoincideWithOneToken) {
 
 TEST_F(ClsModelTest, SubsetsOtherThanTheOneTokenAreRejected) {
   std::vector<float> costs(K);
-  RolloutProblem p{Context(history_visual_.data(), goal_visual_.data()), K, H, candidates_.data(), costs.data(),
-                   nullptr};
+  RolloutProblem p{
+      Context(history_visual_.data(), goal_visual_.data()), K, H, candidates_.data(), costs.data(), nullptr};
   EXPECT_TRUE(ValidateRolloutProblem(*model_, p).ok());
   const std::vector<int32_t> two = {0, 1}, one = {1};
   p.context.subset = two;
   EXPECT_THAT(Message(ValidateRolloutProblem(*model_, p)), HasSubstr("subset: size 2 outside 1..1"));
-  EXPECT_THAT(Message(ValidateRolloutProblem(*model_, p)), HasSubstr("CLS-token model has one token per frame"));
+  EXPECT_THAT(Message(ValidateRolloutProblem(*model_, p)),
+              HasSubstr("CLS-token model has one token per frame"));
   p.context.subset = one;
   EXPECT_THAT(Message(ValidateRolloutProblem(*model_, p)), HasSubstr("strictly increasing in [0, 1)"));
   const int32_t idx[] = {0, 1};

@@ -60,7 +60,7 @@ class PredictorTest : public testing::Test {
 };
 
 TEST_F(PredictorTest, Accessors) {
-  EXPECT_EQ(predictor_->token_width(), 84);  // E 64 + proprio 10 + action 10
+  EXPECT_EQ(predictor_->token_width(), 84);       // E 64 + proprio 10 + action 10
   EXPECT_EQ(predictor_->tokens_per_frame(), 64);  // T = P for a patch-token model
   EXPECT_EQ(predictor_->num_hist(), 3);
   EXPECT_GT(predictor_->SampleFlops(3, 32), predictor_->SampleFlops(2, 32));

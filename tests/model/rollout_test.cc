@@ -256,9 +256,11 @@ TEST_F(RolloutTest, LoneCandidateCostsIdenticalOnOneThreadAndTwo) {
       auto wm = WorldModel::Create(io::MakeRandomModelBundle(c, 43));
       ASSERT_TRUE(wm.ok()) << wm.status();
       model_ = std::move(*wm);
-      ASSERT_GE(model_->predictor().SampleFlops(model_->config().predictor.num_hist, P()), kSplitOperatorsMinFlops);
+      ASSERT_GE(model_->predictor().SampleFlops(model_->config().predictor.num_hist, P()),
+                kSplitOperatorsMinFlops);
     } else {
-      ASSERT_LT(model_->predictor().SampleFlops(model_->config().predictor.num_hist, P()), kSplitOperatorsMinFlops);
+      ASSERT_LT(model_->predictor().SampleFlops(model_->config().predictor.num_hist, P()),
+                kSplitOperatorsMinFlops);
     }
     ProblemData d = MakeData(3, 2, 1, P(), 13);
     Run({d.Problem()}, 1);

@@ -61,17 +61,19 @@ void ExpectClose(const std::vector<float>& got, const std::vector<float>& want, 
   double worst = 0;
   size_t worst_i = 0;
   for (size_t i = 0; i < got.size(); ++i) {
-    const double err = std::abs(static_cast<double>(got[i]) - want[i]) / std::max(1.0, std::abs(double(want[i])));
+    const double err =
+        std::abs(static_cast<double>(got[i]) - want[i]) / std::max(1.0, std::abs(double(want[i])));
     if (!(err <= worst)) worst = err, worst_i = i;
   }
-  EXPECT_LE(worst, tol) << what << ": worst relative error at " << worst_i << " got " << got[worst_i] << " want "
-                        << want[worst_i];
+  EXPECT_LE(worst, tol) << what << ": worst relative error at " << worst_i << " got " << got[worst_i]
+                        << " want " << want[worst_i];
 }
 
 class ReferenceParity : public ::testing::Test {
  protected:
   void SetUp() override {
-    ASSERT_FALSE(g_reference_dir.empty()) << "pass the reference folder as argv[1] or SPARSEPLAN_REFERENCE_DIR";
+    ASSERT_FALSE(g_reference_dir.empty())
+        << "pass the reference folder as argv[1] or SPARSEPLAN_REFERENCE_DIR";
     auto model = WorldModel::Load(g_reference_dir + "/bundle");
     ASSERT_TRUE(model.ok()) << model.status();
     model_ = std::move(*model);
@@ -86,7 +88,8 @@ class ReferenceParity : public ::testing::Test {
     const io::TensorView* frames = cases_.file->Find(prefix + ".frames");
     const int n = static_cast<int>(shape[0]), h = static_cast<int>(shape[1]), w = static_cast<int>(shape[2]);
     std::vector<ImageView> views;
-    for (int i = 0; i < n; ++i) views.push_back({frames->bytes.data() + static_cast<size_t>(i) * h * w * 3, h, w, 3, 0});
+    for (int i = 0; i < n; ++i)
+      views.push_back({frames->bytes.data() + static_cast<size_t>(i) * h * w * 3, h, w, 3, 0});
     EncoderOutput out;
     ASSERT_TRUE(model_->encoder().Encode(views, pool_, &out).ok());
     ExpectClose(out.patch_tokens, cases_.F(prefix + ".patch_tokens"), prefix + ".patch_tokens");
@@ -111,7 +114,8 @@ class ReferenceParity : public ::testing::Test {
     const int F = static_cast<int>(shape[1] / S);
     std::vector<PredictorSample> samples;
     for (int b = 0; b < B; ++b) {
-      samples.push_back({static_cast<int64_t>(b) * F * S, F, S, indices.data(), grouped ? groups.data() : nullptr});
+      samples.push_back(
+          {static_cast<int64_t>(b) * F * S, F, S, indices.data(), grouped ? groups.data() : nullptr});
     }
     const int64_t rows = static_cast<int64_t>(B) * F * S;
     ASSERT_TRUE(model_->predictor().Validate(samples, rows).ok());
@@ -194,7 +198,8 @@ TEST_F(ReferenceParity, RolloutCostsMatch) {
     const std::vector<float> candidates = cases_.F(prefix + ".candidates");
     const std::vector<int64_t> cshape = cases_.Shape(prefix + ".candidates");
     const int K = static_cast<int>(cshape[0]), H = static_cast<int>(cshape[1]);
-    std::vector<float> costs(K), final_tokens(static_cast<size_t>(K) * ctx.indices.size() * model_->token_width());
+    std::vector<float> costs(K),
+        final_tokens(static_cast<size_t>(K) * ctx.indices.size() * model_->token_width());
     RolloutProblem problem{ctx.Get(), K, H, candidates.data(), costs.data(), final_tokens.data()};
     ASSERT_TRUE(ValidateRolloutProblem(*model_, problem).ok());
     RolloutScratch scratch;

@@ -1,9 +1,8 @@
 #include "tests/server/bad_input_table.h"
 
 #include <limits>
-#include <string>
-
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 namespace sparseplan::testing {
 namespace {
@@ -59,8 +58,9 @@ std::vector<Row> BadInputRows() {
          in.rank.mutable_goal()->mutable_image()->set_encoded(png.substr(0, png.size() / 3));
        },
        Code::INVALID_ARGUMENT, "goal.image.encoded: not a decodable"},
-      {"RankEmptyEncoded", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->mutable_image()->set_encoded(""); },
-       Code::INVALID_ARGUMENT, "goal.image.encoded: empty"},
+      {"RankEmptyEncoded", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_goal()->mutable_image()->set_encoded(""); }, Code::INVALID_ARGUMENT,
+       "goal.image.encoded: empty"},
       {"RankOtherImageFormat", Rpc::kRank,
        [](Inputs& in) {
          std::vector<uint8_t> bmp;
@@ -71,29 +71,31 @@ std::vector<Row> BadInputRows() {
       {"RankRawSizeMismatch", Rpc::kRank,
        [](Inputs& in) { Obs(in, 0).mutable_image()->mutable_raw()->mutable_data()->resize(100); },
        Code::INVALID_ARGUMENT, "history.observations[0].image.raw.data: 100 bytes"},
-      {"RankRawChannels4", Rpc::kRank, [](Inputs& in) { Obs(in, 0).mutable_image()->mutable_raw()->set_channels(4); },
-       Code::INVALID_ARGUMENT, "history.observations[0].image.raw.channels: must be 3, got 4"},
+      {"RankRawChannels4", Rpc::kRank,
+       [](Inputs& in) { Obs(in, 0).mutable_image()->mutable_raw()->set_channels(4); }, Code::INVALID_ARGUMENT,
+       "history.observations[0].image.raw.channels: must be 3, got 4"},
       {"RankRawOversizeSide", Rpc::kRank,
        [](Inputs& in) { Obs(in, 2).mutable_image()->mutable_raw()->set_width(5000); }, Code::INVALID_ARGUMENT,
        "history.observations[2].image.raw: size 5000x64 outside 1..4096"},
-      {"RankRawZeroHeight", Rpc::kRank, [](Inputs& in) { Obs(in, 2).mutable_image()->mutable_raw()->set_height(0); },
-       Code::INVALID_ARGUMENT, "history.observations[2].image.raw: size 64x0"},
+      {"RankRawZeroHeight", Rpc::kRank,
+       [](Inputs& in) { Obs(in, 2).mutable_image()->mutable_raw()->set_height(0); }, Code::INVALID_ARGUMENT,
+       "history.observations[2].image.raw: size 64x0"},
       {"RankEncodedOversizeSide", Rpc::kRank,
-       [](Inputs& in) { *in.rank.mutable_goal()->mutable_image() = PngImage(1, 4100, 2); }, Code::INVALID_ARGUMENT,
-       "goal.image.encoded: 4100x2 exceeds the limit of 4096 px a side"},
+       [](Inputs& in) { *in.rank.mutable_goal()->mutable_image() = PngImage(1, 4100, 2); },
+       Code::INVALID_ARGUMENT, "goal.image.encoded: 4100x2 exceeds the limit of 4096 px a side"},
       {"RankDecompressionBombHeader", Rpc::kRank,
        [](Inputs& in) { in.rank.mutable_goal()->mutable_image()->set_encoded(HugePngHeader(30000)); },
        Code::INVALID_ARGUMENT, "goal.image.encoded: 30000x30000 exceeds the limit"},
       // ---- proprio ----
       {"RankProprioWrongLength", Rpc::kRank, [](Inputs& in) { Obs(in, 2).mutable_proprio()->RemoveLast(); },
        Code::INVALID_ARGUMENT, "history.observations[2].proprio: 3 values, the model needs 4"},
-      {"RankProprioNaN", Rpc::kRank, [](Inputs& in) { Obs(in, 0).set_proprio(1, kNaN); }, Code::INVALID_ARGUMENT,
-       "history.observations[0].proprio[1]: not finite"},
+      {"RankProprioNaN", Rpc::kRank, [](Inputs& in) { Obs(in, 0).set_proprio(1, kNaN); },
+       Code::INVALID_ARGUMENT, "history.observations[0].proprio[1]: not finite"},
       {"RankGoalProprioInf", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->set_proprio(0, -kInf); },
        Code::INVALID_ARGUMENT, "goal.proprio[0]: not finite"},
       // ---- candidates ----
-      {"RankCandidatesMissing", Rpc::kRank, [](Inputs& in) { in.rank.clear_candidates(); }, Code::INVALID_ARGUMENT,
-       "candidates.shape: rank 0, expected 3"},
+      {"RankCandidatesMissing", Rpc::kRank, [](Inputs& in) { in.rank.clear_candidates(); },
+       Code::INVALID_ARGUMENT, "candidates.shape: rank 0, expected 3"},
       {"RankCandidatesWrongRank", Rpc::kRank,
        [](Inputs& in) {
          Candidates(in).clear_shape();
@@ -101,8 +103,9 @@ std::vector<Row> BadInputRows() {
          Candidates(in).add_shape(10);
        },
        Code::INVALID_ARGUMENT, "candidates.shape: rank 2, expected 3"},
-      {"RankCandidatesValuesShort", Rpc::kRank, [](Inputs& in) { Candidates(in).mutable_values()->RemoveLast(); },
-       Code::INVALID_ARGUMENT, "candidates.values: 39 values, shape needs 40"},
+      {"RankCandidatesValuesShort", Rpc::kRank,
+       [](Inputs& in) { Candidates(in).mutable_values()->RemoveLast(); }, Code::INVALID_ARGUMENT,
+       "candidates.values: 39 values, shape needs 40"},
       {"RankCandidatesNotMultipleOfFrameskip", Rpc::kRank,
        [](Inputs& in) {
          Candidates(in) = MakeCandidates(2, 1, 1);
@@ -125,32 +128,38 @@ std::vector<Row> BadInputRows() {
       {"RankTooManyCandidates", Rpc::kRank, [](Inputs& in) { Candidates(in) = MakeCandidates(1025, 1, 2); },
        Code::INVALID_ARGUMENT, "candidates.shape[0]: 1025 candidates exceeds the limit of 1024"},
       {"RankCandidatesTooLong", Rpc::kRank, [](Inputs& in) { Candidates(in) = MakeCandidates(1, 65, 2); },
-       Code::INVALID_ARGUMENT, "candidates.shape[1]: 325 actions per chunk must be a multiple of frameskip 5 and at most 320"},
+       Code::INVALID_ARGUMENT,
+       "candidates.shape[1]: 325 actions per chunk must be a multiple of frameskip 5 and at most 320"},
       // ---- history ----
       {"RankHistoryTooLong", Rpc::kRank, [](Inputs& in) { *in.rank.mutable_history() = MakeHistory(4); },
        Code::INVALID_ARGUMENT, "history.observations: 4 observations, the model takes 1..3"},
       {"RankHistoryEmpty", Rpc::kRank, [](Inputs& in) { in.rank.clear_history(); }, Code::INVALID_ARGUMENT,
        "history.observations: 0 observations"},
       {"RankHistoryNonIncreasingTimesteps", Rpc::kRank, [](Inputs& in) { Obs(in, 2).set_timestep(5); },
-       Code::INVALID_ARGUMENT, "history.observations[2].timestep: 5 after 5: frames must be frameskip (5) steps apart"},
+       Code::INVALID_ARGUMENT,
+       "history.observations[2].timestep: 5 after 5: frames must be frameskip (5) steps apart"},
       // The same spacing rule as a Stream's open.history: 0, 5, 7 is refused, not planned with.
       {"RankHistoryNotFrameskipApart", Rpc::kRank, [](Inputs& in) { Obs(in, 2).set_timestep(7); },
-       Code::INVALID_ARGUMENT, "history.observations[2].timestep: 7 after 5: frames must be frameskip (5) steps apart"},
+       Code::INVALID_ARGUMENT,
+       "history.observations[2].timestep: 7 after 5: frames must be frameskip (5) steps apart"},
       {"PlanHistoryNotFrameskipApart", Rpc::kPlan,
        [](Inputs& in) { in.plan.mutable_history()->mutable_observations(1)->set_timestep(9); },
-       Code::INVALID_ARGUMENT, "history.observations[1].timestep: 9 after 0: frames must be frameskip (5) steps apart"},
+       Code::INVALID_ARGUMENT,
+       "history.observations[1].timestep: 9 after 0: frames must be frameskip (5) steps apart"},
       // ---- values that would overflow the cost ----
-      {"RankGoalProprioHuge", Rpc::kRank, [](Inputs& in) { in.rank.mutable_goal()->mutable_proprio()->Set(0, 1e38f); },
-       Code::INVALID_ARGUMENT, "goal.proprio[0]: 1e+38 is"},
+      {"RankGoalProprioHuge", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_goal()->mutable_proprio()->Set(0, 1e38f); }, Code::INVALID_ARGUMENT,
+       "goal.proprio[0]: 1e+38 is"},
       {"RankHistoryProprioHuge", Rpc::kRank, [](Inputs& in) { Obs(in, 1).mutable_proprio()->Set(1, -3e30f); },
        Code::INVALID_ARGUMENT, "history.observations[1].proprio[1]: -3e+30 is"},
       // ---- echoed values are bounded ----
       {"RankModelNameTenKilobytes", Rpc::kRank,
        [](Inputs& in) { in.rank.mutable_model()->set_name(std::string(10240, 'm')); }, Code::NOT_FOUND,
-       "model.name: no model 'mmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmm'... (10240 bytes) is loaded"},
+       "model.name: no model 'mmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmmm'... (10240 "
+       "bytes) is loaded"},
       {"RankSelectorTenKilobytes", Rpc::kRank,
-       [](Inputs& in) { in.rank.mutable_settings()->set_selector(std::string(10240, 's')); }, Code::INVALID_ARGUMENT,
-       "'... (10240 bytes) (expected full, random, fixed, lhs or attention)"},
+       [](Inputs& in) { in.rank.mutable_settings()->set_selector(std::string(10240, 's')); },
+       Code::INVALID_ARGUMENT, "'... (10240 bytes) (expected full, random, fixed, lhs or attention)"},
       {"StreamOpenModelNameTenKilobytes", Rpc::kStream,
        [](Inputs& in) { in.open().mutable_model()->set_name(std::string(10240, 'm')); }, Code::NOT_FOUND,
        "(10240 bytes) is loaded"},
@@ -161,7 +170,8 @@ std::vector<Row> BadInputRows() {
          Cem(in).set_horizon(64);
          Cem(in).set_iterations(100);
        },
-       Code::RESOURCE_EXHAUSTED, "over this server's per-request work limit of 8.0 s (--max-request-seconds)"},
+       Code::RESOURCE_EXHAUSTED,
+       "over this server's per-request work limit of 8.0 s (--max-request-seconds)"},
       {"StreamWorkOverTheLimit", Rpc::kStream,
        [](Inputs& in) {
          v1::CemSettings& cem = *in.open().mutable_settings()->mutable_cem();
@@ -176,8 +186,9 @@ std::vector<Row> BadInputRows() {
       {"RankExecutedActionsWrongRows", Rpc::kRank,
        [](Inputs& in) { *in.rank.mutable_history()->mutable_executed_actions() = MakeActions(9, 1); },
        Code::INVALID_ARGUMENT, "history.executed_actions.shape[0]: 9 actions, expected 10"},
-      {"RankExecutedActionsMissing", Rpc::kRank, [](Inputs& in) { in.rank.mutable_history()->clear_executed_actions(); },
-       Code::INVALID_ARGUMENT, "history.executed_actions.shape: rank 0, expected 2"},
+      {"RankExecutedActionsMissing", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_history()->clear_executed_actions(); }, Code::INVALID_ARGUMENT,
+       "history.executed_actions.shape: rank 0, expected 2"},
       {"RankExecutedActionsWrongDim", Rpc::kRank,
        [](Inputs& in) {
          v1::FloatArray& a = *in.rank.mutable_history()->mutable_executed_actions();
@@ -191,8 +202,9 @@ std::vector<Row> BadInputRows() {
       // ---- settings ----
       {"RankDropRatioOne", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(1.0f); },
        Code::INVALID_ARGUMENT, "settings.drop_ratio: 1 outside [0, 1)"},
-      {"RankDropRatioNegative", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(-0.1f); },
-       Code::INVALID_ARGUMENT, "settings.drop_ratio: -0.1 outside [0, 1)"},
+      {"RankDropRatioNegative", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(-0.1f); }, Code::INVALID_ARGUMENT,
+       "settings.drop_ratio: -0.1 outside [0, 1)"},
       {"RankDropRatioNaN", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_drop_ratio(kNaN); },
        Code::INVALID_ARGUMENT, "settings.drop_ratio: nan outside"},
       {"RankDropRatioAndLatencyBudget", Rpc::kRank,
@@ -201,15 +213,17 @@ std::vector<Row> BadInputRows() {
          in.rank.mutable_settings()->set_latency_budget_ms(50);
        },
        Code::INVALID_ARGUMENT, "settings: set drop_ratio or latency_budget_ms, not both"},
-      {"RankLatencyBudgetZero", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_latency_budget_ms(0); },
-       Code::INVALID_ARGUMENT, "settings.latency_budget_ms: 0 outside (0, 3600000]"},
-      {"RankUnknownSelector", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_selector("psychic"); },
-       Code::INVALID_ARGUMENT, "settings.selector: unknown 'psychic'"},
+      {"RankLatencyBudgetZero", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_settings()->set_latency_budget_ms(0); }, Code::INVALID_ARGUMENT,
+       "settings.latency_budget_ms: 0 outside (0, 3600000]"},
+      {"RankUnknownSelector", Rpc::kRank,
+       [](Inputs& in) { in.rank.mutable_settings()->set_selector("psychic"); }, Code::INVALID_ARGUMENT,
+       "settings.selector: unknown 'psychic'"},
       {"RankNegativeAlpha", Rpc::kRank, [](Inputs& in) { in.rank.mutable_settings()->set_alpha(-1.0f); },
        Code::INVALID_ARGUMENT, "settings.alpha: -1 outside [0, 1e6]"},
       // ---- models ----
-      {"RankUnknownModel", Rpc::kRank, [](Inputs& in) { in.rank.mutable_model()->set_name("nope"); }, Code::NOT_FOUND,
-       "model.name: no model 'nope' is loaded"},
+      {"RankUnknownModel", Rpc::kRank, [](Inputs& in) { in.rank.mutable_model()->set_name("nope"); },
+       Code::NOT_FOUND, "model.name: no model 'nope' is loaded"},
       {"RankUnknownVersion", Rpc::kRank, [](Inputs& in) { in.rank.mutable_model()->set_version("42"); },
        Code::NOT_FOUND, "model.version: model 'default' has no loaded version '42'"},
       // ---- CEM (Plan) ----
@@ -219,14 +233,14 @@ std::vector<Row> BadInputRows() {
          Cem(in).set_topk(1);
        },
        Code::INVALID_ARGUMENT, "settings.cem.samples: 1 outside 2..4096"},
-      {"PlanCemTopkAboveSamples", Rpc::kPlan, [](Inputs& in) { Cem(in).set_topk(17); }, Code::INVALID_ARGUMENT,
-       "settings.cem.topk: 17 outside 1..16"},
+      {"PlanCemTopkAboveSamples", Rpc::kPlan, [](Inputs& in) { Cem(in).set_topk(17); },
+       Code::INVALID_ARGUMENT, "settings.cem.topk: 17 outside 1..16"},
       {"PlanCemHorizon65", Rpc::kPlan, [](Inputs& in) { Cem(in).set_horizon(65); }, Code::INVALID_ARGUMENT,
        "settings.cem.horizon: 65 outside 1..64"},
-      {"PlanCemHorizonNegative", Rpc::kPlan, [](Inputs& in) { Cem(in).set_horizon(-2); }, Code::INVALID_ARGUMENT,
-       "settings.cem.horizon: -2 outside 1..64"},
-      {"PlanCemIterations101", Rpc::kPlan, [](Inputs& in) { Cem(in).set_iterations(101); }, Code::INVALID_ARGUMENT,
-       "settings.cem.iterations: 101 outside 1..100"},
+      {"PlanCemHorizonNegative", Rpc::kPlan, [](Inputs& in) { Cem(in).set_horizon(-2); },
+       Code::INVALID_ARGUMENT, "settings.cem.horizon: -2 outside 1..64"},
+      {"PlanCemIterations101", Rpc::kPlan, [](Inputs& in) { Cem(in).set_iterations(101); },
+       Code::INVALID_ARGUMENT, "settings.cem.iterations: 101 outside 1..100"},
       {"PlanCemInitSigmaNegative", Rpc::kPlan, [](Inputs& in) { Cem(in).set_init_sigma(-1.0f); },
        Code::INVALID_ARGUMENT, "settings.cem.init_sigma: -1 outside (0, 100]"},
       {"PlanCemExecuteStepsAboveHorizon", Rpc::kPlan, [](Inputs& in) { Cem(in).set_execute_steps(3); },
@@ -250,22 +264,27 @@ std::vector<Row> BadInputRows() {
       {"StreamChunkSizeNegative", Rpc::kStream, [](Inputs& in) { in.open().set_chunk_size(-1); },
        Code::INVALID_ARGUMENT, "open.chunk_size: -1 outside 0..10"},
       {"StreamOpenCemHorizon65", Rpc::kStream,
-       [](Inputs& in) { in.open().mutable_settings()->mutable_cem()->set_horizon(65); }, Code::INVALID_ARGUMENT,
-       "settings.cem.horizon: 65 outside 1..64"},
-      {"StreamOpenUnknownModel", Rpc::kStream, [](Inputs& in) { in.open().mutable_model()->set_name("nope"); },
-       Code::NOT_FOUND, "model.name: no model 'nope'"},
-      {"StreamOpenGoalImageMissing", Rpc::kStream, [](Inputs& in) { in.open().mutable_goal()->clear_image(); },
-       Code::INVALID_ARGUMENT, "open.goal.image: missing"},
-      {"StreamOpenSessionIdTooLong", Rpc::kStream, [](Inputs& in) { in.open().set_session_id(std::string(129, 'x')); },
-       Code::INVALID_ARGUMENT, "open.session_id: longer than 128 bytes"},
+       [](Inputs& in) { in.open().mutable_settings()->mutable_cem()->set_horizon(65); },
+       Code::INVALID_ARGUMENT, "settings.cem.horizon: 65 outside 1..64"},
+      {"StreamOpenUnknownModel", Rpc::kStream,
+       [](Inputs& in) { in.open().mutable_model()->set_name("nope"); }, Code::NOT_FOUND,
+       "model.name: no model 'nope'"},
+      {"StreamOpenGoalImageMissing", Rpc::kStream,
+       [](Inputs& in) { in.open().mutable_goal()->clear_image(); }, Code::INVALID_ARGUMENT,
+       "open.goal.image: missing"},
+      {"StreamOpenSessionIdTooLong", Rpc::kStream,
+       [](Inputs& in) { in.open().set_session_id(std::string(129, 'x')); }, Code::INVALID_ARGUMENT,
+       "open.session_id: longer than 128 bytes"},
       {"StreamOpenHistoryNotFrameskipApart", Rpc::kStream,
        [](Inputs& in) {
          *in.open().mutable_history() = MakeHistory(2);
          in.open().mutable_history()->mutable_observations(1)->set_timestep(3);
        },
-       Code::INVALID_ARGUMENT, "open.history.observations[1].timestep: 3 after 0: frames must be frameskip (5) steps apart"},
-      {"StreamOpenHistoryTooLong", Rpc::kStream, [](Inputs& in) { *in.open().mutable_history() = MakeHistory(4); },
-       Code::INVALID_ARGUMENT, "open.history.observations: 4 observations, the model takes 1..3"},
+       Code::INVALID_ARGUMENT,
+       "open.history.observations[1].timestep: 3 after 0: frames must be frameskip (5) steps apart"},
+      {"StreamOpenHistoryTooLong", Rpc::kStream,
+       [](Inputs& in) { *in.open().mutable_history() = MakeHistory(4); }, Code::INVALID_ARGUMENT,
+       "open.history.observations: 4 observations, the model takes 1..3"},
       {"StreamOpenHistoryExecutedActionsWrongRows", Rpc::kStream,
        [](Inputs& in) {
          *in.open().mutable_history() = MakeHistory(2);
@@ -305,8 +324,10 @@ std::vector<Row> BadInputRows() {
        Code::INVALID_ARGUMENT, "candidates.shape[1]: 3 actions per chunk must be a multiple of frameskip"},
       // Real-time chunking: the queued actions are the plan's first rows, so they must leave it a row.
       {"StreamObservationQueuedActionsFillThePlan", Rpc::kStream,
-       [](Inputs& in) { *StreamObs(in, 1).mutable_queued_actions() = MakeActions(10, 3); }, Code::INVALID_ARGUMENT,
-       "observation.queued_actions.shape[0]: 10 actions, but the plan has 10 rows (horizon 2 x frameskip 5); at "
+       [](Inputs& in) { *StreamObs(in, 1).mutable_queued_actions() = MakeActions(10, 3); },
+       Code::INVALID_ARGUMENT,
+       "observation.queued_actions.shape[0]: 10 actions, but the plan has 10 rows (horizon 2 x frameskip 5); "
+       "at "
        "most 9 can be queued"},
       {"StreamObservationQueuedActionsWrongDim", Rpc::kStream,
        [](Inputs& in) {

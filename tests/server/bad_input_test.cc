@@ -1,12 +1,12 @@
 // Table-driven bad input against the real server over gRPC (the table: bad_input_table.h). After the whole
 // table the server is still healthy and valid requests still succeed.
-#include <functional>
-#include <limits>
-#include <set>
-
 #include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
+
+#include <functional>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 
 #include "tests/server/bad_input_table.h"
 #include "tests/server/request_builders.h"
@@ -81,7 +81,9 @@ TEST_P(BadInputTest, IsRefusedWithTheFieldNamed) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadInputTest, ::testing::ValuesIn(BadInputRows()),
-                         [](const ::testing::TestParamInfo<Row>& info) { return std::string(info.param.name); });
+                         [](const ::testing::TestParamInfo<Row>& info) {
+                           return std::string(info.param.name);
+                         });
 
 // Bytes sent as a unary request without a stub: `method` is "/package.Service/Method".
 grpc::Status CallRaw(const std::shared_ptr<grpc::Channel>& channel, const std::string& method,
@@ -112,15 +114,21 @@ TEST_F(BadInputTest, UndecodableRequestsGetInvalidArgumentWithAMessage) {
   // merges it and refuses the string.
   std::string bad_utf8;
   ASSERT_TRUE(MakeRankRequest(4, 1).SerializeToString(&bad_utf8));
-  bad_utf8 += std::string("\x0a\x07\x0a\x05" "ab\xff" "cd", 9);
+  bad_utf8 += std::string(
+      "\x0a\x07\x0a\x05"
+      "ab\xff"
+      "cd",
+      9);
   const std::string garbage = "\xff\xff\xff\xff garbage that is no protobuf";
-  for (const std::string& method : {std::string("/sparseplan.v1.Planner/Rank"), std::string("/sparseplan.v1.Planner/Plan"),
-                                    std::string("/sparseplan.v1.Models/Describe")}) {
+  for (const std::string& method :
+       {std::string("/sparseplan.v1.Planner/Rank"), std::string("/sparseplan.v1.Planner/Plan"),
+        std::string("/sparseplan.v1.Models/Describe")}) {
     for (const std::string* bytes : std::vector<const std::string*>{&bad_utf8, &garbage}) {
       if (bytes == &bad_utf8 && method != "/sparseplan.v1.Planner/Rank") continue;
       const grpc::Status st = CallRaw(channel, method, *bytes);
       EXPECT_EQ(st.error_code(), Code::INVALID_ARGUMENT) << method << ": " << st.error_message();
-      EXPECT_NE(st.error_message().find("does not parse as " + method), std::string::npos) << st.error_message();
+      EXPECT_NE(st.error_message().find("does not parse as " + method), std::string::npos)
+          << st.error_message();
     }
   }
   // A valid request through the same path still works: the rewrite is for unparsed requests only.
@@ -130,7 +138,8 @@ TEST_F(BadInputTest, UndecodableRequestsGetInvalidArgumentWithAMessage) {
 }
 
 // A Stream call whose messages are raw bytes: each is written in turn and its reply read; the call's status.
-grpc::Status StreamRaw(const std::shared_ptr<grpc::Channel>& channel, const std::vector<std::string>& messages) {
+grpc::Status StreamRaw(const std::shared_ptr<grpc::Channel>& channel,
+                       const std::vector<std::string>& messages) {
   grpc::GenericStub stub(channel);
   grpc::ClientContext context;
   SetTimeout(context, 20000);
@@ -181,8 +190,9 @@ TEST_F(BadInputTest, UndecodableStreamMessagesEndTheStreamWithInvalidArgument) {
   for (const std::string* first : std::vector<const std::string*>{&garbage, &bad_utf8}) {
     const grpc::Status st = StreamRaw(channel, {*first});
     EXPECT_EQ(st.error_code(), Code::INVALID_ARGUMENT) << st.error_message();
-    EXPECT_NE(st.error_message().find("stream: the first message does not parse as sparseplan.v1.StreamRequest"),
-              std::string::npos)
+    EXPECT_NE(
+        st.error_message().find("stream: the first message does not parse as sparseplan.v1.StreamRequest"),
+        std::string::npos)
         << st.error_message();
   }
   // After a valid open and observation, an undecodable message ends the stream (not OK).
@@ -190,7 +200,8 @@ TEST_F(BadInputTest, UndecodableStreamMessagesEndTheStreamWithInvalidArgument) {
   ASSERT_TRUE(MakeStreamObservation(0, 0, 0).SerializeToString(&observation));
   const grpc::Status st = StreamRaw(channel, {valid_open, observation, garbage});
   EXPECT_EQ(st.error_code(), Code::INVALID_ARGUMENT) << st.error_message();
-  EXPECT_NE(st.error_message().find("stream: a message does not parse"), std::string::npos) << st.error_message();
+  EXPECT_NE(st.error_message().find("stream: a message does not parse"), std::string::npos)
+      << st.error_message();
   // The same stream without the garbage ends OK when the client half-closes.
   EXPECT_TRUE(StreamRaw(channel, {valid_open, observation}).ok());
 }

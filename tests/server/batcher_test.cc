@@ -4,18 +4,18 @@
 // deadline is reported as such even when the transport also calls it cancelled; long jobs run as
 // chunks with the costs of one call, stop within a chunk when cancelled, and let a light client in
 // after at most one chunk.
+#include "server/batcher.h"
+
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <memory>
 #include <vector>
 
-#include <gtest/gtest.h>
-
 #include "absl/synchronization/notification.h"
-
 #include "core/imagine/token_subset.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
-#include "server/batcher.h"
 #include "server/cost_model.h"
 #include "server/status_mapping.h"
 
@@ -63,7 +63,8 @@ struct Problem {
 class BatcherTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    auto model = WorldModel::Create(std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(TinyConfig(), 3)));
+    auto model = WorldModel::Create(
+        std::shared_ptr<const io::ModelBundle>(io::MakeRandomModelBundle(TinyConfig(), 3)));
     ASSERT_TRUE(model.ok()) << model.status();
     auto hosted = std::make_shared<HostedModel>();
     hosted->name = "tiny";
@@ -138,8 +139,14 @@ TEST_F(BatcherTest, BatchesWaitForCompanyOnlyWhileAJobIsExpected) {
   RolloutJob jb = Job(b, nullptr), jc = Job(c, nullptr);
   jb.client_id = "b";
   jc.client_id = "c";
-  jb.done = [&](const absl::Status&, const JobReport& r) { b_jobs = r.batch_jobs; b_done.Notify(); };
-  jc.done = [&](const absl::Status&, const JobReport& r) { c_jobs = r.batch_jobs; c_done.Notify(); };
+  jb.done = [&](const absl::Status&, const JobReport& r) {
+    b_jobs = r.batch_jobs;
+    b_done.Notify();
+  };
+  jc.done = [&](const absl::Status&, const JobReport& r) {
+    c_jobs = r.batch_jobs;
+    c_done.Notify();
+  };
   jc.fulfils_expectation = true;
   ASSERT_TRUE(batcher.Schedule(std::move(jb)).ok());
   EXPECT_FALSE(b_done.WaitForNotificationWithTimeout(absl::Milliseconds(200)));
@@ -160,7 +167,10 @@ TEST_F(BatcherTest, BatchesDoNotWaitOnceEveryThreadHasACandidate) {
   absl::Notification done;
   int jobs = 0;
   RolloutJob job = Job(a, nullptr);
-  job.done = [&](const absl::Status&, const JobReport& r) { jobs = r.batch_jobs; done.Notify(); };
+  job.done = [&](const absl::Status&, const JobReport& r) {
+    jobs = r.batch_jobs;
+    done.Notify();
+  };
   ASSERT_TRUE(batcher.Schedule(std::move(job)).ok());
   EXPECT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(10)));
   EXPECT_EQ(jobs, 1);

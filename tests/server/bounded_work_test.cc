@@ -5,11 +5,11 @@
 // The heavy request here is a CEM search of 4096 samples over 32 steps: one of its iterations alone is
 // tens of seconds of engine time on 2 cores, run as ~2000 chunks of ~50 ms. Unchunked, the light request
 // after it would wait for that iteration (its 10 s deadline would pass).
+#include <gtest/gtest.h>
+
 #include <chrono>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
@@ -87,12 +87,11 @@ TEST_F(BoundedWorkTest, OverloadIsRefusedWithARetryHintWhenTheQueueWouldMakeAReq
   std::vector<std::shared_ptr<grpc::Channel>> channels;
   for (int i = 0; i < 4; ++i) {
     contexts.push_back(std::make_unique<grpc::ClientContext>());  // no deadline: predicted far beyond any
-    channels.push_back(grpc::CreateCustomChannel(server_->address(), grpc::InsecureChannelCredentials(),
-                                                 [i] {
-                                                   grpc::ChannelArguments args;
-                                                   args.SetInt("sparseplan.test.channel", i);  // no sharing
-                                                   return args;
-                                                 }()));
+    channels.push_back(grpc::CreateCustomChannel(server_->address(), grpc::InsecureChannelCredentials(), [i] {
+      grpc::ChannelArguments args;
+      args.SetInt("sparseplan.test.channel", i);  // no sharing
+      return args;
+    }()));
     heavy.emplace_back([&, i, channel = channels.back()] {
       v1::PlanResponse r;
       v1::Planner::NewStub(channel)->Plan(contexts[i].get(), HeavyPlan(), &r);
@@ -106,8 +105,8 @@ TEST_F(BoundedWorkTest, OverloadIsRefusedWithARetryHintWhenTheQueueWouldMakeAReq
   const double answered_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   for (auto& c : contexts) c->TryCancel();
   for (auto& t : heavy) t.join();
-  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message() << " (alone "
-                                                                     << alone_ms << " ms)";
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+      << st.error_message() << " (alone " << alone_ms << " ms)";
   EXPECT_NE(st.error_message().find("planner overloaded"), std::string::npos) << st.error_message();
   EXPECT_NE(Trailer(context, "grpc-retry-pushback-ms"), "");
   EXPECT_LT(answered_ms, alone_ms) << "refused only after waiting";
@@ -139,7 +138,8 @@ TEST_F(BoundedWorkTest, WorkOverTheLimitIsRefusedBeforeAnyRuns) {
   EXPECT_NE(st.error_message().find("4096 candidates x horizon 32 x 100 iterations, 64 of 64 tokens"),
             std::string::npos)
       << st.error_message();
-  EXPECT_NE(st.error_message().find("per-request work limit of 2.0 s"), std::string::npos) << st.error_message();
+  EXPECT_NE(st.error_message().find("per-request work limit of 2.0 s"), std::string::npos)
+      << st.error_message();
   EXPECT_LT(Clock::now() - t0, std::chrono::seconds(2));
   // Within the limit: served.
   grpc::ClientContext ok_context;

@@ -1,11 +1,11 @@
 // SIGTERM drain of the real server: health turns NOT_SERVING, in-flight calls complete, open streams
 // end with UNAVAILABLE, new calls are refused, and the process exits 0 within the grace period.
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <csignal>
 #include <mutex>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tests/server/request_builders.h"

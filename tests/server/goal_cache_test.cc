@@ -3,14 +3,15 @@
 // versions never share entries, entries expire with the session idle timeout, the cache is bounded
 // (LRU) and an unloaded model's entries go with it; session ids are length-checked. In process: the
 // GoalCache rules and its metrics.
-#include <chrono>
-#include <thread>
+#include "server/goal_cache.h"
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <thread>
+
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
-#include "server/goal_cache.h"
 #include "server/metrics.h"
 #include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
@@ -50,9 +51,10 @@ class GoalLog {
   explicit GoalLog(const ServerProcess& server) : server_(server) {}
   // The goal_cache value of the line(s) added for `session` since the previous call for it.
   std::string Next(const std::string& session) {
-    const auto hits = server_.LogLines({"\"method\":\"Rank\"", "\"session\":\"" + session + "\"", "\"goal_cache\":\"hit\""});
-    const auto misses =
-        server_.LogLines({"\"method\":\"Rank\"", "\"session\":\"" + session + "\"", "\"goal_cache\":\"miss\""});
+    const auto hits = server_.LogLines(
+        {"\"method\":\"Rank\"", "\"session\":\"" + session + "\"", "\"goal_cache\":\"hit\""});
+    const auto misses = server_.LogLines(
+        {"\"method\":\"Rank\"", "\"session\":\"" + session + "\"", "\"goal_cache\":\"miss\""});
     auto& [seen_hits, seen_misses] = seen_[session];
     std::string out;
     if (hits.size() > seen_hits) out += "hit";
@@ -128,8 +130,8 @@ TEST_F(GoalCacheServerTest, HitAnswersLikeAFreshEncode) {
     SetTimeout(context, 30000);
     v1::PlanResponse response;
     ASSERT_TRUE(planner_->Plan(&context, plan, &response).ok());
-    const auto lines = server_->LogLines({"\"method\":\"Plan\"", "\"session\":\"robot-p\"",
-                                          std::string("\"goal_cache\":\"") + expect + "\""});
+    const auto lines = server_->LogLines(
+        {"\"method\":\"Plan\"", "\"session\":\"robot-p\"", std::string("\"goal_cache\":\"") + expect + "\""});
     EXPECT_EQ(lines.size(), 1u) << expect;
   }
   // No session id: nothing about the cache in the line.
@@ -162,9 +164,12 @@ TEST_F(GoalCacheServerTest, ChangedGoalUnderTheSameSessionIsReencoded) {
 
 TEST_F(GoalCacheServerTest, ModelsAndVersionsDoNotShare) {
   TempDir repo;
-  ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 1), repo.File("arm/1")).ok());
-  ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 2), repo.File("arm/2")).ok());
-  ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 3), repo.File("leg/1")).ok());
+  ASSERT_TRUE(
+      io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 1), repo.File("arm/1")).ok());
+  ASSERT_TRUE(
+      io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 2), repo.File("arm/2")).ok());
+  ASSERT_TRUE(
+      io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 3), repo.File("leg/1")).ok());
   StartServer({"--threads", "2", "--no-calibrate", "--model-repository", repo.path()});
   // Load every version of arm (the repository serves the latest at start).
   ASSERT_TRUE(LoadVersion("arm", "1").ok());
@@ -191,7 +196,8 @@ TEST_F(GoalCacheServerTest, ModelsAndVersionsDoNotShare) {
     v1::UnloadModelResponse r;
     ASSERT_TRUE(models_->Unload(&context, unload, &r).ok());
   }
-  EXPECT_EQ(Rank(*planner_, RankWith("robot-a", 99, "arm", "1")).status.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(Rank(*planner_, RankWith("robot-a", 99, "arm", "1")).status.error_code(),
+            grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(log_->Next("robot-a"), "");  // refused before the goal
   ASSERT_TRUE(LoadVersion("arm", "1").ok());
   EXPECT_EQ(RankOk(RankWith("robot-a", 99, "arm", "1"), "miss"), arm1);
@@ -292,8 +298,8 @@ TEST(GoalCacheTest, MatchesDigestAndModelObject) {
   cache.Put("s", arm, d1, Goal(1), t0);
   ASSERT_NE(cache.Find("s", arm, d1, t0), nullptr);
   EXPECT_EQ(cache.Find("s", arm, d1, t0)->visual[0], 1);
-  EXPECT_EQ(cache.Find("s", arm, d2, t0), nullptr);              // another goal
-  EXPECT_EQ(cache.Find("t", arm, d1, t0), nullptr);              // another session
+  EXPECT_EQ(cache.Find("s", arm, d2, t0), nullptr);                 // another goal
+  EXPECT_EQ(cache.Find("t", arm, d1, t0), nullptr);                 // another session
   EXPECT_EQ(cache.Find("s", Hosted("arm", "2"), d1, t0), nullptr);  // another version
   EXPECT_EQ(cache.Find("s", Hosted("arm", "1"), d1, t0), nullptr);  // a reload of the same version
   cache.Put("s", arm, d2, Goal(2), t0);                             // replaces

@@ -1,13 +1,13 @@
 // Hot model management under traffic on the real server: loading a new version while other models
 // serve fails no request, a failed reload keeps the old version serving, and Unload makes the model
 // NOT_FOUND without pulling it from under an open session.
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
@@ -27,7 +27,8 @@ void WriteBundle(const std::string& dir, uint64_t seed) {
 void WriteCorruptBundle(const std::string& dir) {
   WriteBundle(dir, 99);
   for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.path().extension() == ".safetensors") fs::resize_file(entry.path(), fs::file_size(entry.path()) / 2);
+    if (entry.path().extension() == ".safetensors")
+      fs::resize_file(entry.path(), fs::file_size(entry.path()) / 2);
   }
 }
 
@@ -66,7 +67,8 @@ class ModelReloadTest : public ::testing::Test {
     if (served != nullptr) *served = response.model_version();
     return st;
   }
-  grpc::Status Load(const std::string& name, const std::string& version, v1::ModelDescription* out = nullptr) {
+  grpc::Status Load(const std::string& name, const std::string& version,
+                    v1::ModelDescription* out = nullptr) {
     grpc::ClientContext context;
     SetTimeout(context, 60000);
     v1::LoadModelRequest request;
@@ -221,7 +223,8 @@ TEST_F(ModelReloadTest, HealthFollowsReadinessAsModelsComeAndGo) {
   v1::ListModelsResponse listed;
   ASSERT_TRUE(models_->List(&context, v1::ListModelsRequest(), &listed).ok());
   ASSERT_GT(listed.models_size(), 0);
-  for (const v1::ModelDescription& m : listed.models()) ASSERT_TRUE(Unload(m.name(), m.version()).ok()) << m.name();
+  for (const v1::ModelDescription& m : listed.models())
+    ASSERT_TRUE(Unload(m.name(), m.version()).ok()) << m.name();
   EXPECT_EQ(health_becomes("NOT_SERVING"), "NOT_SERVING");
   ASSERT_TRUE(Load("leg", "").ok());
   EXPECT_EQ(health_becomes("SERVING"), "SERVING");

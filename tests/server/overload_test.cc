@@ -1,11 +1,11 @@
 // Overload, expired deadlines and cancellation against the real server: a full queue refuses new work
 // with RESOURCE_EXHAUSTED and a retry hint while admitted requests complete; a request whose deadline
 // passes in the queue is dropped before the engine; a cancelled call leaves the server healthy.
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <map>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "absl/strings/numbers.h"
 #include "tests/server/request_builders.h"

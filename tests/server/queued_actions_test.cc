@@ -53,7 +53,8 @@ TEST(QueuedActionsTest, TheReplyBeginsWithTheQueuedActionsAndPlansTheRestGivenTh
   }
   // The free rows follow from the queue: the same queue plans the same, another queue or none differently.
   auto tail = [&](const v1::ActionChunk& c) {
-    return std::vector<float>(c.actions().values().begin() + kQueued * kActionDim, c.actions().values().end());
+    return std::vector<float>(c.actions().values().begin() + kQueued * kActionDim,
+                              c.actions().values().end());
   };
   EXPECT_EQ(tail(with_a), tail(again_a));
   EXPECT_NE(tail(with_a), tail(with_b));

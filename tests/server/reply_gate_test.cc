@@ -1,10 +1,10 @@
 // ReplyGate: open passes at once; closed holds a reply until Open, or until the reply's own limit.
 #include "server/reply_gate.h"
 
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 namespace sparseplan::server {
 namespace {

@@ -1,11 +1,10 @@
 #include "tests/server/request_builders.h"
 
 #include <algorithm>
-#include <vector>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 
@@ -78,7 +77,8 @@ v1::FloatArray MakeCandidates(int K, int H, uint64_t seed) {
   a.add_shape(K);
   a.add_shape(static_cast<int64_t>(H) * kFrameskip);
   a.add_shape(kActionDim);
-  for (int64_t i = 0; i < static_cast<int64_t>(K) * H * kFrameskip * kActionDim; ++i) a.add_values(Pseudo(seed, i));
+  for (int64_t i = 0; i < static_cast<int64_t>(K) * H * kFrameskip * kActionDim; ++i)
+    a.add_values(Pseudo(seed, i));
   return a;
 }
 
@@ -102,7 +102,8 @@ v1::History MakeHistory(int frames, int64_t first_timestep, int seed) {
   for (int i = 0; i < frames; ++i) {
     *h.add_observations() = MakeObservation(first_timestep + static_cast<int64_t>(i) * kFrameskip, seed + i);
   }
-  if (frames > 1) *h.mutable_executed_actions() = MakeActions(static_cast<int64_t>(frames - 1) * kFrameskip, seed);
+  if (frames > 1)
+    *h.mutable_executed_actions() = MakeActions(static_cast<int64_t>(frames - 1) * kFrameskip, seed);
   return h;
 }
 

@@ -4,12 +4,12 @@
 #ifndef SPARSEPLAN_TESTS_SERVER_REQUEST_BUILDERS_H_
 #define SPARSEPLAN_TESTS_SERVER_REQUEST_BUILDERS_H_
 
+#include <grpcpp/grpcpp.h>
+
 #include <chrono>
 #include <cstdint>
 #include <memory>
 #include <string>
-
-#include <grpcpp/grpcpp.h>
 
 #include "sparseplan/v1/models.grpc.pb.h"
 #include "sparseplan/v1/planner.grpc.pb.h"

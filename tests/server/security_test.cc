@@ -1,11 +1,11 @@
 // Transport security and authorization of the real server: TLS (certificates made at test time with the
 // openssl CLI), mutual TLS, planning and admin API keys, and the refusal to serve plaintext on a
 // non-loopback address.
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
-
-#include <gtest/gtest.h>
 
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
@@ -26,21 +26,22 @@ class Certificates {
     const std::string ec = "-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes";
     auto ca = [&](const std::string& name) {
       return "openssl req -x509 " + ec + " -keyout " + d + "/" + name + ".key -out " + d + "/" + name +
-             ".pem -days 2 -subj '/CN=sparseplan test " + name + "' -addext basicConstraints=critical,CA:TRUE" +
-             " -addext keyUsage=critical,keyCertSign,cRLSign";
+             ".pem -days 2 -subj '/CN=sparseplan test " + name +
+             "' -addext basicConstraints=critical,CA:TRUE" + " -addext keyUsage=critical,keyCertSign,cRLSign";
     };
     auto leaf = [&](const std::string& name, const std::string& issuer, const std::string& ext) {
       std::ofstream(d + "/" + name + ".ext") << ext;
       return "openssl req " + ec + " -keyout " + d + "/" + name + ".key -out " + d + "/" + name +
-             ".csr -subj '/CN=" + name + "' && openssl x509 -req -in " + d + "/" + name + ".csr -CA " + d + "/" +
-             issuer + ".pem -CAkey " + d + "/" + issuer + ".key -CAcreateserial -days 2 -out " + d + "/" + name +
-             ".pem -extfile " + d + "/" + name + ".ext";
+             ".csr -subj '/CN=" + name + "' && openssl x509 -req -in " + d + "/" + name + ".csr -CA " + d +
+             "/" + issuer + ".pem -CAkey " + d + "/" + issuer + ".key -CAcreateserial -days 2 -out " + d +
+             "/" + name + ".pem -extfile " + d + "/" + name + ".ext";
     };
     const std::vector<std::string> commands = {
         ca("ca"),
         ca("other-ca"),
         leaf("server", "ca",
-             "subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\nextendedKeyUsage=serverAuth\n"),
+             "subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\nextendedKeyUsage="
+             "serverAuth\n"),
         leaf("client", "ca", "basicConstraints=CA:FALSE\nextendedKeyUsage=clientAuth\n"),
         leaf("stranger", "other-ca", "basicConstraints=CA:FALSE\nextendedKeyUsage=clientAuth\n"),
     };
@@ -177,7 +178,8 @@ grpc::Status List(const std::shared_ptr<grpc::Channel>& channel, const std::stri
 
 TEST_F(SecurityTest, ApiKeysSeparatePlanningFromAdministration) {
   TempDir repo;
-  ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 5), repo.File("arm/1")).ok());
+  ASSERT_TRUE(
+      io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 5), repo.File("arm/1")).ok());
   auto server = ServerProcess::Start({.args = {"--threads", "2", "--model-repository", repo.path(),
                                                "--api-key", "plan-key", "--admin-key", "admin-key"}});
   ASSERT_TRUE(server.ok()) << server.status();

@@ -2,12 +2,12 @@
 // MpcPlanner, given the same model (the server's default bundle), frames, executed actions and settings,
 // return bitwise-equal chunks and plan costs at every step: the same token subsets (a fresh random one
 // per step), the same per-step CEM seeds, the same warm starts.
+#include <gtest/gtest.h>
+
 #include <cstring>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "core/model/embedders.h"
 #include "core/model/world_model.h"
@@ -33,7 +33,8 @@ std::vector<float> EncodeAlone(const WorldModel& model, const v1::Image& image) 
   return std::vector<float>(v, v + static_cast<size_t>(model.predictor_tokens()) * model.visual_width());
 }
 
-std::vector<float> Normalized(const io::VectorInputConfig& config, const google::protobuf::RepeatedField<float>& raw) {
+std::vector<float> Normalized(const io::VectorInputConfig& config,
+                              const google::protobuf::RepeatedField<float>& raw) {
   std::vector<float> out(raw.size());
   NormalizeVectors(config, raw.data(), raw.size(), out.data());
   return out;

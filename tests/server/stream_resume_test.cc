@@ -1,9 +1,9 @@
 // Planner.Stream sessions across reconnects: a robot whose connection dies opens a new stream with the
 // same session_id, resends its goal and recent history (OpenSession.history) and continues; the answers
 // match a session that was never interrupted. A re-opened session never inherits the old one's state.
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
@@ -77,7 +77,8 @@ TEST_F(StreamResumeTest, ResumedSessionContinuesLikeAnUninterruptedOne) {
   {
     auto stub = v1::Planner::NewStub(Connect(server_->address()));
     Session s = OpenStream(*stub, DeterministicOpen("reference"), nullptr);
-    for (int64_t t : {0, 5, 10, 15}) reference.push_back(Send(s, ObservationAt(t, /*with_candidates=*/t == 15)));
+    for (int64_t t : {0, 5, 10, 15})
+      reference.push_back(Send(s, ObservationAt(t, /*with_candidates=*/t == 15)));
     ASSERT_TRUE(s.stream->WritesDone());
     ASSERT_TRUE(s.stream->Finish().ok());
   }
@@ -121,7 +122,8 @@ TEST_F(StreamResumeTest, ResumedSessionContinuesLikeAnUninterruptedOne) {
   EXPECT_EQ(resumed.observation_timestep(), 15);
   EXPECT_EQ(resumed.chunk().start_timestep(), 15);
   EXPECT_EQ(resumed.chunk().candidate_index(), expected.chunk().candidate_index());
-  EXPECT_NEAR(resumed.chunk().cost(), expected.chunk().cost(), 1e-3 * std::max(1.0f, std::fabs(expected.chunk().cost())));
+  EXPECT_NEAR(resumed.chunk().cost(), expected.chunk().cost(),
+              1e-3 * std::max(1.0f, std::fabs(expected.chunk().cost())));
   ASSERT_EQ(resumed.chunk().actions().values_size(), expected.chunk().actions().values_size());
   for (int i = 0; i < expected.chunk().actions().values_size(); ++i) {
     EXPECT_EQ(resumed.chunk().actions().values(i), expected.chunk().actions().values(i));

@@ -11,7 +11,8 @@ namespace sparseplan::sim {
 namespace {
 
 // Fraction of `episodes` seeds solved within `steps` by the expert (noiseless by default).
-double SolveRate(const std::string& name, int episodes, int steps, ExpertOptions acting = {.action_noise = 0}) {
+double SolveRate(const std::string& name, int episodes, int steps,
+                 ExpertOptions acting = {.action_noise = 0}) {
   EnvOptions options;
   options.render = false;  // physics only: the experts read the state
   options.image_size = 64;
@@ -49,7 +50,9 @@ TEST(ExpertsTest, FastPushTExpertSolvesMostSeedsSooner) {
 
 TEST(ExpertsTest, BlockPushExpertSolvesMostSeeds) { EXPECT_GE(SolveRate("blockpush", 20, 400), 0.7); }
 
-TEST(ExpertsTest, NoisyExpertStillMakesProgress) { EXPECT_GE(SolveRate("blockpush", 6, 400, {.action_noise = 0.1}), 0.3); }
+TEST(ExpertsTest, NoisyExpertStillMakesProgress) {
+  EXPECT_GE(SolveRate("blockpush", 6, 400, {.action_noise = 0.1}), 0.3);
+}
 
 // Without noise an action is the pusher's target offset, which max_step bounds; a slower expert's pusher
 // covers less ground in the same steps.
@@ -59,7 +62,8 @@ TEST(ExpertsTest, MaxStepBoundsTheTargetOffsetAndSlowsThePusher) {
   auto travel = [&](double max_step) {
     absl::StatusOr<std::unique_ptr<Env>> env = MakeEnv("pusht", options);
     EXPECT_TRUE(env.ok()) << env.status();
-    absl::StatusOr<std::unique_ptr<Expert>> expert = MakeExpert("pusht", {.action_noise = 0, .max_step = max_step});
+    absl::StatusOr<std::unique_ptr<Expert>> expert =
+        MakeExpert("pusht", {.action_noise = 0, .max_step = max_step});
     EXPECT_TRUE(expert.ok()) << expert.status();
     double path = 0, largest = 0;
     for (uint64_t seed : {11, 12, 13}) {

@@ -1,12 +1,13 @@
 // The data policies: the von Mises sampler against its closed-form moments, and the heading walk's
 // step lengths, persistence and determinism.
+#include "sim/policy.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
 
 #include "core/ops/rng.h"
-#include "sim/policy.h"
 #include "sim/wall.h"
 
 namespace sparseplan::sim {

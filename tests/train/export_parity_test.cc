@@ -1,6 +1,7 @@
 // Export + parity: parameters made by the trainer, exported with ExportBundle, load in the engine, and the
 // engine's encoder, predictor (every window length, subsets, grouped masks, both positional embeddings,
 // CLS-token models) and rollout costs match the trainer's libtorch forward within 1e-4 x max(1, |ref|).
+#include <torch/torch.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,8 +10,6 @@
 #include <span>
 #include <string>
 #include <vector>
-
-#include <torch/torch.h>
 
 #include "core/model/rollout.h"
 #include "core/model/world_model.h"
@@ -28,7 +27,8 @@ namespace {
 io::ModelConfig TinyConfig(io::PosEmbedding pe, io::VisualTokens tokens) {
   io::ModelConfig c;
   c.name = "parity";
-  c.encoder = {io::EncoderVariant::kDinoV1, 32, 8, 32, 2, 4, 64, 1e-6f, 4, 0.1f, {0.5f, 0.5f, 0.5f}, {0.5f, 0.5f, 0.5f}};
+  c.encoder = {io::EncoderVariant::kDinoV1, 32, 8, 32, 2, 4, 64, 1e-6f, 4, 0.1f, {0.5f, 0.5f, 0.5f},
+               {0.5f, 0.5f, 0.5f}};
   c.predictor.depth = 2;
   c.predictor.heads = 2;
   c.predictor.dim_head = 16;
@@ -67,8 +67,8 @@ void ExpectClose(const torch::Tensor& ref, const std::vector<float>& got, const 
   torch::Tensor g = FromFloats(got.data(), {static_cast<int64_t>(got.size())});
   torch::Tensor tol = 1e-4 * torch::clamp_min(r.abs(), 1.0);
   torch::Tensor err = (r - g).abs();
-  EXPECT_TRUE((err <= tol).all().item<bool>())
-      << what << ": max abs error " << err.max().item<double>() << " (ref max " << r.abs().max().item<double>() << ")";
+  EXPECT_TRUE((err <= tol).all().item<bool>()) << what << ": max abs error " << err.max().item<double>()
+                                               << " (ref max " << r.abs().max().item<double>() << ")";
 }
 
 class ExportParity : public ::testing::TestWithParam<std::tuple<io::PosEmbedding, io::VisualTokens>> {
@@ -78,7 +78,8 @@ class ExportParity : public ::testing::TestWithParam<std::tuple<io::PosEmbedding
     MakeParams(config_, &store_);
     std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
     std::replace(name.begin(), name.end(), '/', '_');
-    dir_ = (std::filesystem::temp_directory_path() / ("sparseplan_parity_" + std::to_string(::getpid()) + "_" + name))
+    dir_ = (std::filesystem::temp_directory_path() /
+            ("sparseplan_parity_" + std::to_string(::getpid()) + "_" + name))
                .string();
     ASSERT_TRUE(ExportBundle(store_, config_, dir_).ok());
     auto model = WorldModel::Load(dir_);
@@ -104,7 +105,8 @@ TEST_P(ExportParity, EncoderMatchesAtModelSizeAndResized) {
       ptrs.push_back(pixels[i].data_ptr<uint8_t>());
       views.push_back({ptrs.back(), size, size, 3, 0});
     }
-    EncodedFrames ref = EncodeImages(store_, config_.encoder, FramesToTensor(ptrs.data(), 3, size, config_.encoder));
+    EncodedFrames ref =
+        EncodeImages(store_, config_.encoder, FramesToTensor(ptrs.data(), 3, size, config_.encoder));
     EncoderOutput out;
     ASSERT_TRUE(model_->encoder().Encode(views, pool_, &out).ok());
     ExpectClose(ref.patches, out.patch_tokens, "patch tokens at " + std::to_string(size) + " px");
@@ -119,43 +121,49 @@ TEST_P(ExportParity, PredictorMatchesForEveryWindowSubsetAndMask) {
       for (bool grouped : {false, true}) {
         if (grouped && kept < 2) continue;
         std::vector<int32_t> subset;
-        for (int i = 0; i < P && static_cast<int>(subset.size()) < kept; i += (kept == P ? 1 : 2)) subset.push_back(i);
+        for (int i = 0; i < P && static_cast<int>(subset.size()) < kept; i += (kept == P ? 1 : 2))
+          subset.push_back(i);
         kept = static_cast<int>(subset.size());
         std::vector<int32_t> groups;
         if (grouped) groups = SampleTwoGroups(kept, 100 + frames);
         torch::manual_seed(frames * 10 + kept);
         torch::Tensor tokens = torch::randn({1, frames * kept, D});
         torch::Tensor index = torch::tensor(std::vector<int64_t>(subset.begin(), subset.end()), torch::kLong);
-        torch::Tensor ref = PredictorForward(store_, config_, P, tokens, frames, index,
-                                             AttentionMask(frames, kept, groups));
+        torch::Tensor ref =
+            PredictorForward(store_, config_, P, tokens, frames, index, AttentionMask(frames, kept, groups));
         std::vector<float> buf = ToFloats(tokens);
         PredictorSample sample{0, frames, kept, subset.data(), grouped ? groups.data() : nullptr};
         ASSERT_TRUE(model_->predictor().Validate({&sample, 1}, frames * kept).ok());
         PredictorScratch scratch;
         model_->predictor().Forward({&sample, 1}, buf.data(), frames * kept, scratch, pool_);
-        ExpectClose(ref, buf, "predictor frames " + std::to_string(frames) + " kept " + std::to_string(kept) +
-                                  (grouped ? " grouped" : ""));
+        ExpectClose(ref, buf,
+                    "predictor frames " + std::to_string(frames) + " kept " + std::to_string(kept) +
+                        (grouped ? " grouped" : ""));
       }
     }
   }
 }
 
 TEST_P(ExportParity, RolloutCostsAndFinalTokensMatch) {
-  const int P = config_.predictor_tokens(), E = config_.encoder.width, K = 4, H = 5, A = config_.step_action_dim();
+  const int P = config_.predictor_tokens(), E = config_.encoder.width, K = 4, H = 5,
+            A = config_.step_action_dim();
   for (int F0 = 1; F0 <= 3; ++F0) {
     for (int kept : {P, (P + 1) / 2}) {
       torch::manual_seed(F0 * 7 + kept);
-      torch::Tensor hv = torch::randn({F0, P, E}), hp = torch::randn({F0, 4}), ha = torch::randn({std::max(0, F0 - 1), A});
+      torch::Tensor hv = torch::randn({F0, P, E}), hp = torch::randn({F0, 4}),
+                    ha = torch::randn({std::max(0, F0 - 1), A});
       torch::Tensor gv = torch::randn({P, E}), gp = torch::randn({4}), cand = torch::randn({K, H, A});
       std::vector<int32_t> subset;
-      for (int i = P - 1; i >= 0 && static_cast<int>(subset.size()) < kept; i -= (kept == P ? 1 : 2)) subset.push_back(i);
+      for (int i = P - 1; i >= 0 && static_cast<int>(subset.size()) < kept; i -= (kept == P ? 1 : 2))
+        subset.push_back(i);
       std::sort(subset.begin(), subset.end());
       torch::Tensor index = torch::tensor(std::vector<int64_t>(subset.begin(), subset.end()), torch::kLong);
       RolloutResult ref = Rollout(store_, config_, P, hv, hp, ha, gv, gp, index, cand, config_.alpha);
 
       std::vector<float> hv_b = ToFloats(hv), hp_b = ToFloats(hp), ha_b = ToFloats(ha), gv_b = ToFloats(gv),
                          gp_b = ToFloats(gp), cand_b = ToFloats(cand);
-      std::vector<float> costs(K), final_tokens(static_cast<size_t>(K) * subset.size() * config_.token_width());
+      std::vector<float> costs(K),
+          final_tokens(static_cast<size_t>(K) * subset.size() * config_.token_width());
       RolloutProblem p;
       p.context.history_frames = F0;
       p.context.history_visual = hv_b.data();
@@ -179,10 +187,11 @@ TEST_P(ExportParity, RolloutCostsAndFinalTokensMatch) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Variants, ExportParity,
-                         ::testing::Values(std::tuple{io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kPatch},
-                                           std::tuple{io::PosEmbedding::kFrame, io::VisualTokens::kPatch},
-                                           std::tuple{io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kCls}));
+INSTANTIATE_TEST_SUITE_P(
+    Variants, ExportParity,
+    ::testing::Values(std::tuple{io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kPatch},
+                      std::tuple{io::PosEmbedding::kFrame, io::VisualTokens::kPatch},
+                      std::tuple{io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kCls}));
 
 TEST(ExportBundle, RefusesParametersTheEngineWouldReject) {
   io::ModelConfig c = TinyConfig(io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kPatch);
@@ -213,21 +222,24 @@ TEST(PredictorLoss, RolloutTermsScoreTheEngineRolloutsPredictions) {
                       w.actions.slice(1, 0, nh + R - 1)};
   const torch::Tensor mask = AttentionMask(nh, P);
   torch::NoGradGuard no_grad;
-  const double last_term = R * PredictorLoss(store, c, P, w, mask, 0, false, R).item<double>() -
-                           (R - 1) * PredictorLoss(store, c, P, shorter, mask, 0, false, R - 1).item<double>();
-  const torch::Tensor real = MakeTokens(store, w.visual, w.proprio, w.actions).select(1, nh + R - 1).slice(-1, 0, keep);
+  const double last_term =
+      R * PredictorLoss(store, c, P, w, mask, 0, false, R).item<double>() -
+      (R - 1) * PredictorLoss(store, c, P, shorter, mask, 0, false, R - 1).item<double>();
+  const torch::Tensor real =
+      MakeTokens(store, w.visual, w.proprio, w.actions).select(1, nh + R - 1).slice(-1, 0, keep);
   double sum = 0;
   for (int64_t b = 0; b < B; ++b) {
     RolloutResult r = Rollout(store, c, P, w.visual[b].slice(0, 0, nh), w.proprio[b].slice(0, 0, nh),
-                              w.actions[b].slice(0, 0, nh - 1), torch::zeros({P, E}), torch::zeros({c.proprio.dim}),
-                              torch::arange(P, torch::kLong), w.actions[b].slice(0, nh - 1, nh - 1 + R).unsqueeze(0),
-                              c.alpha);
+                              w.actions[b].slice(0, 0, nh - 1), torch::zeros({P, E}),
+                              torch::zeros({c.proprio.dim}), torch::arange(P, torch::kLong),
+                              w.actions[b].slice(0, nh - 1, nh - 1 + R).unsqueeze(0), c.alpha);
     sum += (r.final_tokens[0].slice(-1, 0, keep) - real[b]).pow(2).mean().item<double>();
   }
   const double reference = sum / B;
   EXPECT_NEAR(last_term, reference, 1e-4 * std::max(1.0, reference)) << "rollout term vs engine rollout";
   // And rollout 1 is the teacher-forced loss alone: a loss that ignored the rollout would make these equal.
-  EXPECT_GT(std::abs(last_term - PredictorLoss(store, c, P, shorter, mask, 0, false, 1).item<double>()), 1e-6);
+  EXPECT_GT(std::abs(last_term - PredictorLoss(store, c, P, shorter, mask, 0, false, 1).item<double>()),
+            1e-6);
 }
 
 }  // namespace

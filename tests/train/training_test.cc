@@ -31,7 +31,8 @@ std::string ReadAll(const std::string& path) {
 class TinyTraining : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = new std::string((fs::temp_directory_path() / ("sparseplan_train_test_" + std::to_string(::getpid()))).string());
+    root_ = new std::string(
+        (fs::temp_directory_path() / ("sparseplan_train_test_" + std::to_string(::getpid()))).string());
     fs::create_directories(*root_);
     sim::DatagenOptions d;
     d.env = "pointmaze";
@@ -65,7 +66,8 @@ class TinyTraining : public ::testing::Test {
     auto summary = TrainEncoder(e);
     ASSERT_TRUE(summary.ok()) << summary.status();
     encoder_summary_ = new TrainSummary(*summary);
-    ASSERT_TRUE(BuildFeatureCache(*root_ + "/data", *root_ + "/encoder", *root_ + "/cache.safetensors", 64).ok());
+    ASSERT_TRUE(
+        BuildFeatureCache(*root_ + "/data", *root_ + "/encoder", *root_ + "/cache.safetensors", 64).ok());
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
