@@ -47,7 +47,8 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-absl::StatusOr<std::unique_ptr<WorldModel>> LoadOrMake(const std::string& bundle_dir, const std::string& preset,
+absl::StatusOr<std::unique_ptr<WorldModel>> LoadOrMake(const std::string& bundle_dir,
+                                                       const std::string& preset,
                                                        const std::string& visual_tokens, uint64_t seed) {
   if (!bundle_dir.empty()) return WorldModel::Load(bundle_dir);
   auto config = io::PresetConfig(preset);
@@ -75,13 +76,14 @@ std::vector<uint8_t> SyntheticFrame(int size, float x, float y) {
 }
 
 nlohmann::json TimesJson(const StageTimes& t) {
-  return {{"encoder_s", t.encoder}, {"qkv_s", t.qkv},   {"attention_s", t.attention},
+  return {{"encoder_s", t.encoder},   {"qkv_s", t.qkv}, {"attention_s", t.attention},
           {"out_proj_s", t.out_proj}, {"mlp_s", t.mlp}, {"norm_other_s", t.norm_other}};
 }
 
 void PrintTimes(const char* title, const StageTimes& t, double total) {
-  std::printf("%s: %.3f s total | encoder %.3f  qkv %.3f  attention %.3f  out-proj %.3f  mlp %.3f  other %.3f\n",
-              title, total, t.encoder, t.qkv, t.attention, t.out_proj, t.mlp, t.norm_other);
+  std::printf(
+      "%s: %.3f s total | encoder %.3f  qkv %.3f  attention %.3f  out-proj %.3f  mlp %.3f  other %.3f\n",
+      title, total, t.encoder, t.qkv, t.attention, t.out_proj, t.mlp, t.norm_other);
 }
 
 int RunDemo(const DemoFlags& f) {
@@ -94,7 +96,8 @@ int RunDemo(const DemoFlags& f) {
   const io::ModelConfig& c = model.config();
   ComputePool pool(f.threads > 0 ? f.threads : ComputePool::DefaultThreads());
   // P encoder patches; T visual tokens per frame in the world model (P, or 1 for a CLS-token model).
-  const int size = c.encoder.image_size, P = c.num_patches(), T = c.predictor_tokens(), fsA = c.step_action_dim();
+  const int size = c.encoder.image_size, P = c.num_patches(), T = c.predictor_tokens(),
+            fsA = c.step_action_dim();
 
   // Encode the current observation and the goal.
   std::vector<uint8_t> obs = SyntheticFrame(size, 0.25f, 0.3f), goal = SyntheticFrame(size, 0.7f, 0.65f);
@@ -146,16 +149,19 @@ int RunDemo(const DemoFlags& f) {
                         {"drop_ratio", subset->drop_ratio()},
                         {"threads", pool.num_threads()},
                         {"encode_s", encode_s}};
-  out["rank"] = {{"candidates", f.candidates}, {"horizon", f.horizon}, {"seconds", rank_s},
-                 {"order", ranked->order}, {"costs", ranked->costs}, {"stages", TimesJson(ranked->stats.times)}};
+  out["rank"] = {{"candidates", f.candidates}, {"horizon", f.horizon},
+                 {"seconds", rank_s},          {"order", ranked->order},
+                 {"costs", ranked->costs},     {"stages", TimesJson(ranked->stats.times)}};
 
   if (!f.json) {
-    std::printf("model %s: P=%d patches, %s tokens (T=%d), E=%d, D=%d, predictor depth %d, %d heads x %d; %d threads\n",
-                c.name.c_str(), P, io::VisualTokensName(c.predictor.visual_tokens), T, E, c.token_width(),
-                c.predictor.depth, c.predictor.heads, c.predictor.dim_head, pool.num_threads());
+    std::printf(
+        "model %s: P=%d patches, %s tokens (T=%d), E=%d, D=%d, predictor depth %d, %d heads x %d; %d "
+        "threads\n",
+        c.name.c_str(), P, io::VisualTokensName(c.predictor.visual_tokens), T, E, c.token_width(),
+        c.predictor.depth, c.predictor.heads, c.predictor.dim_head, pool.num_threads());
     std::printf("encoded 2 frames (%dx%d) in %.4f s\n", size, size, encode_s);
-    std::printf("ranked %d candidates x %d steps on %d of %d tokens (drop %.2f) in %.4f s\n", f.candidates, f.horizon,
-                subset->size(), T, subset->drop_ratio(), rank_s);
+    std::printf("ranked %d candidates x %d steps on %d of %d tokens (drop %.2f) in %.4f s\n", f.candidates,
+                f.horizon, subset->size(), T, subset->drop_ratio(), rank_s);
     std::printf("  rank  candidate  cost\n");
     for (size_t i = 0; i < ranked->order.size() && i < 10; ++i) {
       std::printf("  %4zu  %9d  %.6f\n", i + 1, ranked->order[i], ranked->costs[ranked->order[i]]);
@@ -189,17 +195,23 @@ int RunDemo(const DemoFlags& f) {
       std::cerr << "sparseplan-engine: " << step.status().message() << "\n";
       return 2;
     }
-    out["mpc_step"] = {{"samples", f.cem_samples}, {"topk", f.cem_topk}, {"iterations", f.cem_iterations},
-                       {"seconds", cem_s}, {"best_costs", step->stats.predictor_calls ? nlohmann::json(step->best_cost) : nlohmann::json()},
-                       {"predictor_calls", step->stats.predictor_calls}, {"tokens", step->stats.tokens},
-                       {"first_action", std::vector<float>(step->actions.begin(), step->actions.begin() + c.action.dim)},
-                       {"stages", TimesJson(step->stats.times)}};
+    out["mpc_step"] = {
+        {"samples", f.cem_samples},
+        {"topk", f.cem_topk},
+        {"iterations", f.cem_iterations},
+        {"seconds", cem_s},
+        {"best_costs", step->stats.predictor_calls ? nlohmann::json(step->best_cost) : nlohmann::json()},
+        {"predictor_calls", step->stats.predictor_calls},
+        {"tokens", step->stats.tokens},
+        {"first_action", std::vector<float>(step->actions.begin(), step->actions.begin() + c.action.dim)},
+        {"stages", TimesJson(step->stats.times)}};
     if (!f.json) {
-      std::printf("MPC-CEM step (%d samples, top %d, %d iterations, horizon %d, %s selector) in %.3f s: "
-                  "%lld predictor calls, %lld token rows, best cost %.6f\n",
-                  f.cem_samples, f.cem_topk, f.cem_iterations, f.horizon, f.selector.c_str(), cem_s,
-                  static_cast<long long>(step->stats.predictor_calls), static_cast<long long>(step->stats.tokens),
-                  step->best_cost);
+      std::printf(
+          "MPC-CEM step (%d samples, top %d, %d iterations, horizon %d, %s selector) in %.3f s: "
+          "%lld predictor calls, %lld token rows, best cost %.6f\n",
+          f.cem_samples, f.cem_topk, f.cem_iterations, f.horizon, f.selector.c_str(), cem_s,
+          static_cast<long long>(step->stats.predictor_calls), static_cast<long long>(step->stats.tokens),
+          step->best_cost);
       std::printf("  first action to execute: [");
       for (int a = 0; a < c.action.dim; ++a) std::printf("%s%.4f", a ? ", " : "", step->actions[a]);
       std::printf("]\n");
@@ -219,7 +231,8 @@ int RunMakeBundle(const std::string& preset, const std::string& out_dir, uint64_
   }
   auto tokens = io::ParseVisualTokens(visual_tokens);
   if (!tokens.ok()) {
-    std::cerr << "sparseplan-engine: --visual-tokens: unknown '" << visual_tokens << "' (expected patch or cls)\n";
+    std::cerr << "sparseplan-engine: --visual-tokens: unknown '" << visual_tokens
+              << "' (expected patch or cls)\n";
     return 2;
   }
   config->predictor.visual_tokens = *tokens;
@@ -265,13 +278,18 @@ int main(int argc, char** argv) {
   demo_cmd->add_option("--preset", demo.preset, "architecture when no --bundle is given (small, dinowm)");
   demo_cmd->add_option("--bundle", demo.bundle, "load this model bundle folder instead of random weights");
   demo_cmd->add_option("--visual-tokens", demo.visual_tokens, "without --bundle: patch or cls tokens");
-  demo_cmd->add_option("--candidates", demo.candidates, "K candidate chunks to rank")->check(CLI::Range(1, 4096));
+  demo_cmd->add_option("--candidates", demo.candidates, "K candidate chunks to rank")
+      ->check(CLI::Range(1, 4096));
   demo_cmd->add_option("--horizon", demo.horizon, "H planned steps per chunk")->check(CLI::Range(1, 64));
-  demo_cmd->add_option("--drop-ratio", demo.drop_ratio, "fraction of patch tokens dropped")->check(CLI::Range(0.0, 0.99));
-  demo_cmd->add_option("--selector", demo.selector, "token selector for the MPC step (full, random, fixed, lhs, attention)");
-  demo_cmd->add_option("--threads", demo.threads, "compute threads (0: all cores)")->check(CLI::Range(0, 256));
+  demo_cmd->add_option("--drop-ratio", demo.drop_ratio, "fraction of patch tokens dropped")
+      ->check(CLI::Range(0.0, 0.99));
+  demo_cmd->add_option("--selector", demo.selector,
+                       "token selector for the MPC step (full, random, fixed, lhs, attention)");
+  demo_cmd->add_option("--threads", demo.threads, "compute threads (0: all cores)")
+      ->check(CLI::Range(0, 256));
   demo_cmd->add_option("--seed", demo.seed, "seed for weights, candidates, subsets and CEM");
-  demo_cmd->add_option("--cem-samples", demo.cem_samples, "CEM samples per iteration")->check(CLI::Range(2, 4096));
+  demo_cmd->add_option("--cem-samples", demo.cem_samples, "CEM samples per iteration")
+      ->check(CLI::Range(2, 4096));
   demo_cmd->add_option("--cem-topk", demo.cem_topk, "CEM elites")->check(CLI::Range(1, 4096));
   demo_cmd->add_option("--cem-iterations", demo.cem_iterations, "CEM iterations")->check(CLI::Range(1, 100));
   demo_cmd->add_flag("--skip-cem", demo.skip_cem, "only rank, skip the MPC-CEM step");
@@ -284,8 +302,9 @@ int main(int argc, char** argv) {
   make_cmd->add_option("--out", out_dir, "output folder")->required();
   make_cmd->add_option("--seed", seed, "weight seed");
   std::string visual_tokens = "patch", pos_embedding;
-  make_cmd->add_option("--visual-tokens", visual_tokens,
-                       "world-model tokens: patch (P patch tokens per frame) or cls (the CLS-token baseline)");
+  make_cmd->add_option(
+      "--visual-tokens", visual_tokens,
+      "world-model tokens: patch (P patch tokens per frame) or cls (the CLS-token baseline)");
   make_cmd->add_option("--pos-embedding", pos_embedding,
                        "predictor positional embedding: spatiotemporal or frame (default: the preset's)");
 

@@ -255,7 +255,8 @@ INSTANTIATE_TEST_SUITE_P(
     [](const testing::TestParamInfo<BadField>& info) { return std::string(info.param.name); });
 
 TEST(ParseModelConfigTest, ParsesVisualTokens) {
-  for (const auto& [name, kind] : {std::pair{"patch", VisualTokens::kPatch}, std::pair{"cls", VisualTokens::kCls}}) {
+  for (const auto& [name, kind] :
+       {std::pair{"patch", VisualTokens::kPatch}, std::pair{"cls", VisualTokens::kCls}}) {
     json j = Example();
     j["predictor"]["visual_tokens"] = name;
     auto c = ParseModelConfig(j.dump());
