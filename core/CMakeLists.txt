@@ -2,6 +2,9 @@
 
 add_library(sparseplan_io
   io/safetensors.cc
+  io/safetensors_writer.cc
+  io/safetensors_format.cc
+  io/float16.cc
   io/model_config.cc
   io/model_bundle.cc
   io/model_presets.cc

@@ -1,3 +1,5 @@
+// The safetensors reader (declared in core/io/safetensors.h): SafetensorsFile maps a file, validates the
+// whole header before exposing any tensor, and reads float tensors converted to float32.
 #include "core/io/safetensors.h"
 
 #include <fcntl.h>
@@ -8,17 +10,13 @@
 #include <algorithm>
 #include <bit>
 #include <cerrno>
-#include <cmath>
 #include <cstring>
 #include <exception>
-#include <limits>
 #include <optional>
-#include <set>
 #include <utility>
 
-#include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_join.h"
+#include "core/io/safetensors_format.h"
 #include "nlohmann/json.hpp"
 
 namespace sparseplan::io {
@@ -28,40 +26,15 @@ namespace {
 static_assert(std::endian::native == std::endian::little, "safetensors data is little-endian");
 
 using Json = nlohmann::json;
-
-constexpr const char* kMetadataKey = "__metadata__";
-
-// Names come from untrusted headers; escape control bytes so an error message stays one readable line.
-std::string Quote(const std::string& s) { return absl::StrCat("'", absl::Utf8SafeCHexEscape(s), "'"); }
+using safetensors_format::CheckedMul;
+using safetensors_format::CheckedNumElements;
+using safetensors_format::kMetadataKey;
+using safetensors_format::Quote;
+using safetensors_format::ShapeString;
+using safetensors_format::TensorError;
 
 absl::Status HeaderError(const std::string& file, absl::string_view problem) {
   return absl::InvalidArgumentError(absl::StrCat(file, ": ", problem));
-}
-
-absl::Status TensorError(const std::string& file, const std::string& tensor, absl::string_view problem) {
-  return absl::InvalidArgumentError(absl::StrCat(file, ": tensor ", Quote(tensor), ": ", problem));
-}
-
-// Product of dims with overflow detection; nullopt when a running product leaves int64 range (the reference
-// library rejects such shapes too, and TensorView::NumElements relies on it never overflowing).
-std::optional<uint64_t> CheckedNumElements(std::span<const uint64_t> dims) {
-  uint64_t n = 1;
-  for (uint64_t d : dims) {
-    if (d > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) return std::nullopt;
-    if (d != 0 && n > static_cast<uint64_t>(std::numeric_limits<int64_t>::max()) / d) return std::nullopt;
-    n *= d;
-  }
-  return n;
-}
-
-std::optional<uint64_t> CheckedMul(uint64_t a, uint64_t b) {
-  if (a != 0 && b > std::numeric_limits<uint64_t>::max() / a) return std::nullopt;
-  return a * b;
-}
-
-template <typename T>
-std::string ShapeString(const std::vector<T>& shape) {
-  return absl::StrCat("[", absl::StrJoin(shape, ", "), "]");
 }
 
 bool IsFloat(DType d) {
@@ -153,75 +126,7 @@ absl::Status ParseEntry(const std::string& file, const std::string& name, const 
   return absl::OkStatus();
 }
 
-absl::Status WriteAll(int fd, const void* data, size_t size) {
-  const char* p = static_cast<const char*>(data);
-  while (size > 0) {
-    ssize_t n = ::write(fd, p, size);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      return absl::ErrnoToStatus(errno, "write");
-    }
-    p += n;
-    size -= static_cast<size_t>(n);
-  }
-  return absl::OkStatus();
-}
-
-float BitsToFloat(uint32_t u) { return std::bit_cast<float>(u); }
-uint32_t FloatToBits(float f) { return std::bit_cast<uint32_t>(f); }
-
 }  // namespace
-
-absl::StatusOr<DType> ParseDType(const std::string& name) {
-  static constexpr std::pair<const char*, DType> kNames[] = {
-      {"F32", DType::kF32}, {"F16", DType::kF16}, {"BF16", DType::kBF16}, {"U8", DType::kU8},
-      {"I8", DType::kI8},   {"I32", DType::kI32}, {"I64", DType::kI64},   {"F64", DType::kF64},
-  };
-  for (const auto& [n, d] : kNames) {
-    if (name == n) return d;
-  }
-  return absl::InvalidArgumentError(absl::StrCat("unknown dtype ", Quote(name)));
-}
-
-const char* DTypeName(DType dtype) {
-  switch (dtype) {
-    case DType::kF32:
-      return "F32";
-    case DType::kF16:
-      return "F16";
-    case DType::kBF16:
-      return "BF16";
-    case DType::kU8:
-      return "U8";
-    case DType::kI8:
-      return "I8";
-    case DType::kI32:
-      return "I32";
-    case DType::kI64:
-      return "I64";
-    case DType::kF64:
-      return "F64";
-  }
-  return "?";
-}
-
-size_t DTypeSize(DType dtype) {
-  switch (dtype) {
-    case DType::kU8:
-    case DType::kI8:
-      return 1;
-    case DType::kF16:
-    case DType::kBF16:
-      return 2;
-    case DType::kF32:
-    case DType::kI32:
-      return 4;
-    case DType::kI64:
-    case DType::kF64:
-      return 8;
-  }
-  return 1;
-}
 
 int64_t TensorView::NumElements() const {
   // Unsigned arithmetic: a hand-built view with an absurd shape wraps instead of invoking UB.
@@ -413,130 +318,5 @@ void ConvertToFloat(const TensorView& view, float* out) {
       return;  // REQUIRES violated; leave `out` untouched.
   }
 }
-
-absl::Status WriteSafetensors(const std::string& path, const std::vector<TensorToWrite>& tensors,
-                              const std::map<std::string, std::string>& metadata) {
-  // Keep the caller's order in the header too, so files diff and inspect naturally.
-  nlohmann::ordered_json header = nlohmann::ordered_json::object();
-  if (!metadata.empty()) {
-    nlohmann::ordered_json meta = nlohmann::ordered_json::object();
-    for (const auto& [k, v] : metadata) meta[k] = v;
-    header[kMetadataKey] = std::move(meta);
-  }
-  std::vector<uint64_t> sizes;
-  sizes.reserve(tensors.size());
-  std::set<std::string> seen;
-  uint64_t offset = 0;
-  for (const TensorToWrite& t : tensors) {
-    if (t.name == kMetadataKey) return TensorError(path, t.name, "name is reserved for metadata");
-    if (!seen.insert(t.name).second) return TensorError(path, t.name, "duplicate tensor name");
-    std::vector<uint64_t> dims;
-    for (int64_t d : t.shape) {
-      if (d < 0)
-        return TensorError(path, t.name, absl::StrCat("shape ", ShapeString(t.shape), " has a negative dim"));
-      dims.push_back(static_cast<uint64_t>(d));
-    }
-    std::optional<uint64_t> numel = CheckedNumElements(dims);
-    std::optional<uint64_t> bytes = numel ? CheckedMul(*numel, DTypeSize(t.dtype)) : std::nullopt;
-    if (!bytes || *bytes > std::numeric_limits<uint64_t>::max() - offset) {
-      return TensorError(path, t.name, absl::StrCat("shape ", ShapeString(t.shape), " is too large"));
-    }
-    if (*bytes > 0 && t.data == nullptr) return TensorError(path, t.name, "data is null");
-    header[t.name] = {
-        {"dtype", DTypeName(t.dtype)}, {"shape", t.shape}, {"data_offsets", {offset, offset + *bytes}}};
-    offset += *bytes;
-    sizes.push_back(*bytes);
-  }
-
-  std::string json;
-  try {
-    json = header.dump();
-  } catch (const std::exception& e) {
-    // Only invalid UTF-8 in a name or metadata string can make dump() fail.
-    return absl::InvalidArgumentError(absl::StrCat(path, ": cannot encode header: ", e.what()));
-  }
-  // Pad with spaces (valid JSON whitespace) so the data buffer is 8-byte aligned in the file, and hence in
-  // the page-aligned mapping; readers elsewhere may then use aligned loads.
-  json.append((8 - json.size() % 8) % 8, ' ');
-  if (json.size() > kMaxHeaderBytes) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(path, ": header of ", json.size(), " bytes exceeds the limit of ", kMaxHeaderBytes));
-  }
-  std::string prefix(8, '\0');
-  const uint64_t n = json.size();
-  for (int i = 0; i < 8; ++i) prefix[i] = static_cast<char>((n >> (8 * i)) & 0xff);
-  prefix += json;
-
-  // Write beside the target and rename, so readers (possibly mmapping the old file) never see a partial file.
-  const std::string tmp = absl::StrCat(path, ".tmp.", ::getpid());
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return absl::ErrnoToStatus(errno, absl::StrCat(path, ": cannot create ", tmp));
-  absl::Status s = WriteAll(fd, prefix.data(), prefix.size());
-  for (size_t i = 0; s.ok() && i < tensors.size(); ++i) {
-    if (sizes[i] > 0) {
-      s = WriteAll(fd, tensors[i].data, sizes[i]);
-      if (!s.ok())
-        s = absl::Status(s.code(), absl::StrCat("tensor ", Quote(tensors[i].name), ": ", s.message()));
-    }
-  }
-  if (s.ok() && ::fsync(fd) != 0) s = absl::ErrnoToStatus(errno, "fsync");
-  if (::close(fd) != 0 && s.ok()) s = absl::ErrnoToStatus(errno, "close");
-  if (s.ok() && ::rename(tmp.c_str(), path.c_str()) != 0) s = absl::ErrnoToStatus(errno, "rename");
-  if (!s.ok()) {
-    ::unlink(tmp.c_str());
-    return absl::Status(s.code(), absl::StrCat(path, ": ", s.message()));
-  }
-  return absl::OkStatus();
-}
-
-uint16_t FloatToHalf(float f) {
-  const uint32_t x = FloatToBits(f);
-  const uint16_t sign = static_cast<uint16_t>((x >> 16) & 0x8000);
-  const uint32_t a = x & 0x7fffffff;
-  if (a >= 0x7f800000) {
-    if (a == 0x7f800000) return sign | 0x7c00;
-    // Keep the top payload bits but force the quiet bit, so a NaN can never collapse into infinity.
-    return static_cast<uint16_t>(sign | 0x7e00 | ((a >> 13) & 0x3ff));
-  }
-  if (a >= 0x477ff000) return sign | 0x7c00;  // >= 65520 rounds (ties-to-even) past 65504 to infinity
-  if (a >= 0x38800000) {                      // normal half: |f| >= 2^-14
-    uint32_t h = ((((a >> 23) - 127 + 15) << 10) | ((a >> 13) & 0x3ff));
-    const uint32_t rem = a & 0x1fff;
-    if (rem > 0x1000 || (rem == 0x1000 && (h & 1))) ++h;  // a mantissa carry bumps the exponent, as it should
-    return static_cast<uint16_t>(sign | h);
-  }
-  if (a <= 0x33000000) return sign;  // <= 2^-25: ties to even give zero
-  // Subnormal half: value / 2^-24 = mantissa * 2^(exp - 126), with shift in [14, 24].
-  const uint32_t mant = (a & 0x7fffff) | 0x800000;
-  const uint32_t shift = 126 - (a >> 23);
-  uint32_t h = mant >> shift;
-  const uint32_t rem = mant & ((1u << shift) - 1);
-  const uint32_t half = 1u << (shift - 1);
-  if (rem > half || (rem == half && (h & 1))) ++h;  // may round up into the smallest normal (0x0400)
-  return static_cast<uint16_t>(sign | h);
-}
-
-float HalfToFloat(uint16_t h) {
-  const uint32_t sign = static_cast<uint32_t>(h & 0x8000) << 16;
-  const uint32_t e = (h >> 10) & 0x1f;
-  const uint32_t m = h & 0x3ff;
-  if (e == 0) {
-    // Zero or subnormal: m * 2^-24 is exact in float.
-    const float v = std::ldexp(static_cast<float>(m), -24);
-    return sign ? -v : v;
-  }
-  if (e == 31) return BitsToFloat(sign | 0x7f800000 | (m << 13));
-  return BitsToFloat(sign | ((e - 15 + 127) << 23) | (m << 13));
-}
-
-uint16_t FloatToBFloat16(float f) {
-  const uint32_t x = FloatToBits(f);
-  // Rounding could carry a NaN's payload into infinity; keep it NaN by forcing the quiet bit instead.
-  if ((x & 0x7fffffff) > 0x7f800000) return static_cast<uint16_t>((x >> 16) | 0x0040);
-  const uint32_t lsb = (x >> 16) & 1;
-  return static_cast<uint16_t>((x + 0x7fff + lsb) >> 16);
-}
-
-float BFloat16ToFloat(uint16_t b) { return BitsToFloat(static_cast<uint32_t>(b) << 16); }
 
 }  // namespace sparseplan::io

@@ -6,6 +6,9 @@
 //
 // The reader memory-maps the file and validates the whole header before exposing any tensor, so a
 // malformed, truncated or hostile file yields an error Status, never an out-of-bounds read.
+//
+// Implemented by concept: safetensors.cc (the reader), safetensors_writer.cc (WriteSafetensors),
+// safetensors_format.{h,cc} (the dtype table and what reader and writer share), float16.{h,cc}.
 #ifndef SPARSEPLAN_CORE_IO_SAFETENSORS_H_
 #define SPARSEPLAN_CORE_IO_SAFETENSORS_H_
 
@@ -19,6 +22,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/io/float16.h"  // FloatToHalf, FloatToBFloat16 and back: F16/BF16 data for the writer and tests
 
 namespace sparseplan::io {
 
@@ -39,7 +43,7 @@ inline constexpr uint64_t kMaxHeaderBytes = 100ull << 20;
 struct TensorView {
   std::string name;
   DType dtype = DType::kF32;
-  std::vector<int64_t> shape;   // empty for a scalar
+  std::vector<int64_t> shape;      // empty for a scalar
   std::span<const uint8_t> bytes;  // exactly NumElements() * DTypeSize(dtype) bytes
 
   int64_t NumElements() const;
@@ -102,12 +106,6 @@ struct TensorToWrite {
 // FloatToBFloat16 first to store F16/BF16). Errors name the path and the tensor.
 absl::Status WriteSafetensors(const std::string& path, const std::vector<TensorToWrite>& tensors,
                               const std::map<std::string, std::string>& metadata = {});
-
-// Float helpers used by the writer and tests.
-uint16_t FloatToHalf(float f);
-float HalfToFloat(uint16_t h);
-uint16_t FloatToBFloat16(float f);  // round to nearest even
-float BFloat16ToFloat(uint16_t b);
 
 }  // namespace sparseplan::io
 

@@ -1,4 +1,19 @@
-# tests/io: file formats (safetensors, model config, bundles).
-sparseplan_test(safetensors_test SOURCES safetensors_test.cc LIBS sparseplan_io)
-sparseplan_test(model_config_test SOURCES model_config_test.cc LIBS sparseplan_core)
-sparseplan_test(model_bundle_test SOURCES model_bundle_test.cc LIBS sparseplan_core)
+# tests/io: file formats (safetensors and its 16-bit floats, model config, bundles).
+add_library(sparseplan_safetensors_testing STATIC safetensors_testing.cc)
+target_include_directories(sparseplan_safetensors_testing PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_safetensors_testing PUBLIC sparseplan_io GTest::gtest)
+sparseplan_test(io_safetensors_read_test SOURCES safetensors_read_test.cc LIBS sparseplan_safetensors_testing)
+sparseplan_test(io_safetensors_write_test SOURCES safetensors_write_test.cc LIBS sparseplan_safetensors_testing)
+sparseplan_test(io_safetensors_malformed_test SOURCES safetensors_malformed_test.cc
+  LIBS sparseplan_safetensors_testing)
+sparseplan_test(io_float16_test SOURCES float16_test.cc LIBS sparseplan_io)
+sparseplan_test(io_model_config_test SOURCES model_config_test.cc LIBS sparseplan_core)
+
+add_library(sparseplan_model_bundle_testing STATIC model_bundle_testing.cc)
+target_include_directories(sparseplan_model_bundle_testing PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sparseplan_model_bundle_testing PUBLIC sparseplan_core GTest::gtest)
+sparseplan_test(io_model_bundle_load_test SOURCES model_bundle_load_test.cc LIBS sparseplan_model_bundle_testing)
+sparseplan_test(io_model_bundle_errors_test SOURCES model_bundle_errors_test.cc
+  LIBS sparseplan_model_bundle_testing)
+sparseplan_test(io_expected_tensors_test SOURCES expected_tensors_test.cc LIBS sparseplan_core)
+sparseplan_test(io_cls_bundle_test SOURCES cls_bundle_test.cc LIBS sparseplan_model_bundle_testing)
