@@ -51,8 +51,9 @@ class PlannerCore {
   SessionStore& sessions() { return sessions_; }
   GoalCache& goal_cache() { return goal_cache_; }
 
- private:
   struct OneShot;  // a one-shot request's resolved model and settings, and its encoded inputs
+
+ private:
   // The preamble of Rank and Plan, in two steps so that a call's own fields (Rank's candidates) are
   // checked between them, before any compute: Resolve checks the model, settings, history and session
   // id; Encode encodes the history and the goal (the goal's encoding from or into the goal cache when

@@ -18,6 +18,30 @@ struct PlannerCore::OneShot {
   ContextBuffers inputs;
 };
 
+namespace {
+
+// A one-shot call's imagination with a selector of its own, seeded by the request: a ranking pass of the K
+// given candidates, or (candidates null) one CEM search, its own MPC step at the request's seed as given.
+absl::StatusOr<Imagined> Imagine(Imagination& imagination, PlannerCore::OneShot& one, const float* candidates,
+                                 int K, int H, const CallContext& call, ExpectedJob* expected) {
+  TokenSelector selector(one.settings.selector, one.hosted->model->config().encoder.grid(),
+                         one.settings.seed);
+  ImagineRequest r;
+  r.hosted = one.hosted;
+  r.context = one.inputs.Context();
+  r.settings = one.settings;
+  r.cls_attention = one.inputs.last_cls_attention;
+  r.candidates = candidates;
+  r.K = K;
+  r.H = H;
+  r.cem_seed = one.settings.cem.seed;
+  auto prepared = imagination.Prepare(r, selector, call);
+  if (!prepared.ok()) return prepared.status();
+  return imagination.Run(**prepared, call, &one.timings, expected);
+}
+
+}  // namespace
+
 absl::Status PlannerCore::ResolveOneShot(const v1::ModelRef& ref, const v1::PlanningSettings& settings,
                                          const v1::History& history, const std::string& session_id,
                                          OneShot* out) {
@@ -107,18 +131,7 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
       !st.ok()) {
     return st;
   }
-  TokenSelector selector(one.settings.selector, c.encoder.grid(), one.settings.seed);
-  ImagineRequest r;
-  r.hosted = one.hosted;
-  r.context = one.inputs.Context();
-  r.settings = one.settings;
-  r.cls_attention = one.inputs.last_cls_attention;
-  r.candidates = candidates->data();
-  r.K = K;
-  r.H = H;
-  auto prepared = imagination_.Prepare(r, selector, call);
-  if (!prepared.ok()) return prepared.status();
-  auto im = imagination_.Run(**prepared, call, &one.timings, &expected);
+  auto im = Imagine(imagination_, one, candidates->data(), K, H, call, &expected);
   if (!im.ok()) return im.status();
 
   v1::RankResponse response;
@@ -152,16 +165,7 @@ absl::StatusOr<v1::PlanResponse> PlannerCore::Plan(const v1::PlanRequest& reques
   }
   const WorldModel& model = *one.hosted->model;
   const io::ModelConfig& c = model.config();
-  TokenSelector selector(one.settings.selector, c.encoder.grid(), one.settings.seed);
-  ImagineRequest r;
-  r.hosted = one.hosted;
-  r.context = one.inputs.Context();
-  r.settings = one.settings;
-  r.cls_attention = one.inputs.last_cls_attention;
-  r.cem_seed = one.settings.cem.seed;  // a one-shot plan is its own step: the request's seed as given
-  auto prepared = imagination_.Prepare(r, selector, call);
-  if (!prepared.ok()) return prepared.status();
-  auto im = imagination_.Run(**prepared, call, &one.timings, &expected);
+  auto im = Imagine(imagination_, one, nullptr, 0, 0, call, &expected);
   if (!im.ok()) return im.status();
 
   v1::PlanResponse response;
