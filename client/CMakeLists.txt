@@ -32,6 +32,8 @@ add_library(sparseplan_client
   planner_client.cc
   grpc_stream_transport.cc
   proposal_source.cc
+  async_robot_options.cc
+  robot_history.cc
   async_robot.cc
   percentile.cc
   float_array_json.cc

@@ -38,53 +38,18 @@ AsyncRobot::AsyncRobot(const AsyncRobotOptions& options, Clock& clock, ChunkTran
       transport_(transport),
       robot_(robot),
       proposals_(proposals),
+      history_(options.action_dim, options.image_encoding),
       rng_(options.seed) {}
 
-absl::Status AsyncRobot::Validate() const {
-  const AsyncRobotOptions& o = options_;
-  if (o.action_dim < 1) return absl::InvalidArgumentError("action_dim: must be >= 1");
-  if (!(o.latency_budget_fraction >= 0.0 && o.latency_budget_fraction <= 1.0)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("latency_budget_fraction: ", o.latency_budget_fraction, " outside [0, 1]"));
-  }
-  if (!(o.chunk_size_threshold >= 0.0 && o.chunk_size_threshold <= 1.0)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("chunk_size_threshold: ", o.chunk_size_threshold, " outside [0, 1]"));
-  }
-  if (o.control_period <= absl::ZeroDuration())
-    return absl::InvalidArgumentError("control_period: must be > 0");
-  if (o.chunk_size < 0) return absl::InvalidArgumentError("chunk_size: must be >= 0");
-  if (!o.safe_action.empty() && static_cast<int>(o.safe_action.size()) != o.action_dim) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("safe_action: ", o.safe_action.size(), " values, action_dim is ", o.action_dim));
-  }
-  if (o.action_low.size() != o.action_high.size() ||
-      (!o.action_low.empty() && static_cast<int>(o.action_low.size()) != o.action_dim)) {
-    return absl::InvalidArgumentError("action_low, action_high: both empty or both action_dim values");
-  }
-  if (o.proposal_chunk_length < 0) return absl::InvalidArgumentError("proposal_chunk_length: must be >= 0");
-  if (o.reply_timeout <= absl::ZeroDuration())
-    return absl::InvalidArgumentError("reply_timeout: must be > 0");
-  if (o.reconnect_initial_backoff <= absl::ZeroDuration() ||
-      o.reconnect_max_backoff < o.reconnect_initial_backoff) {
-    return absl::InvalidArgumentError(
-        "reconnect_initial_backoff, reconnect_max_backoff: need 0 < initial <= max");
-  }
-  if (o.reconnect_timeout <= absl::ZeroDuration())
-    return absl::InvalidArgumentError("reconnect_timeout: must be > 0");
-  return absl::OkStatus();
-}
-
 absl::StatusOr<EpisodeReport> AsyncRobot::RunEpisode(const EpisodeSpec& spec) {
-  if (absl::Status st = Validate(); !st.ok()) return st;
+  if (absl::Status st = ValidateAsyncRobotOptions(options_); !st.ok()) return st;
   if (spec.max_steps < 0) return absl::InvalidArgumentError("max_steps: must be >= 0");
   spec_ = &spec;
   report_ = EpisodeReport();
   report_.session_id = spec.open.session_id();
   queue_.emplace(options_.action_dim, options_.aggregate);
   origin_.clear();
-  frames_.clear();
-  executed_.clear();
+  history_.Clear();
   pending_.reset();
   last_sent_ = -1;
   started_ = false;
@@ -114,7 +79,7 @@ absl::StatusOr<EpisodeReport> AsyncRobot::RunEpisode(const EpisodeSpec& spec) {
       failure = frame.status();
       break;
     }
-    frames_[t] = {std::move(*frame), now};
+    history_.AddFrame(t, std::move(*frame), now);
     if (failure = HandleEvents(now); !failure.ok()) break;
     HandleProposals(now);
     CheckTimeouts(now);
@@ -151,11 +116,11 @@ absl::Status AsyncRobot::HandleEvents(absl::Duration now) {
                                                             opened.action_dim(), ", the robot's ",
                                                             options_.action_dim));
         }
-        if (!frames_.empty() && opened.proprio_dim() > 0 &&
-            static_cast<int>(frames_.rbegin()->second.frame.proprio.size()) != opened.proprio_dim()) {
+        if (!history_.empty() && opened.proprio_dim() > 0 &&
+            static_cast<int>(history_.latest_frame().proprio.size()) != opened.proprio_dim()) {
           return absl::FailedPreconditionError(absl::StrCat("Planner.Stream: the model's proprio_dim is ",
                                                             opened.proprio_dim(), ", the robot senses ",
-                                                            frames_.rbegin()->second.frame.proprio.size()));
+                                                            history_.latest_frame().proprio.size()));
         }
         if (opened.num_hist() > 0) num_hist_ = opened.num_hist();
         if (opened.frameskip() > 0) frameskip_ = opened.frameskip();
@@ -301,8 +266,8 @@ absl::Status AsyncRobot::MaybeReconnect(absl::Duration now) {
   last_sent_ = -1;
   if (started_) {
     // The frame just captured ends the resent history; the next observation comes after it.
-    const int64_t end = frames_.rbegin()->first;
-    absl::StatusOr<v1::History> history = ResumeHistory(end);
+    const int64_t end = history_.latest_timestep();
+    absl::StatusOr<v1::History> history = history_.ResumeHistory(end, num_hist_, frameskip_);
     if (!history.ok()) return history.status();
     *open.mutable_history() = std::move(*history);
     last_sent_ = end;
@@ -312,48 +277,6 @@ absl::Status AsyncRobot::MaybeReconnect(absl::Duration now) {
   state_ = StreamState::kOpening;
   state_since_ = now;
   return absl::OkStatus();
-}
-
-absl::StatusOr<v1::History> AsyncRobot::ResumeHistory(int64_t end) const {
-  std::vector<int64_t> stamps{end};
-  while (static_cast<int>(stamps.size()) < num_hist_) {
-    const int64_t prev = stamps.back() - frameskip_;
-    if (prev < 0 || !frames_.count(prev)) break;
-    bool complete = true;
-    for (int64_t s = prev; s < prev + frameskip_; ++s) complete = complete && executed_.count(s);
-    if (!complete) break;
-    stamps.push_back(prev);
-  }
-  std::reverse(stamps.begin(), stamps.end());
-  v1::History history;
-  for (int64_t ts : stamps) {
-    absl::StatusOr<v1::Observation> obs = MakeObservation(ts);
-    if (!obs.ok()) return obs.status();
-    *history.add_observations() = std::move(*obs);
-  }
-  v1::FloatArray* actions = history.mutable_executed_actions();
-  if (stamps.size() > 1) {
-    actions->add_shape(end - stamps.front());
-    actions->add_shape(options_.action_dim);
-    for (int64_t s = stamps.front(); s < end; ++s) {
-      const std::vector<float>& a = executed_.at(s);
-      actions->mutable_values()->Add(a.begin(), a.end());
-    }
-  }
-  return history;
-}
-
-absl::StatusOr<v1::Observation> AsyncRobot::MakeObservation(int64_t t) const {
-  const StoredFrame& stored = frames_.at(t);
-  const RobotFrame& f = stored.frame;
-  absl::StatusOr<v1::Image> image = EncodeImage(f.rgb, f.width, f.height, options_.image_encoding);
-  if (!image.ok()) return image.status();
-  v1::Observation obs;
-  *obs.mutable_image() = std::move(*image);
-  obs.mutable_proprio()->Add(f.proprio.begin(), f.proprio.end());
-  obs.set_timestep(t);
-  obs.set_capture_time_us(absl::ToInt64Microseconds(stored.captured));
-  return obs;
 }
 
 int AsyncRobot::EffectiveChunkSize() const {
@@ -369,18 +292,12 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
   if (!must_go && options_.align_to_frameskip && last_sent_ >= 0 && (t - last_sent_) % frameskip_ != 0) {
     return absl::OkStatus();
   }
-  absl::StatusOr<v1::Observation> obs = MakeObservation(t);
+  absl::StatusOr<v1::Observation> obs = history_.MakeObservation(t);
   if (!obs.ok()) return obs.status();
   v1::StreamObservation message;
   *message.mutable_observation() = std::move(*obs);
   if (last_sent_ >= 0 && t > last_sent_) {
-    v1::FloatArray* actions = message.mutable_executed_actions();
-    actions->add_shape(t - last_sent_);
-    actions->add_shape(options_.action_dim);
-    for (int64_t s = last_sent_; s < t; ++s) {
-      const std::vector<float>& a = executed_.at(s);
-      actions->mutable_values()->Add(a.begin(), a.end());
-    }
+    history_.ExecutedActions(last_sent_, t, message.mutable_executed_actions());
   }
   // The budget: how long the queue lasts, or for an empty queue what a normal observation would have (g x
   // chunk). Before the first chunk there is no queue to protect, but the robot gives up on a reply after
@@ -404,7 +321,7 @@ absl::Status AsyncRobot::MaybeSend(int64_t t, absl::Duration now) {
   last_sent_ = t;
   pending_.emplace();
   pending_->timestep = t;
-  pending_->captured = frames_.at(t).captured;
+  pending_->captured = history_.frame(t).captured;
   pending_->sent = now;
   if (proposals_ == nullptr) {
     transport_.Send(std::move(message));
@@ -458,7 +375,7 @@ absl::Status AsyncRobot::Execute(int64_t t) {
         options_.safe_action.empty() ? std::vector<float>(options_.action_dim, 0.0f) : options_.safe_action;
   }
   if (absl::Status st = robot_.Apply(*action); !st.ok()) return st;
-  executed_[t] = *action;
+  history_.AddExecuted(t, *action);
   ++report_.steps;
   if (spec_->on_execute) {
     executed.action = std::move(*action);
@@ -469,9 +386,8 @@ absl::Status AsyncRobot::Execute(int64_t t) {
 
 void AsyncRobot::Prune(int64_t t) {
   const int64_t window = static_cast<int64_t>(num_hist_ - 1) * frameskip_;
-  frames_.erase(frames_.begin(), frames_.lower_bound(t - window));
   const int64_t keep_actions = std::min(last_sent_ >= 0 ? last_sent_ : t, t - window);
-  executed_.erase(executed_.begin(), executed_.lower_bound(keep_actions));
+  history_.Prune(t - window, keep_actions);
   origin_.erase(origin_.begin(), origin_.lower_bound(t));
 }
 

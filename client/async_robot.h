@@ -18,6 +18,8 @@
 // timings; the two clocks are never compared.
 //
 // Clock, transport, robot and proposal source are injected, so tests run the loop on a fake clock.
+// The options, with their defaults, are in client/async_robot_options.h; what the robot remembers for
+// observations and resumption, in client/robot_history.h.
 #ifndef SPARSEPLAN_CLIENT_ASYNC_ROBOT_H_
 #define SPARSEPLAN_CLIENT_ASYNC_ROBOT_H_
 
@@ -33,53 +35,14 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "client/action_queue.h"
+#include "client/async_robot_options.h"
 #include "client/chunk_transport.h"
 #include "client/clock.h"
-#include "client/image_codec.h"
 #include "client/proposal_source.h"
+#include "client/robot_history.h"
 #include "client/robot_io.h"
 
 namespace sparseplan::client {
-
-struct AsyncRobotOptions {
-  int action_dim = 2;                                      // raw action size
-  double chunk_size_threshold = 0.5;                       // g: send when queue / chunk size <= g; in [0, 1]
-  AggregateFn aggregate = AggregateFn::kWeightedAverage;   // merges overlapping steps
-  absl::Duration control_period = absl::Milliseconds(50);  // one action per period (20 Hz)
-  // Actions per chunk for the threshold (and OpenSession.chunk_size); 0: the length of the chunks the
-  // server returns (H * frameskip).
-  int chunk_size = 0;
-  std::vector<float> safe_action;  // held on an underrun; empty: zeros
-  // Each observation carries a latency budget: how long the queue lasts after it (queued actions x
-  // control period; for an empty queue, threshold x chunk; before the first chunk, reply_timeout) times this
-  // fraction, the rest being left for transport and jitter. The server fits drop ratio and CEM iterations into it, so a plan arrives
-  // before the queue runs dry. 0: no budget (the session's drop ratio or budget decides).
-  double latency_budget_fraction = 0.7;
-  // Real-time chunking: each observation (without proposals) carries the queued actions the robot will
-  // execute before the reply can arrive (those within the latency budget; the whole queue without a
-  // budget, at most chunk size - 1), and the server plans what follows them, so the reply continues from
-  // where the robot will be instead of from where it was observed.
-  bool queued_actions = true;
-  ImageEncoding image_encoding = ImageEncoding::kPng;
-  // Send observations only frameskip steps (or multiples) after the previous one, so the server's history
-  // window (frames frameskip apart) stays complete; must-go observations ignore it. Off by default: the
-  // threshold alone decides, as in LeRobot.
-  bool align_to_frameskip = false;
-  int proposal_chunk_length = 0;               // rows per proposed candidate (H * frameskip); 0: 25
-  std::vector<float> action_low, action_high;  // proposals are clipped to these (empty: not clipped)
-
-  absl::Duration reply_timeout = absl::Seconds(10);  // an observation (or open) unanswered this long
-                                                     // breaks the stream
-  absl::Duration reconnect_initial_backoff = absl::Milliseconds(100);
-  absl::Duration reconnect_max_backoff = absl::Seconds(1);
-  absl::Duration reconnect_timeout = absl::Seconds(30);  // disconnected this long: the episode fails
-  uint64_t seed = 0;                                     // backoff jitter
-  // Arrival: once a chunk's observed_cost (the model's cost between the observed frame and the goal) is
-  // below this, the robot has arrived: it sends no more observations and holds the safe action for the
-  // rest of the episode. < 0: the threshold the server reports for its model (SessionOpened.stop_cost;
-  // 0 there means none); 0: never stop.
-  double stop_cost = -1;
-};
 
 // One executed action, as reported to the execution callback (for logs).
 struct ExecutedAction {
@@ -109,10 +72,10 @@ struct EpisodeReport {
   int64_t reconnects = 0;          // sessions re-opened after a broken stream
   int64_t reconnect_attempts = 0;  // opens tried after a broken stream (successful or not)
   int64_t reply_timeouts = 0;
-  int64_t proposals_failed = 0;    // observations sent without candidates because proposing failed
+  int64_t proposals_failed = 0;     // observations sent without candidates because proposing failed
   int64_t queued_actions_sent = 0;  // rows of queued actions the observations carried (real-time chunking)
-  int64_t tick_overruns = 0;       // control periods that started late
-  std::vector<double> latency_ms;  // per chunk: capture of its observation -> its arrival
+  int64_t tick_overruns = 0;        // control periods that started late
+  std::vector<double> latency_ms;   // per chunk: capture of its observation -> its arrival
   // Per chunk: latency_ms minus the server's total_ms: what the robot's side and the network add
   // (encoding, proposals, transport). A difference of two durations, never of two clocks.
   std::vector<double> overhead_ms;
@@ -153,7 +116,6 @@ class AsyncRobot {
     v1::StreamObservation observation;  // while awaiting proposals
   };
 
-  absl::Status Validate() const;
   absl::Status HandleEvents(absl::Duration now);
   absl::Status HandleChunk(const TransportEvent& event, absl::Duration now);
   void StreamBroke(const absl::Status& status, absl::Duration now);
@@ -164,10 +126,6 @@ class AsyncRobot {
   // Real-time chunking: the queued actions from t that the robot executes before the reply (options).
   void AttachQueuedActions(int64_t t, int chunk, v1::StreamObservation* message);
   absl::Status Execute(int64_t t);
-  // OpenSession.history: the last num_hist frames ending at `end`, frameskip apart, with the actions
-  // between them.
-  absl::StatusOr<v1::History> ResumeHistory(int64_t end) const;
-  absl::StatusOr<v1::Observation> MakeObservation(int64_t t) const;
   int EffectiveChunkSize() const;
   void Prune(int64_t t);
 
@@ -182,12 +140,7 @@ class AsyncRobot {
   EpisodeReport report_;
   std::optional<ActionQueue> queue_;
   std::map<int64_t, int64_t> origin_;  // timestep -> observation timestep of the chunk that set it
-  struct StoredFrame {
-    RobotFrame frame;
-    absl::Duration captured;
-  };
-  std::map<int64_t, StoredFrame> frames_;           // by timestep: the recent ones (observations, resumption)
-  std::map<int64_t, std::vector<float>> executed_;  // by timestep: actions the server may still need
+  RobotHistory history_;               // recent frames and executed actions (observations, resumption)
   StreamState state_ = StreamState::kClosed;
   absl::Duration state_since_;                                    // when the current open began
   absl::Duration disconnected_since_ = absl::InfiniteDuration();  // since the last healthy chunk
