@@ -2,7 +2,12 @@
 # clock and transport; the end-to-end tests drive the real sparseplan-server and sparseplan-robot /
 # sparseplan binaries on loopback (each starts its own server on 127.0.0.1:0, so they run in parallel).
 sparseplan_test(client_action_queue_test SOURCES action_queue_test.cc LIBS sparseplan_client LABELS client)
-sparseplan_test(client_async_robot_test SOURCES async_robot_test.cc LIBS sparseplan_client LABELS client)
+# The async robot loop (AsyncRobotTest, async_robot_fixture.h), one file per concept.
+sparseplan_test(client_async_robot_observations_test SOURCES async_robot_observations_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_async_robot_chunks_test SOURCES async_robot_chunks_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_async_robot_resilience_test SOURCES async_robot_resilience_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_async_robot_proposals_test SOURCES async_robot_proposals_test.cc LIBS sparseplan_client LABELS client)
+sparseplan_test(client_async_robot_options_test SOURCES async_robot_options_test.cc LIBS sparseplan_client LABELS client)
 sparseplan_test(client_planner_client_test SOURCES planner_client_test.cc LIBS sparseplan_client LABELS client)
 sparseplan_test(client_proposal_source_test SOURCES proposal_source_test.cc LIBS sparseplan_client_sim LABELS client)
 sparseplan_test(client_float_array_json_test SOURCES float_array_json_test.cc LIBS sparseplan_client LABELS client)
