@@ -44,7 +44,11 @@ sparseplan_test(server_flags_test SOURCES server_flags_test.cc LIBS sparseplan_s
 target_compile_definitions(server_flags_test PRIVATE SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
 add_dependencies(server_flags_test sparseplan-server)
 
-sparseplan_server_test(server_rpc_test rpc_test.cc sparseplan_reflection_client sparseplan_core)
+# Every RPC once (RpcTest, rpc_fixture.h), one file per concept.
+sparseplan_server_test(server_rpc_planning_test rpc_planning_test.cc sparseplan_core)
+sparseplan_server_test(server_rpc_stream_test rpc_stream_test.cc sparseplan_core)
+sparseplan_server_test(server_rpc_models_test rpc_models_test.cc sparseplan_reflection_client sparseplan_core)
+sparseplan_server_test(server_rpc_cls_model_test rpc_cls_model_test.cc sparseplan_core)
 sparseplan_server_test(server_stream_resume_test stream_resume_test.cc)
 sparseplan_server_test(server_queued_actions_test queued_actions_test.cc)
 sparseplan_server_test(server_overload_test overload_test.cc)
