@@ -40,9 +40,8 @@ absl::StatusOr<DecodedImage> DecodeImage(const v1::Image& image, int image_size,
 // The largest accepted |normalized proprio| (standard deviations from the model's training mean).
 inline constexpr float kMaxNormalizedProprio = 1e4f;
 
-// Raw proprio of the model's dim, finite and within kMaxNormalizedProprio -> normalized. Empty proprio is
-// allowed only when allow_empty (models with alpha == 0 and no proprio input are not special-cased: zeros are
-// used).
+// Raw proprio of exactly the model's dim, finite and within kMaxNormalizedProprio -> normalized;
+// InvalidArgument naming `field` otherwise (also for an empty array: every model takes proprio).
 absl::StatusOr<std::vector<float>> DecodeProprio(const WorldModel& model,
                                                  const google::protobuf::RepeatedField<float>& raw,
                                                  const std::string& field);
