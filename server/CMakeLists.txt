@@ -35,7 +35,7 @@ target_sources(sparseplan_server_core PRIVATE auth.cc admission.cc call_record.c
   model_description.cc)
 target_link_libraries(sparseplan_server_core PUBLIC OpenSSL::SSL OpenSSL::Crypto nlohmann_json::nlohmann_json)
 # Metrics and the HTTP listeners (JSON gateway, /metrics and probes).
-target_sources(sparseplan_server_core PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_connection.cc http_listener.cc json_mapping.cc
+target_sources(sparseplan_server_core PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_connection.cc openssl_context.cc http_listener.cc json_mapping.cc
   json_gateway.cc)
 target_link_libraries(sparseplan_server_core PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
 

@@ -5,7 +5,6 @@
 #include <netdb.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
-#include <openssl/err.h>
 #include <openssl/ssl.h>
 #include <poll.h>
 #include <sys/socket.h>
@@ -25,6 +24,7 @@
 #include "httplib.h"
 #include "server/http_connection.h"
 #include "server/http_head.h"
+#include "server/openssl_context.h"
 
 namespace sparseplan::server {
 namespace {
@@ -32,42 +32,6 @@ namespace {
 // A chunked body's framing (size lines, line ends) on top of max_body_bytes of data before the listener
 // refuses it unread further: 64 KiB plus 1/64 of the limit (chunks of 1 KiB and more fit).
 size_t ChunkFramingSlack(size_t max_body_bytes) { return (64 << 10) + max_body_bytes / 64; }
-
-std::string OpenSslError() {
-  const unsigned long e = ERR_get_error();
-  if (e == 0) return "unknown error";
-  char buf[256];
-  ERR_error_string_n(e, buf, sizeof(buf));
-  return buf;
-}
-
-// Mirrors the gRPC listener: the same chain and key, client certificates verified against the CA when
-// one is given and required only with require_client_cert. `error` receives the first failure.
-bool SetUpTls(const TlsOptions& tls, SSL_CTX& ctx, std::string* error) {
-  SSL_CTX_set_min_proto_version(&ctx, TLS1_2_VERSION);
-  SSL_CTX_set_options(&ctx, SSL_OP_NO_COMPRESSION | SSL_OP_NO_SESSION_RESUMPTION_ON_RENEGOTIATION);
-  if (SSL_CTX_use_certificate_chain_file(&ctx, tls.cert_file.c_str()) != 1) {
-    *error = absl::StrCat("tls-cert: cannot use '", tls.cert_file, "': ", OpenSslError());
-    return false;
-  }
-  if (SSL_CTX_use_PrivateKey_file(&ctx, tls.key_file.c_str(), SSL_FILETYPE_PEM) != 1 ||
-      SSL_CTX_check_private_key(&ctx) != 1) {
-    *error = absl::StrCat("tls-key: cannot use '", tls.key_file, "' with the certificate: ", OpenSslError());
-    return false;
-  }
-  if (!tls.client_ca_file.empty()) {
-    STACK_OF(X509_NAME)* names = SSL_load_client_CA_file(tls.client_ca_file.c_str());
-    if (names == nullptr || SSL_CTX_load_verify_locations(&ctx, tls.client_ca_file.c_str(), nullptr) != 1) {
-      if (names != nullptr) sk_X509_NAME_pop_free(names, X509_NAME_free);
-      *error = absl::StrCat("tls-client-ca: cannot use '", tls.client_ca_file, "': ", OpenSslError());
-      return false;
-    }
-    SSL_CTX_set_client_CA_list(&ctx, names);  // takes ownership
-    SSL_CTX_set_verify(
-        &ctx, SSL_VERIFY_PEER | (tls.require_client_cert ? SSL_VERIFY_FAIL_IF_NO_PEER_CERT : 0), nullptr);
-  }
-  return true;
-}
 
 }  // namespace
 
@@ -398,7 +362,7 @@ absl::StatusOr<std::unique_ptr<HttpListener>> HttpListener::Start(const HttpList
   if (!options.tls.cert_file.empty()) {
     impl.ssl_ctx = SSL_CTX_new(TLS_server_method());
     std::string error;
-    if (impl.ssl_ctx == nullptr || !SetUpTls(options.tls, *impl.ssl_ctx, &error)) {
+    if (impl.ssl_ctx == nullptr || !ConfigureServerTls(options.tls, *impl.ssl_ctx, &error)) {
       return absl::InvalidArgumentError(error.empty() ? "tls: cannot create the TLS context" : error);
     }
   }

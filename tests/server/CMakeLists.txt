@@ -38,6 +38,7 @@ endfunction()
 
 # In process: the batcher's admission and expiry rules on a tiny model.
 sparseplan_test(server_batcher_test SOURCES batcher_test.cc LIBS sparseplan_server_lib LABELS server)
+sparseplan_test(server_cost_model_test SOURCES cost_model_test.cc LIBS sparseplan_server_core LABELS server)
 sparseplan_test(server_reply_gate_test SOURCES reply_gate_test.cc LIBS sparseplan_server_lib LABELS server)
 # In process: the binary's flags and --config file; and the binary's exit status for usage errors.
 sparseplan_test(server_flags_test SOURCES server_flags_test.cc LIBS sparseplan_server_flags LABELS server)

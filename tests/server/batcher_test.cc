@@ -398,32 +398,6 @@ TEST_F(BatcherTest, ALightClientWaitsAtMostOneChunkOfAHeavyOne) {
   EXPECT_EQ(chunks_before_heavy_done, 10);
 }
 
-TEST(CostModelTest, ChunksAreSizedByTheSlowTailNotTheMean) {
-  CostModel cost(3, 0.0, 1e-6, 0.0);
-  // Before enough chunk calls: the mean correction.
-  for (int i = 0; i < CostModel::kMinChunkSamples - 1; ++i) cost.ObserveChunk(1.0, 3.0);
-  EXPECT_DOUBLE_EQ(cost.chunk_correction(), cost.correction());
-  // 20 calls per block: 18 at the predicted time, one 1.5x and one 2x slower. The 99th percentile of
-  // the 60 (the slowest) is a 2x call, while the mean ratio is 1.075.
-  CostModel tail(3, 0.0, 1e-6, 0.0);
-  for (int block = 0; block < 3; ++block) {
-    for (int i = 0; i < 20; ++i) {
-      const double measured = i == 5 ? 1.5 : i == 11 ? 2.0 : 1.0;
-      tail.Observe(1.0, measured);
-      tail.ObserveChunk(1.0, measured);
-    }
-  }
-  EXPECT_NEAR(tail.chunk_correction(), 2.0, 1e-12);
-  // Only the last kChunkWindow calls count: after 64 calls at 1.2x the tail is 1.2.
-  for (int i = 0; i < CostModel::kChunkWindow; ++i) tail.ObserveChunk(1.0, 1.2);
-  EXPECT_NEAR(tail.chunk_correction(), std::max(1.2, tail.correction()), 1e-12);
-  // Never below the mean correction.
-  CostModel fast(3, 0.0, 1e-6, 0.0);
-  for (int i = 0; i < 20; ++i) fast.Observe(1.0, 2.0);
-  for (int i = 0; i < 20; ++i) fast.ObserveChunk(1.0, 0.5);
-  EXPECT_DOUBLE_EQ(fast.chunk_correction(), fast.correction());
-}
-
 TEST(CostModelTest, CalibratesOnAClsTokenModel) {
   // One token per frame: nothing to drop, so calibration varies the batch; the fit must still predict
   // more time for more candidates and a positive per-row cost.

@@ -12,6 +12,7 @@
 #include "core/model/world_model.h"
 #include "core/plan/ranking.h"
 #include "tests/server/request_builders.h"
+#include "tests/server/rpc_fixture.h"
 #include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
@@ -20,28 +21,19 @@ namespace {
 // A CLS-token baseline model (predictor.visual_tokens "cls", docs/BUNDLE.md) served from a repository,
 // calibrated at load: Rank, Plan and Stream work on it, and drop ratios and latency budgets are clamped
 // to its one token with an honest report (drop ratio 0, 1 of 1 token, selector "full").
-class ClsModelRpcTest : public ::testing::Test {
+class ClsModelRpcTest : public RepositoryServerTest {
  protected:
   static void SetUpTestSuite() {
-    repo_ = new TempDir();
-    io::ModelConfig c = io::SmallConfig();
-    c.name = "small-cls";
-    c.predictor.visual_tokens = io::VisualTokens::kCls;
-    ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(c, 31), repo_->File("cls/1")).ok());
-    auto server = ServerProcess::Start(
-        {.args = {"--threads", "2", "--model-repository", repo_->path()}, .calibrate = true});
-    ASSERT_TRUE(server.ok()) << server.status();
-    server_ = server->release();
+    StartServer(
+        [](TempDir& repo) {
+          io::ModelConfig c = io::SmallConfig();
+          c.name = "small-cls";
+          c.predictor.visual_tokens = io::VisualTokens::kCls;
+          ASSERT_TRUE(io::WriteModelBundle(*io::MakeRandomModelBundle(c, 31), repo.File("cls/1")).ok());
+        },
+        /*calibrate=*/true);
   }
-  static void TearDownTestSuite() {
-    if (server_ != nullptr) {
-      EXPECT_EQ(server_->Stop(), 0);
-    }
-    delete server_;
-    delete repo_;
-    server_ = nullptr;
-    repo_ = nullptr;
-  }
+  static void TearDownTestSuite() { StopServer(); }
   void SetUp() override {
     ASSERT_NE(server_, nullptr);
     planner_ = v1::Planner::NewStub(Connect(server_->address()));
@@ -70,12 +62,8 @@ class ClsModelRpcTest : public ::testing::Test {
     EXPECT_FALSE(r.chosen_by_budget()) << what;
   }
 
-  static TempDir* repo_;
-  static ServerProcess* server_;
   std::unique_ptr<v1::Planner::Stub> planner_;
 };
-TempDir* ClsModelRpcTest::repo_ = nullptr;
-ServerProcess* ClsModelRpcTest::server_ = nullptr;
 
 TEST_F(ClsModelRpcTest, RankCostsEqualTheEngineOnTheClsTokens) {
   const int K = 5, H = 2;
@@ -210,10 +198,7 @@ TEST_F(ClsModelRpcTest, PlanAndStreamWorkOnAClsModel) {
     ASSERT_TRUE(response.has_chunk()) << "t=" << t;
     ExpectOneTokenReport(response.chunk().imagination(), "stream");
   }
-  ASSERT_TRUE(stream->WritesDone());
-  EXPECT_FALSE(stream->Read(&response));
-  const grpc::Status st = stream->Finish();
-  EXPECT_TRUE(st.ok()) << st.error_message();
+  EndStream(*stream);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <functional>
 #include <memory>
 
 #include "core/io/model_bundle.h"
@@ -18,19 +19,19 @@
 
 namespace sparseplan::testing {
 
-class RpcTest : public ::testing::Test {
+// One sparseplan-server per test binary over a model repository that `populate` fills (a TempDir), started
+// by a suite's SetUpTestSuite and stopped (expecting exit status 0) by its TearDownTestSuite.
+class RepositoryServerTest : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
+  static void StartServer(const std::function<void(TempDir&)>& populate, bool calibrate) {
     repo_ = new TempDir();
-    // One model in the repository ("arm" version 1) and a second version to load at run time.
-    ASSERT_TRUE(
-        io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 21), repo_->File("arm/1")).ok());
-    std::ofstream(repo_->File("arm/1") + "/stop.json") << R"({"threshold": 0.25, "arrived_pairs": 10})";
-    auto server = ServerProcess::Start({.args = {"--threads", "2", "--model-repository", repo_->path()}});
+    populate(*repo_);
+    auto server = ServerProcess::Start(
+        {.args = {"--threads", "2", "--model-repository", repo_->path()}, .calibrate = calibrate});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = server->release();
   }
-  static void TearDownTestSuite() {
+  static void StopServer() {
     if (server_ != nullptr) {
       EXPECT_EQ(server_->Stop(), 0);
     }
@@ -39,6 +40,34 @@ class RpcTest : public ::testing::Test {
     server_ = nullptr;
     repo_ = nullptr;
   }
+  // Ends a Stream from the client side: WritesDone, no further message, an OK status.
+  template <typename Stream>
+  static void EndStream(Stream& stream) {
+    ASSERT_TRUE(stream.WritesDone());
+    v1::StreamResponse response;
+    EXPECT_FALSE(stream.Read(&response));
+    const grpc::Status st = stream.Finish();
+    EXPECT_TRUE(st.ok()) << st.error_message();
+  }
+
+  static inline TempDir* repo_ = nullptr;
+  static inline ServerProcess* server_ = nullptr;
+};
+
+class RpcTest : public RepositoryServerTest {
+ protected:
+  static void SetUpTestSuite() {
+    // One model in the repository ("arm" version 1) and a second version to load at run time.
+    StartServer(
+        [](TempDir& repo) {
+          ASSERT_TRUE(
+              io::WriteModelBundle(*io::MakeRandomModelBundle(io::SmallConfig(), 21), repo.File("arm/1"))
+                  .ok());
+          std::ofstream(repo.File("arm/1") + "/stop.json") << R"({"threshold": 0.25, "arrived_pairs": 10})";
+        },
+        /*calibrate=*/false);
+  }
+  static void TearDownTestSuite() { StopServer(); }
   void SetUp() override {
     ASSERT_NE(server_, nullptr);
     channel_ = Connect(server_->address());
@@ -46,8 +75,15 @@ class RpcTest : public ::testing::Test {
     models_ = v1::Models::NewStub(channel_);
   }
 
-  static inline TempDir* repo_ = nullptr;
-  static inline ServerProcess* server_ = nullptr;
+  // Models.Describe of the latest "arm" version, within 5 s.
+  grpc::Status DescribeArm(v1::ModelDescription* d) {
+    grpc::ClientContext context;
+    SetTimeout(context, 5000);
+    v1::DescribeModelRequest request;
+    request.mutable_model()->set_name("arm");
+    return models_->Describe(&context, request, d);
+  }
+
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Planner::Stub> planner_;
   std::unique_ptr<v1::Models::Stub> models_;

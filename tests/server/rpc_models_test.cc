@@ -48,12 +48,8 @@ TEST_F(RpcTest, ModelsListDescribeLoadUnload) {
     EXPECT_TRUE(names.count("arm/1"));
   }
   {
-    grpc::ClientContext context;
-    SetTimeout(context, 5000);
-    v1::DescribeModelRequest request;
-    request.mutable_model()->set_name("arm");
     v1::ModelDescription d;
-    ASSERT_TRUE(models_->Describe(&context, request, &d).ok());
+    ASSERT_TRUE(DescribeArm(&d).ok());
     EXPECT_EQ(d.version(), "1");
     EXPECT_EQ(d.state(), "READY");
     EXPECT_EQ(d.image_size(), kImageSize);
@@ -99,12 +95,8 @@ TEST_F(RpcTest, ModelsListDescribeLoadUnload) {
     ASSERT_TRUE(models_->Unload(&context, request, &response).ok());
   }
   {
-    grpc::ClientContext context;
-    SetTimeout(context, 5000);
-    v1::DescribeModelRequest request;
-    request.mutable_model()->set_name("arm");
     v1::ModelDescription d;
-    ASSERT_TRUE(models_->Describe(&context, request, &d).ok());
+    ASSERT_TRUE(DescribeArm(&d).ok());
     EXPECT_EQ(d.version(), "1");  // back to the remaining version
   }
   {

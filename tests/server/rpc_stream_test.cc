@@ -45,10 +45,7 @@ TEST_F(RpcTest, StreamOpensAndAnswersEachObservation) {
   EXPECT_GE(response.chunk().chunk().candidate_index(), 0);
   EXPECT_LT(response.chunk().chunk().candidate_index(), 3);
   EXPECT_EQ(response.chunk().chunk().actions().shape(0), 7);
-  ASSERT_TRUE(stream->WritesDone());
-  EXPECT_FALSE(stream->Read(&response));
-  const grpc::Status st = stream->Finish();
-  EXPECT_TRUE(st.ok()) << st.error_message();
+  EndStream(*stream);
 }
 
 // The arrival signal: the model's cost between the observed frame and the goal (0 for the goal's own image
@@ -76,9 +73,7 @@ TEST_F(RpcTest, StreamReportsTheObservedCostAndTheModelsStopThreshold) {
   ASSERT_TRUE(stream->Read(&response));
   ASSERT_TRUE(response.chunk().has_observed_cost());
   EXPECT_LT(response.chunk().observed_cost(), 1e-6f) << "away " << away;
-  ASSERT_TRUE(stream->WritesDone());
-  EXPECT_FALSE(stream->Read(&response));
-  EXPECT_TRUE(stream->Finish().ok());
+  EndStream(*stream);
 }
 
 TEST_F(RpcTest, StreamObservationBudgetsChooseDropRatioAndIterations) {
@@ -118,10 +113,7 @@ TEST_F(RpcTest, StreamObservationBudgetsChooseDropRatioAndIterations) {
   EXPECT_TRUE(response.chunk().imagination().chosen_by_budget());
   EXPECT_GE(response.chunk().imagination().drop_ratio(), 0.85f);
   EXPECT_EQ(response.chunk().imagination().cem_iterations(), 1);
-  ASSERT_TRUE(stream->WritesDone());
-  EXPECT_FALSE(stream->Read(&response));
-  const grpc::Status st = stream->Finish();
-  EXPECT_TRUE(st.ok()) << st.error_message();
+  EndStream(*stream);
 }
 
 }  // namespace
