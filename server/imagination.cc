@@ -176,6 +176,8 @@ absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallCont
   }
   im.cem_iterations = search.iterations_run();
   im.plan = search.plan();
+  im.raw_plan =
+      search.RawActions(static_cast<int64_t>(search.cem().horizon) * p.hosted_->model->config().frameskip);
   im.best_costs = search.best_costs();
   if (absl::Status st = CheckFinite(im.best_costs, "iteration"); !st.ok()) return st;
   return std::move(im);

@@ -28,6 +28,7 @@ namespace sparseplan::server {
 struct Imagined {
   std::vector<float> costs;       // ranking: (K)
   std::vector<float> plan;        // CEM: (H, fs*A) normalized mean
+  std::vector<float> raw_plan;    // CEM: (H * fs, A) the same plan in raw action units (MpcSearch)
   std::vector<float> best_costs;  // CEM: per iteration
   TokenSubset subset;
   bool single_token = false;  // a CLS-token model: the subset is its one token, no selector ran

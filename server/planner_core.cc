@@ -5,7 +5,6 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "core/model/embedders.h"
 #include "core/plan/ranking.h"
 #include "server/planner_core_parts.h"
 
@@ -63,10 +62,7 @@ void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, 
 
 void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows,
                   v1::ActionChunk* c) {
-  const int A = model.config().action.dim;
-  std::vector<float> raw(rows * A);
-  DenormalizeVectors(model.config().action, im.plan.data(), static_cast<int64_t>(raw.size()), raw.data());
-  SetChunk(start, raw.data(), rows, A, im.best_costs.back(), -1, c);
+  SetChunk(start, im.raw_plan.data(), rows, model.config().action.dim, im.best_costs.back(), -1, c);
 }
 
 void SetBestCandidateChunk(int64_t start, const WorldModel& model, const Imagined& im,

@@ -28,8 +28,8 @@ void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::Imagina
 // CEM).
 void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, int index,
               v1::ActionChunk* c);
-// A CEM plan's chunk: the first `rows` raw actions of im.plan (denormalized), with the last iteration's
-// best cost. REQUIRES: rows <= H * frameskip.
+// A CEM plan's chunk: the first `rows` raw actions of im.raw_plan, with the last iteration's best cost.
+// REQUIRES: rows <= H * frameskip.
 void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows,
                   v1::ActionChunk* c);
 // A ranking's chunk: the first `rows` raw actions of the lowest-cost candidate as the client sent it

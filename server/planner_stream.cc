@@ -1,5 +1,6 @@
 // PlannerCore's Stream sessions: Open (a new or resumed session) and Observe (one observation in, one
-// action chunk out). Imagination, admission and the one-shot calls are in planner_core.cc.
+// action chunk out). Imagination and admission are in imagination.cc, the one-shot calls in
+// planner_one_shot.cc.
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
@@ -212,9 +213,12 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session,
       return p.status();
     }
     prepared = *std::move(p);
+    session.imagining = true;  // not idle while the lock is free
   }
   auto im = imagination_.Run(*prepared, call, &timings, &expected);  // without the session's lock
   absl::MutexLock lock(&session.mu);
+  session.imagining = false;
+  session.last_used = absl::Now();
   if (!im.ok()) {
     session.Unrecord(t, n, last_timestep);
     return im.status();

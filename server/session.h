@@ -39,6 +39,7 @@ struct Session {
   uint64_t plans ABSL_GUARDED_BY(mu) = 0;  // CEM plans made: the next plan's MpcStepSeed step
   int64_t last_timestep ABSL_GUARDED_BY(mu) = -1;
   absl::Time last_used ABSL_GUARDED_BY(mu);
+  bool imagining ABSL_GUARDED_BY(mu) = false;  // a request imagines without the lock: not idle
 
   // The oldest timestep a window ending at t can use (num_hist frames of frameskip steps).
   int64_t OldestUseful(int64_t t) const;

@@ -28,7 +28,7 @@ int SessionStore::SweepIdle(absl::Time now) {
       Session& s = *it->second;
       bool idle = false;
       if (s.mu.TryLock()) {  // a session in use is not idle
-        idle = now - s.last_used > options_.idle_timeout;
+        idle = !s.imagining && now - s.last_used > options_.idle_timeout;
         s.mu.Unlock();
       }
       if (idle) {

@@ -28,11 +28,16 @@ if(SPARSEPLAN_BUILD_TRAINER)
   add_subdirectory(train)
 endif()
 
-# Formatting: every C++ source as clang-format-14 formats it with the repository's .clang-format.
+# Formatting: every C++ source as clang-format-14 formats it with the repository's .clang-format. Without
+# clang-format-14 (scripts/setup.sh installs it) the test fails rather than being left out.
 find_program(CLANG_FORMAT_14 clang-format-14)
-if(CLANG_FORMAT_14 AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
+if(EXISTS ${PROJECT_SOURCE_DIR}/.git)
   add_test(NAME format_check COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
-  set_tests_properties(format_check PROPERTIES TIMEOUT 300 ENVIRONMENT CLANG_FORMAT=${CLANG_FORMAT_14})
+  if(CLANG_FORMAT_14)
+    set_tests_properties(format_check PROPERTIES TIMEOUT 300 ENVIRONMENT CLANG_FORMAT=${CLANG_FORMAT_14})
+  else()
+    set_tests_properties(format_check PROPERTIES TIMEOUT 300)
+  endif()
 else()
-  message(STATUS "tests/: clang-format-14 or the git checkout missing; skipping format_check")
+  message(STATUS "tests/: not a git checkout (no file list); skipping format_check")
 endif()

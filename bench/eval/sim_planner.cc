@@ -9,6 +9,7 @@
 #include "bench/eval/objective.h"
 #include "core/model/embedders.h"
 #include "core/model/preprocess.h"
+#include "core/plan/mpc_search.h"
 #include "sim/random.h"
 
 namespace sparseplan::eval {
@@ -114,7 +115,7 @@ absl::StatusOr<PlanResult> SimPlanner::Plan(std::span<const ObservedFrame* const
     kept = s->size();
   }
   CemOptions cem = options_.cem;
-  cem.seed = sim::MixSeed(options_.cem.seed, episode_seed_) + 0x9E3779B97F4A7C15ull * (step_count_ + 1);
+  cem.seed = MpcStepSeed(sim::MixSeed(options_.cem.seed, episode_seed_), step_count_);  // as MpcPlanner seeds
   // Every planned step is executed, so a warm start would be all zeros: each search starts at the prior.
   const std::vector<float> pinned = NormalizeRaw(model_.config().action, queued);
   if (pinned.size() > static_cast<size_t>(cem.horizon) * fsA) {

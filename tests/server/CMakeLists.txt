@@ -41,9 +41,8 @@ sparseplan_test(server_batcher_test SOURCES batcher_test.cc LIBS sparseplan_serv
 sparseplan_test(server_cost_model_test SOURCES cost_model_test.cc LIBS sparseplan_server_core LABELS server)
 sparseplan_test(server_reply_gate_test SOURCES reply_gate_test.cc LIBS sparseplan_server_lib LABELS server)
 # In process: the binary's flags and --config file; and the binary's exit status for usage errors.
-sparseplan_test(server_flags_test SOURCES server_flags_test.cc LIBS sparseplan_server_flags LABELS server)
-target_compile_definitions(server_flags_test PRIVATE SPARSEPLAN_SERVER_BINARY="$<TARGET_FILE:sparseplan-server>")
-add_dependencies(server_flags_test sparseplan-server)
+sparseplan_test(server_flags_test SOURCES server_flags_test.cc LIBS sparseplan_server_flags sparseplan_test_support
+  LABELS server)
 
 # Every RPC once (RpcTest, rpc_fixture.h), one file per concept.
 sparseplan_server_test(server_rpc_planning_test rpc_planning_test.cc sparseplan_core)

@@ -4,13 +4,14 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <cstdlib>
+#include <chrono>
 #include <fstream>
 #include <set>
 #include <string>
 #include <vector>
+
+#include "tests/support/server_process.h"
 
 namespace sparseplan::server {
 namespace {
@@ -196,20 +197,21 @@ TEST(ReadKeyFileTest, KeyFilesJoinTheKeysGivenAsFlags) {
               HasSubstr("--api-key-file: cannot read key file"));
 }
 
-// The binary: usage errors exit 2 (CLI11's own codes, 105-115, are not used), --help exits 0.
-int ExitStatusOf(const std::string& args) {
-  const int status =
-      std::system((std::string(SPARSEPLAN_SERVER_BINARY) + " " + args + " >/dev/null 2>&1").c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+// The binary: usage errors exit 2 (CLI11's own codes, 105-115, are not used), --help exits 0. Through the
+// test harness, so a usage error that regressed into a serving server fails within 30 s instead of hanging.
+int ExitStatusOf(const std::vector<std::string>& args) {
+  auto status = sparseplan::testing::RunServerToExit(args, nullptr, std::chrono::seconds(30));
+  EXPECT_TRUE(status.ok()) << status.status();
+  return status.value_or(-1);
 }
 
 TEST(ServerBinaryTest, UsageErrorsExitTwoAndHelpExitsZero) {
-  EXPECT_EQ(ExitStatusOf("--help"), 0);
-  EXPECT_EQ(ExitStatusOf("--no-such-flag"), 2);
-  EXPECT_EQ(ExitStatusOf("--threads 9999"), 2);
-  EXPECT_EQ(ExitStatusOf("--threads many"), 2);
-  EXPECT_EQ(ExitStatusOf("--config /nonexistent/server.json"), 2);
-  EXPECT_EQ(ExitStatusOf("--api-key-file /nonexistent/keys"), 2);
+  EXPECT_EQ(ExitStatusOf({"--help"}), 0);
+  EXPECT_EQ(ExitStatusOf({"--no-such-flag"}), 2);
+  EXPECT_EQ(ExitStatusOf({"--threads", "9999"}), 2);
+  EXPECT_EQ(ExitStatusOf({"--threads", "many"}), 2);
+  EXPECT_EQ(ExitStatusOf({"--config", "/nonexistent/server.json"}), 2);
+  EXPECT_EQ(ExitStatusOf({"--api-key-file", "/nonexistent/keys"}), 2);
 }
 
 }  // namespace
