@@ -13,12 +13,14 @@
 namespace sparseplan::server {
 
 // One finished call. Method names are those of the gRPC API ("Rank", "Stream", "Models.List", ...)
-// whichever transport served the call.
+// whichever transport served the call; each answered observation of a Stream is a call of its own,
+// "Stream.Observe" (metrics only: it is not a log line).
 struct RpcRecord {
   const char* method;
   std::string peer, session, model;  // peer in gRPC's notation ("ipv4:127.0.0.1:5000"); "" unknown
   absl::StatusCode code;
   double total_ms = 0, queue_ms = 0, imagine_ms = 0;  // queue and imagine: 0 when nothing was imagined
+  double encode_ms = 0;                               // 0 when nothing was encoded
   float drop_ratio = -1;                              // -1: nothing was imagined
   const char* goal_cache = nullptr;                   // Rank/Plan with a session id: "hit" or "miss"
 };

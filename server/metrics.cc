@@ -67,17 +67,24 @@ ServerMetrics::ServerMetrics()
                            .Register(*registry_)),
       queue_seconds_(BuildHistogram()
                          .Name("sparseplan_queue_seconds")
-                         .Help("Time a Rank/Plan call waited in the batcher queue")
+                         .Help("Time a Rank/Plan call or a Stream observation waited in the batcher queue")
                          .Register(*registry_)
                          .Add({}, LatencyBuckets())),
-      imagine_seconds_(BuildHistogram()
-                           .Name("sparseplan_imagine_seconds")
-                           .Help("Engine time of a Rank/Plan call (predictor rollouts and costs)")
-                           .Register(*registry_)
-                           .Add({}, LatencyBuckets())),
+      imagine_seconds_(
+          BuildHistogram()
+              .Name("sparseplan_imagine_seconds")
+              .Help("Engine time of a Rank/Plan call or a Stream observation (rollouts and costs)")
+              .Register(*registry_)
+              .Add({}, LatencyBuckets())),
+      encode_seconds_(
+          BuildHistogram()
+              .Name("sparseplan_encode_seconds")
+              .Help("Encoder time of a call's frames (Rank/Plan: history and goal; Stream: the observation)")
+              .Register(*registry_)
+              .Add({}, LatencyBuckets())),
       drop_ratio_(BuildHistogram()
                       .Name("sparseplan_drop_ratio")
-                      .Help("Fraction of patch tokens dropped by a Rank/Plan call")
+                      .Help("Fraction of patch tokens dropped by a Rank/Plan call or a Stream observation")
                       .Register(*registry_)
                       .Add({}, DropRatioBuckets())),
       batch_jobs_(BuildHistogram()
@@ -159,6 +166,7 @@ void ServerMetrics::RecordRpc(const RpcRecord& r) {
     imagine_seconds_.Observe(r.imagine_ms * 1e-3);
   }
   if (r.drop_ratio >= 0) drop_ratio_.Observe(r.drop_ratio);
+  if (r.encode_ms > 0) encode_seconds_.Observe(r.encode_ms * 1e-3);
 }
 
 void ServerMetrics::Sample(const Batcher::Counters& c, int queued_jobs, int active_sessions) {

@@ -28,9 +28,10 @@ class ServerMetrics {
  public:
   ServerMetrics();
 
-  // One finished RPC or HTTP call: sparseplan_requests_total{method,code},
-  // sparseplan_request_seconds{method}, and for calls that imagined, sparseplan_queue_seconds,
-  // sparseplan_imagine_seconds and sparseplan_drop_ratio.
+  // One finished RPC or HTTP call, or one answered Stream observation (method "Stream.Observe"):
+  // sparseplan_requests_total{method,code}, sparseplan_request_seconds{method}; for calls that imagined,
+  // sparseplan_queue_seconds, sparseplan_imagine_seconds and sparseplan_drop_ratio; for calls that
+  // encoded frames, sparseplan_encode_seconds.
   void RecordRpc(const RpcRecord& record);
 
   // Folds in the batcher's lifetime counters (monotonic; a sample older than the last one adds
@@ -51,6 +52,7 @@ class ServerMetrics {
   prometheus::Family<prometheus::Histogram>& request_seconds_;
   prometheus::Histogram& queue_seconds_;
   prometheus::Histogram& imagine_seconds_;
+  prometheus::Histogram& encode_seconds_;
   prometheus::Histogram& drop_ratio_;
   prometheus::Histogram& batch_jobs_;
   prometheus::Histogram& batch_rows_;

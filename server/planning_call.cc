@@ -24,6 +24,7 @@ absl::StatusOr<Response> RecordedCall(PlannerCore& core,
   if (response.ok()) {
     record->queue_ms = response->timings().queue_ms();
     record->imagine_ms = response->timings().imagine_ms();
+    record->encode_ms = response->timings().encode_ms();
     record->drop_ratio = response->imagination().drop_ratio();
   }
   return response;

@@ -251,7 +251,9 @@ void PlanningServer::ObserveRpc(const RpcRecord& r, const char* transport) {
 }
 
 void PlanningServer::LogRpc(const RpcRecord& r, const char* transport) {
-  if (!options_.log_requests) return;
+  // One line per call, not per Stream observation (robots observe at their control rate: the metrics
+  // count those).
+  if (!options_.log_requests || std::string_view(r.method) == "Stream.Observe") return;
   nlohmann::json line = {{"ts", absl::FormatTime(absl::RFC3339_full, absl::Now(), absl::UTCTimeZone())},
                          {"method", r.method},
                          {"peer", r.peer},

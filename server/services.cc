@@ -149,11 +149,20 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
       break;
     }
     // Deadlines are per stream in gRPC; each observation gets the stream's remaining time.
+    CallRecorder observed("Stream.Observe", context->peer(), observer_);
+    observed.record().session = (*session)->id;
+    observed.record().model = (*session)->model->name;
     auto reply = core_.Observe(**session, request.observation(), call);
     if (!reply.ok()) {
+      observed.Report(reply.status().code());
       final_status = reply.status();
       break;
     }
+    observed.record().queue_ms = reply->timings().queue_ms();
+    observed.record().imagine_ms = reply->timings().imagine_ms();
+    observed.record().encode_ms = reply->timings().encode_ms();
+    observed.record().drop_ratio = reply->imagination().drop_ratio();
+    observed.Report(absl::StatusCode::kOk);
     response.Clear();
     *response.mutable_chunk() = std::move(*reply);
     if (!stream->Write(response)) break;

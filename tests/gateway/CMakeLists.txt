@@ -10,7 +10,7 @@ target_link_libraries(gateway_test_support PUBLIC CURL::libcurl nlohmann_json::n
 
 foreach(name gateway_api_test gateway_ops_test)
   sparseplan_test(${name} SOURCES ${name}.cc LIBS gateway_test_support sparseplan_test_support sparseplan_proto
-    LABELS "server;gateway")
+    sparseplan_request_testing LABELS "server;gateway")
   set_tests_properties(${name} PROPERTIES TIMEOUT 300)
 endforeach()
 

@@ -16,6 +16,7 @@
 #include "sparseplan/v1/planner.grpc.pb.h"
 #include "tests/gateway/api_requests.h"
 #include "tests/gateway/http_client.h"
+#include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
 
 namespace sparseplan::testing {
@@ -49,6 +50,50 @@ grpc::Status RankOverGrpc(const ServerProcess& server, const json& body) {
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
   return PlannerStub(server)->Rank(&context, request, &response);
+}
+
+TEST(MetricsTest, EveryStreamObservationCountsLikeAUnaryCall) {
+  // Robots reach the server through Planner.Stream: each answered observation is a call in the series
+  // (queue, imagine, encode, drop ratio), the stream itself one more when it ends.
+  auto server = ServerProcess::Start({.threads = 1});
+  ASSERT_TRUE(server.ok()) << server.status();
+  const ServerProcess& s = **server;
+  constexpr int kObservations = 3;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    auto stream = PlannerStub(s)->Stream(&context);
+    v1::StreamRequest open;
+    *open.mutable_open() = sparseplan::testing::MakeOpenSession("metrics", 16, 2, 2);
+    v1::StreamResponse response;
+    ASSERT_TRUE(stream->Write(open));
+    ASSERT_TRUE(stream->Read(&response));
+    for (int i = 0; i < kObservations; ++i) {
+      const int64_t t = static_cast<int64_t>(i) * sparseplan::testing::kFrameskip;
+      ASSERT_TRUE(stream->Write(
+          sparseplan::testing::MakeStreamObservation(t, i == 0 ? 0 : sparseplan::testing::kFrameskip, i)));
+      ASSERT_TRUE(stream->Read(&response));
+      ASSERT_TRUE(response.has_chunk());
+    }
+    ASSERT_TRUE(stream->WritesDone());
+    ASSERT_TRUE(stream->Finish().ok());
+  }
+  const HttpResponse scrape = Get(s.metrics_url("/metrics"));
+  ASSERT_EQ(scrape.status, 200) << scrape.error;
+  const std::string& text = scrape.body;
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Stream.Observe"})"),
+            kObservations)
+      << text;
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_request_seconds_count{method="Stream.Observe"})"), kObservations);
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Stream"})"), 1) << text;
+  for (const char* histogram : {"sparseplan_queue_seconds", "sparseplan_imagine_seconds",
+                                "sparseplan_drop_ratio", "sparseplan_encode_seconds"}) {
+    EXPECT_EQ(SampleValue(text, std::string(histogram) + "_count"), kObservations) << histogram << "\n"
+                                                                                   << text;
+  }
+  // The log has one line for the stream, none per observation.
+  EXPECT_EQ(s.Log().find(R"("method":"Stream.Observe")"), std::string::npos);
+  EXPECT_NE(s.Log().find(R"("method":"Stream")"), std::string::npos) << s.Log();
 }
 
 TEST(MetricsTest, CountsRequestsAndObservesHistograms) {
