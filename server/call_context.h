@@ -3,6 +3,7 @@
 #ifndef SPARSEPLAN_SERVER_CALL_CONTEXT_H_
 #define SPARSEPLAN_SERVER_CALL_CONTEXT_H_
 
+#include <chrono>
 #include <functional>
 #include <string>
 
@@ -25,6 +26,13 @@ struct CallContext {
 // Work for a caller that has gone (deadline passed, call cancelled) is not started: DeadlineExceeded or
 // Cancelled naming `stage`, the compute that was skipped; OK otherwise.
 absl::Status CheckCallLive(const CallContext& call, const char* stage);
+
+using Clock = std::chrono::steady_clock;
+
+// Seconds from t0 to now on Clock.
+inline double SecondsSince(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 // Server-side time accumulated by one request, in seconds.
 struct TimingsAcc {

@@ -1,17 +1,8 @@
 #include "server/frame_encoding.h"
 
-#include <chrono>
-
 #include "core/ops/compute_pool.h"
 
 namespace sparseplan::server {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-}  // namespace
-
 absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, const DecodeLimits& limits,
                                                        const std::vector<FrameInput>& inputs,
                                                        const CallContext& call, TimingsAcc* timings) {
@@ -27,7 +18,7 @@ absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, 
     if (!p.ok()) return p.status();
     frames[i].proprio = std::move(*p);
   }
-  timings->decode += Since(t0);
+  timings->decode += SecondsSince(t0);
   // Everything is validated; the encoder is the first real compute.
   if (absl::Status st = CheckCallLive(call, "encoding"); !st.ok()) return st;
   t0 = Clock::now();
@@ -48,7 +39,7 @@ absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, 
       for (int p = 0; p < P; ++p)
         frames[i].cls_attention[p] += out.cls_attention[(i * heads + h) * P + p] / heads;
   }
-  timings->encode += Since(t0);
+  timings->encode += SecondsSince(t0);
   return frames;
 }
 

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/synchronization/notification.h"
+#include "core/plan/ranking.h"
 #include "server/status_mapping.h"
 
 namespace sparseplan::server {
@@ -104,11 +105,9 @@ absl::StatusOr<std::unique_ptr<PreparedImagination>> Imagination::Prepare(const 
     drop = choice.drop_ratio;
     if (!ranking) cem.iterations = choice.iterations;
     im.chosen_by_budget = true;
-  }
-  // The budget above is met by prediction; work that arrives later shares the engine and slows this
-  // search. CEM is an anytime search: Run returns the plan so far once another iteration would end past
-  // the budget, so the answer keeps its time even when the prediction did not.
-  if (settings.has_budget && !im.single_token) {
+    // The fit is met by prediction; work that arrives later shares the engine and slows this search.
+    // CEM is an anytime search: Run returns the plan so far once another iteration would end past the
+    // budget, so the answer keeps its time even when the prediction did not.
     prepared->budget_end_ = absl::Now() + absl::Milliseconds(settings.latency_budget_ms);
   }
   RolloutContext context = r.context;
@@ -154,6 +153,7 @@ absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallCont
     }
     im.predictor_calls = p.ranking_.horizon;
     if (absl::Status st = CheckFinite(im.costs, "candidate"); !st.ok()) return st;
+    im.order = StableArgsort(im.costs);
     return std::move(im);
   }
   MpcSearch& search = *p.search_;

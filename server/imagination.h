@@ -27,6 +27,7 @@ namespace sparseplan::server {
 // The outcome of one imagination (ranking pass or CEM search).
 struct Imagined {
   std::vector<float> costs;       // ranking: (K)
+  std::vector<int> order;         // ranking: candidate indices, lowest cost first (stable)
   std::vector<float> plan;        // CEM: (H, fs*A) normalized mean
   std::vector<float> raw_plan;    // CEM: (H * fs, A) the same plan in raw action units (MpcSearch)
   std::vector<float> best_costs;  // CEM: per iteration

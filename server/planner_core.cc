@@ -5,22 +5,9 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "core/plan/ranking.h"
 #include "server/planner_core_parts.h"
 
 namespace sparseplan::server {
-namespace {
-
-double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-ImaginationOptions MakeImaginationOptions(const PlannerCoreOptions& o) {
-  ImaginationOptions i;
-  i.default_drop_ratio = o.default_drop_ratio;
-  i.max_request_seconds = o.max_request_seconds;
-  return i;
-}
-
-}  // namespace
 
 PlannerCore::PlannerCore(const PlannerCoreOptions& options, ModelRepository& models, Batcher& batcher,
                          SessionStore& sessions)
@@ -29,14 +16,14 @@ PlannerCore::PlannerCore(const PlannerCoreOptions& options, ModelRepository& mod
       batcher_(batcher),
       sessions_(sessions),
       goal_cache_(options.goal_cache),
-      imagination_(MakeImaginationOptions(options), batcher) {}
+      imagination_(options.imagination, batcher) {}
 
 void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings* out) {
   out->set_queue_ms(t.queue * 1e3);
   out->set_decode_ms(t.decode * 1e3);
   out->set_encode_ms(t.encode * 1e3);
   out->set_imagine_ms(t.imagine * 1e3);
-  out->set_total_ms(Since(start) * 1e3);
+  out->set_total_ms(SecondsSince(start) * 1e3);
 }
 
 void FillReport(const Imagined& im, const DecodedSettings& s, int T, v1::ImaginationReport* out) {
@@ -68,7 +55,7 @@ void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, in
 void SetBestCandidateChunk(int64_t start, const WorldModel& model, const Imagined& im,
                            const v1::FloatArray& candidates, int64_t rows, v1::ActionChunk* c) {
   const int A = model.config().action.dim;
-  const int best = StableArgsort(im.costs)[0];
+  const int best = im.order[0];
   const int64_t candidate_rows = candidates.shape(1);
   SetChunk(start, candidates.values().data() + best * candidate_rows * A, rows, A, im.costs[best], best, c);
 }

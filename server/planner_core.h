@@ -23,10 +23,8 @@ namespace sparseplan::server {
 
 struct PlannerCoreOptions {
   DecodeLimits limits;
-  double default_drop_ratio = 0.5;  // when a request sets neither drop_ratio nor latency_budget_ms
-  GoalCacheOptions goal_cache;      // Rank/Plan session_id: cached goal encodings
-  // Per-request work limit (ImaginationOptions::max_request_seconds). <= 0: no limit.
-  double max_request_seconds = 8.0;
+  GoalCacheOptions goal_cache;     // Rank/Plan session_id: cached goal encodings
+  ImaginationOptions imagination;  // the default drop ratio and the per-request work limit
 };
 
 // Thread-safe; each call blocks its caller until the answer is ready.

@@ -17,8 +17,6 @@
 
 namespace sparseplan::server {
 
-using Clock = std::chrono::steady_clock;
-
 // The reply's server timings: the accumulated stages and the total since `start`.
 void FillTimings(const TimingsAcc& t, Clock::time_point start, v1::ServerTimings* out);
 // tokens_total is T, the model's tokens per frame (P patches, or 1 for a CLS-token model); the selector
@@ -33,7 +31,7 @@ void SetChunk(int64_t start, const float* raw, int64_t rows, int A, float cost, 
 void SetPlanChunk(int64_t start, const WorldModel& model, const Imagined& im, int64_t rows,
                   v1::ActionChunk* c);
 // A ranking's chunk: the first `rows` raw actions of the lowest-cost candidate as the client sent it
-// (candidates: K x H*fs x A raw), with its cost and index. REQUIRES: im.costs is not empty.
+// (candidates: K x H*fs x A raw), with its cost and index. REQUIRES: im is a ranking (im.order not empty).
 void SetBestCandidateChunk(int64_t start, const WorldModel& model, const Imagined& im,
                            const v1::FloatArray& candidates, int64_t rows, v1::ActionChunk* c);
 // The hosted model a request names ("default" when the name is empty): NotFound naming it otherwise.

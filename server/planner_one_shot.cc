@@ -4,7 +4,6 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "core/plan/ranking.h"
 #include "server/frame_encoding.h"
 #include "server/planner_core.h"
 #include "server/planner_core_parts.h"
@@ -135,8 +134,7 @@ absl::StatusOr<v1::RankResponse> PlannerCore::Rank(const v1::RankRequest& reques
   if (!im.ok()) return im.status();
 
   v1::RankResponse response;
-  const std::vector<int> order = StableArgsort(im->costs);
-  for (int i : order) {
+  for (int i : im->order) {
     v1::RankedCandidate* ranked = response.add_ranked();
     ranked->set_index(i);
     ranked->set_cost(im->costs[i]);

@@ -21,16 +21,19 @@ absl::StatusOr<Response> RecordedCall(PlannerCore& core,
   call.goal_source = &goal_source;
   absl::StatusOr<Response> response = (core.*handler)(request, call);
   record->goal_cache = GoalCacheName(goal_source);
-  if (response.ok()) {
-    record->queue_ms = response->timings().queue_ms();
-    record->imagine_ms = response->timings().imagine_ms();
-    record->encode_ms = response->timings().encode_ms();
-    record->drop_ratio = response->imagination().drop_ratio();
-  }
+  if (response.ok()) NoteImagination(response->timings(), response->imagination(), record);
   return response;
 }
 
 }  // namespace
+
+void NoteImagination(const v1::ServerTimings& timings, const v1::ImaginationReport& imagination,
+                     RpcRecord* record) {
+  record->queue_ms = timings.queue_ms();
+  record->imagine_ms = timings.imagine_ms();
+  record->encode_ms = timings.encode_ms();
+  record->drop_ratio = imagination.drop_ratio();
+}
 
 absl::StatusOr<v1::RankResponse> RankCall(PlannerCore& core, const v1::RankRequest& request, CallContext call,
                                           RpcRecord* record) {

@@ -13,6 +13,11 @@ namespace sparseplan::server {
 // Runs core.Rank(request, call) and notes in `record` the request's session id and model, how its goal
 // was obtained (RpcRecord::goal_cache) and, on success, its queue and imagine time and drop ratio.
 // Blocks and fails like PlannerCore::Rank. `call.goal_source` is ignored (the record gets it).
+// Notes a reply's server timings (queue, imagine, encode) and its imagination's drop ratio in *record:
+// Rank and Plan responses, and each answered Stream observation.
+void NoteImagination(const v1::ServerTimings& timings, const v1::ImaginationReport& imagination,
+                     RpcRecord* record);
+
 absl::StatusOr<v1::RankResponse> RankCall(PlannerCore& core, const v1::RankRequest& request, CallContext call,
                                           RpcRecord* record);
 

@@ -90,7 +90,7 @@ void AddFlags(CLI::App& app, ServerFlags& f, FlagValues& v) {
       ->check(CLI::Range(0.0, 60000.0))
       ->capture_default_str();
   app.add_option(
-         "--max-request-seconds", o.planner.max_request_seconds,
+         "--max-request-seconds", o.planner.imagination.max_request_seconds,
          "refuse (RESOURCE_EXHAUSTED) a request whose imagination is predicted to take longer (0: no limit)")
       ->check(CLI::Range(0.0, 86400.0))
       ->capture_default_str();

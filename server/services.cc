@@ -158,10 +158,7 @@ grpc::Status PlannerService::Stream(grpc::ServerContext* context,
       final_status = reply.status();
       break;
     }
-    observed.record().queue_ms = reply->timings().queue_ms();
-    observed.record().imagine_ms = reply->timings().imagine_ms();
-    observed.record().encode_ms = reply->timings().encode_ms();
-    observed.record().drop_ratio = reply->imagination().drop_ratio();
+    NoteImagination(reply->timings(), reply->imagination(), &observed.record());
     observed.Report(absl::StatusCode::kOk);
     response.Clear();
     *response.mutable_chunk() = std::move(*reply);

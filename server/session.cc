@@ -46,11 +46,11 @@ ContextBuffers Session::Window(int64_t t) const {
   std::reverse(window.begin(), window.end());
   ContextBuffers h;
   for (const EncodedFrame* f : window) h.Append(*f);
+  h.actions.resize((window.size() - 1) * fs * A);
+  float* out = h.actions.data();
   for (size_t i = 0; i + 1 < window.size(); ++i) {
-    for (int64_t s = window[i]->timestep; s < window[i]->timestep + fs; ++s) {
-      std::vector<float> norm(A);
-      NormalizeVectors(c.action, actions.at(s).data(), A, norm.data());
-      h.actions.insert(h.actions.end(), norm.begin(), norm.end());
+    for (int64_t s = window[i]->timestep; s < window[i]->timestep + fs; ++s, out += A) {
+      NormalizeVectors(c.action, actions.at(s).data(), A, out);
     }
   }
   h.goal_visual = goal.visual;
