@@ -19,6 +19,7 @@ add_library(sparseplan_server_core
   request_decoder.cc
   session.cc
   session_store.cc
+  web_view_state.cc
   goal_cache.cc
   call_context.cc
   frame_encoding.cc
@@ -38,6 +39,13 @@ target_link_libraries(sparseplan_server_core PUBLIC OpenSSL::SSL OpenSSL::Crypto
 target_sources(sparseplan_server_core PRIVATE metrics.cc metrics_endpoint.cc http_head.cc http_connection.cc openssl_context.cc http_listener.cc json_mapping.cc
   json_gateway.cc)
 target_link_libraries(sparseplan_server_core PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
+# The live web view on the gateway port: its JSON (web_view.cc) and its page (web_view_page.cc).
+# Latency percentiles are client/percentile.h's nearest-rank definition, the one the robot reports use:
+# its one source file is built here as a library of its own (sparseplan_client compiles it too).
+add_library(sparseplan_percentile STATIC ${PROJECT_SOURCE_DIR}/client/percentile.cc)
+target_include_directories(sparseplan_percentile PUBLIC ${PROJECT_SOURCE_DIR})
+target_sources(sparseplan_server_core PRIVATE web_view.cc web_view_page.cc)
+target_link_libraries(sparseplan_server_core PUBLIC sparseplan_percentile)
 
 # The gRPC services and PlanningServer (which assembles both transports), on top of the core.
 add_library(sparseplan_server_lib grpc_status.cc services.cc parse_error_interceptor.cc planning_server.cc)

@@ -1,5 +1,6 @@
 #include "server/error_text.h"
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 
@@ -35,6 +36,20 @@ std::string BoundedMessage(std::string_view message) {
   std::string out;
   AppendBounded(message, kMaxQuotedMessageBytes, 0, &out);
   return out;
+}
+
+FieldAndProblem FieldNamedBy(std::string_view message) {
+  const size_t colon = message.find(": ");
+  if (colon == std::string_view::npos || colon == 0) return {};
+  const std::string_view field = message.substr(0, colon);
+  if (!absl::ascii_isalpha(static_cast<unsigned char>(field[0]))) return {};
+  for (char c : field) {
+    if (!absl::ascii_isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '.' && c != '-' && c != '[' &&
+        c != ']') {
+      return {};
+    }
+  }
+  return {field, message.substr(colon + 2)};
 }
 
 }  // namespace sparseplan::server

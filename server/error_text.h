@@ -1,5 +1,9 @@
-// ErrorValue: how a client-supplied value appears inside an error message.
+// How error messages are worded: ErrorValue and BoundedMessage, how a client-supplied value appears
+// inside one, and FieldNamedBy, which reads back the field a message names.
 //
+// Messages name the field first: "<field>: <what is wrong>" ("candidates.shape[1]: 7 raw steps, not a
+// multiple of frameskip 5"), the field as a path into the request (proto field names, indices in
+// brackets) or the header that was wrong ("X-Deadline-Ms: ...").
 // Error messages name the field and the problem; they echo what the client sent only in a bounded,
 // printable form: a long value would make the message itself the problem (gRPC clients refuse status
 // details over their metadata limit, 8 KB by default, and report RESOURCE_EXHAUSTED instead), and
@@ -25,6 +29,17 @@ inline constexpr size_t kMaxQuotedMessageBytes = 256;
 // or the bad value in full): bytes outside printable ASCII written as \xNN, cut to its first
 // kMaxQuotedMessageBytes bytes and followed by "... (N bytes)". No quotes added.
 std::string BoundedMessage(std::string_view message);
+
+// A message split into the field it names and what it says is wrong with it.
+struct FieldAndProblem {
+  std::string_view field;    // "" when the message names no field
+  std::string_view problem;  // the text after "<field>: "; "" when no field
+};
+
+// The field `message` names: the text before its first ": " when that is a field path (a letter, then
+// letters, digits and `_ . - [ ]`: no spaces, quotes or slashes), as the messages above are written.
+// Views into `message`.
+FieldAndProblem FieldNamedBy(std::string_view message);
 
 }  // namespace sparseplan::server
 

@@ -12,6 +12,8 @@
 #include "server/model_description.h"
 #include "server/planning_call.h"
 #include "server/status_mapping.h"
+#include "server/web_view.h"
+#include "server/web_view_page.h"
 
 namespace sparseplan::server {
 namespace {
@@ -242,6 +244,43 @@ void JsonGateway::Install(httplib::Server& server) {
                   return PrintJson(v1::UnloadModelResponse());
                 });
         });
+  // The live web view: a static page, and the JSON it polls.
+  Route(server, "GET", "/view", [](const Request&, Response& res, const std::string&) {
+    res.status = 200;
+    res.set_header("Content-Security-Policy", kWebViewContentSecurityPolicy);
+    res.set_header("Referrer-Policy", "no-referrer");  // a ?key= never leaves in a Referer
+    res.set_header("X-Content-Type-Options", "nosniff");
+    res.set_header("Cache-Control", "no-store");
+    const std::string_view page = WebViewPage();
+    res.set_content(page.data(), page.size(), "text/html; charset=utf-8");
+  });
+  Route(server, "GET", "/v1/view/sessions", [this](const Request& req, Response& res, const std::string&) {
+    ServeView(req, res,
+              [&]() -> absl::StatusOr<std::string> { return ViewSessionsJson(core_.sessions(), models_); });
+  });
+  Route(server, "GET", R"(/v1/view/sessions/(.+))",
+        [this](const Request& req, Response& res, const std::string&) {
+          ServeView(req, res, [&] { return ViewSessionJson(core_.sessions(), req.matches[1]); });
+        });
+}
+
+void JsonGateway::ServeView(const Request& req, Response& res,
+                            const std::function<absl::StatusOr<std::string>()>& body) {
+  absl::Status st = admission_.Authorize(
+      ExtractApiKey(req.get_header_value("x-api-key"), req.get_header_value("authorization")),
+      Role::kPlanning);
+  if (st.ok()) st = CheckQuery(req, "");
+  if (st.ok()) {
+    absl::StatusOr<std::string> json = body();
+    if (json.ok()) {
+      res.status = 200;
+      res.set_header("Cache-Control", "no-store");
+      res.set_content(std::move(*json), kJson);
+      return;
+    }
+    st = json.status();
+  }
+  WriteStatus(st, res);
 }
 
 void JsonGateway::Serve(const char* method, Role role, const char* allowed_query, const Request& req,

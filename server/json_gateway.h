@@ -1,4 +1,5 @@
-// JsonGateway: the Planner and Models APIs over HTTP/1.1, with protobuf's JSON mapping.
+// JsonGateway: the Planner and Models APIs over HTTP/1.1, with protobuf's JSON mapping, and the live
+// web view.
 //
 //   POST /v1/planner:rank          RankRequest -> RankResponse            PlannerCore::Rank
 //   POST /v1/planner:plan          PlanRequest -> PlanResponse            PlannerCore::Plan
@@ -6,15 +7,19 @@
 //   GET  /v1/models/{name}         -> ModelDescription (query: ?version=V; default the latest)
 //   POST /v1/models:load           LoadModelRequest -> ModelDescription   admin
 //   POST /v1/models:unload         UnloadModelRequest -> UnloadModelResponse  admin
+//   GET  /view                     the web view's page (server/web_view_page.h); no key (it holds no data)
+//   GET  /v1/view/sessions         models and sessions (server/web_view.h)  planning key
+//   GET  /v1/view/sessions/{id}    one session: latest frame, kept tokens, costs, latencies  planning key
 //
 // Calls run the same in-process handlers as the gRPC services (server/planning_call.h,
 // server/model_description.h) after the same admission (server/admission.h: API keys as x-api-key or
 // Authorization: Bearer, then draining), with the same limits and statuses, so a request fails the
-// same way on both transports.
+// same way on both transports. The view's JSON needs the same keys but is no API call: it is served
+// while draining and makes no record (no log line, no metrics), since an open page polls twice a second.
 // Bodies are parsed strictly (unknown fields and malformed JSON are INVALID_ARGUMENT); responses
-// print every field, defaults included. Errors are a google.rpc.Status-shaped body
-// {"code": <gRPC code>, "message": "...", "status": "INVALID_ARGUMENT"} under the HTTP code of
-// ToHttpStatus, with Retry-After (whole seconds, rounded up) when the status carries a retry hint.
+// print every field, defaults included. Errors are google.rpc.Status in JSON (StatusJson,
+// server/json_mapping.h: {"code": <gRPC code>, "message": "...", "details": [...]}) under the HTTP code
+// of ToHttpStatus, with Retry-After (whole seconds, rounded up) when the status carries a retry hint.
 // X-Deadline-Ms: <ms> sets a deadline relative to receipt. Stream is gRPC-only (501 over HTTP).
 #ifndef SPARSEPLAN_SERVER_JSON_GATEWAY_H_
 #define SPARSEPLAN_SERVER_JSON_GATEWAY_H_
@@ -69,6 +74,10 @@ class JsonGateway {
   // Admission, query and deadline checks, then `body`; writes the answer or the error, reports the call.
   void Serve(const char* method, Role role, const char* allowed_query, const httplib::Request& req,
              httplib::Response& res, const CallBody& body);
+
+  // The web view's JSON: the key check (planning keys, as GET /v1/models), then `body`; no record.
+  void ServeView(const httplib::Request& req, httplib::Response& res,
+                 const std::function<absl::StatusOr<std::string>()>& body);
 
   PlannerCore& core_;
   ModelRepository& models_;

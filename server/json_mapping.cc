@@ -1,6 +1,7 @@
 #include "server/json_mapping.h"
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "google/protobuf/util/json_util.h"
 #include "nlohmann/json.hpp"
 #include "server/error_text.h"
@@ -33,11 +34,29 @@ absl::StatusOr<std::string> PrintJson(const google::protobuf::Message& message) 
 }
 
 std::string StatusJson(const absl::Status& status) {
-  const nlohmann::json body = {{"code", static_cast<int>(status.code())},
-                               {"message", std::string(status.message())},
-                               {"status", absl::StatusCodeToString(status.code())}};
+  // Ordered as google.rpc.Status and its details declare their fields ("@type" first), for readers.
+  using Json = nlohmann::ordered_json;
+  const StatusDetails d = DetailsOf(status);
+  Json details = Json::array();
+  if (d.retry_delay_ms >= 0) {
+    details.push_back({{"@type", "type.googleapis.com/google.rpc.RetryInfo"},
+                       {"retryDelay", DurationJson(d.retry_delay_ms)}});
+  }
+  if (!d.field.empty()) {
+    const Json violation = {{"field", d.field}, {"description", d.description}};
+    details.push_back({{"@type", "type.googleapis.com/google.rpc.BadRequest"},
+                       {"fieldViolations", Json::array({violation})}});
+  }
+  const Json body = {{"code", static_cast<int>(status.code())},
+                     {"message", std::string(status.message())},
+                     {"details", details}};
   // Replace, not throw, on invalid UTF-8: messages may quote client input.
-  return body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  return body.dump(-1, ' ', false, Json::error_handler_t::replace);
+}
+
+std::string DurationJson(int64_t ms) {
+  if (ms % 1000 == 0) return absl::StrCat(ms / 1000, "s");
+  return absl::StrFormat("%d.%03ds", ms / 1000, ms % 1000);
 }
 
 int64_t RetryAfterSeconds(const absl::Status& status) {

@@ -21,8 +21,17 @@ absl::Status ParseJsonBody(const std::string& body, google::protobuf::Message* m
 // INTERNAL if the message cannot be printed (it always can for the API's messages).
 absl::StatusOr<std::string> PrintJson(const google::protobuf::Message& message);
 
-// {"code": <gRPC code number>, "message": "...", "status": "<CODE_NAME>"}.
+// `status` as google.rpc.Status in protobuf's JSON mapping: {"code": <gRPC code number>, "message":
+// "...", "details": [...]}, the details those of DetailsOf (server/status_mapping.h), each an Any:
+//   {"@type": "type.googleapis.com/google.rpc.RetryInfo", "retryDelay": "1.500s"}   (a retry hint)
+//   {"@type": "type.googleapis.com/google.rpc.BadRequest",
+//    "fieldViolations": [{"field": "settings.alpha", "description": "..."}]}          (a named field)
+// `details` is always present ([] without details).
 std::string StatusJson(const absl::Status& status);
+
+// A duration in milliseconds as protobuf's JSON mapping writes a google.protobuf.Duration: seconds with
+// no fraction or with 3 digits ("2s", "1.500s", "0.010s"). REQUIRES: ms >= 0.
+std::string DurationJson(int64_t ms);
 
 // The Retry-After value for `status`: its retry hint in whole seconds, rounded up; -1 without a hint.
 int64_t RetryAfterSeconds(const absl::Status& status);

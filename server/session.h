@@ -16,6 +16,7 @@
 #include "server/encoded_frames.h"
 #include "server/model_repository.h"
 #include "server/request_decoder.h"
+#include "server/web_view_state.h"
 
 namespace sparseplan::server {
 
@@ -40,6 +41,7 @@ struct Session {
   int64_t last_timestep ABSL_GUARDED_BY(mu) = -1;
   absl::Time last_used ABSL_GUARDED_BY(mu);
   bool imagining ABSL_GUARDED_BY(mu) = false;  // a request imagines without the lock: not idle
+  SessionViewState view ABSL_GUARDED_BY(mu);   // the latest answered observation, for the web view
 
   // The oldest timestep a window ending at t can use (num_hist frames of frameskip steps).
   int64_t OldestUseful(int64_t t) const;

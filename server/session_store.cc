@@ -20,6 +20,20 @@ void SessionStore::Remove(const Session& session) {
   if (it != sessions_.end() && it->second.get() == &session) sessions_.erase(it);
 }
 
+std::shared_ptr<Session> SessionStore::Find(const std::string& id) const {
+  absl::MutexLock lock(&mu_);
+  auto it = sessions_.find(id);
+  return it == sessions_.end() ? nullptr : it->second;
+}
+
+std::vector<std::shared_ptr<Session>> SessionStore::List() const {
+  absl::MutexLock lock(&mu_);
+  std::vector<std::shared_ptr<Session>> out;
+  out.reserve(sessions_.size());
+  for (const auto& [id, session] : sessions_) out.push_back(session);
+  return out;
+}
+
 int SessionStore::SweepIdle(absl::Time now) {
   std::vector<std::shared_ptr<Session>> expired;
   {

@@ -5,6 +5,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
@@ -28,6 +29,11 @@ class SessionStore {
   absl::Status Add(std::shared_ptr<Session> session);
   // Removes `session` if it is still the registered one for its id.
   void Remove(const Session& session);
+  // The session registered as `id`, or null. The caller shares ownership: a session removed meanwhile
+  // stays valid (its state is no longer updated).
+  std::shared_ptr<Session> Find(const std::string& id) const;
+  // Every registered session, in id order (shared as by Find). Takes only the store's lock.
+  std::vector<std::shared_ptr<Session>> List() const;
   // Frees sessions idle longer than the timeout; returns how many.
   int SweepIdle(absl::Time now);
   int size() const;

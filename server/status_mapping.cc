@@ -1,9 +1,11 @@
 #include "server/status_mapping.h"
 
 #include <string>
+#include <string_view>
 
 #include "absl/strings/cord.h"
 #include "absl/strings/numbers.h"
+#include "server/error_text.h"
 
 namespace sparseplan::server {
 
@@ -24,7 +26,7 @@ int ToHttpStatus(absl::StatusCode code) {
     case absl::StatusCode::kAlreadyExists:
       return 409;
     case absl::StatusCode::kFailedPrecondition:
-      return 412;
+      return 400;  // google.rpc's mapping (412 is HTTP's own precondition: If-Match and the like)
     case absl::StatusCode::kResourceExhausted:
       return 429;
     case absl::StatusCode::kCancelled:
@@ -49,6 +51,19 @@ int64_t RetryAfterMs(const absl::Status& status) {
   int64_t ms = -1;
   if (payload && absl::SimpleAtoi(std::string(*payload), &ms)) return ms;
   return -1;
+}
+
+StatusDetails DetailsOf(const absl::Status& status) {
+  StatusDetails details;
+  if (status.ok()) return details;
+  details.retry_delay_ms = RetryAfterMs(status);
+  if (status.code() == absl::StatusCode::kInvalidArgument || status.code() == absl::StatusCode::kOutOfRange) {
+    const FieldAndProblem named =
+        FieldNamedBy(std::string_view(status.message().data(), status.message().size()));
+    details.field = std::string(named.field);
+    details.description = std::string(named.problem);
+  }
+  return details;
 }
 
 }  // namespace sparseplan::server

@@ -20,7 +20,18 @@ sparseplan_test(gateway_bad_input_test SOURCES gateway_bad_input_test.cc
   LABELS "server;gateway")
 set_tests_properties(gateway_bad_input_test PROPERTIES TIMEOUT 300)
 
-# In process: the metrics registry, the JSON forms and the HTTP listener.
+# In process: the metrics registry, the JSON forms, the HTTP listener and the web view's JSON.
 sparseplan_test(gateway_unit_test SOURCES metrics_test.cc json_mapping_test.cc http_listener_test.cc
-  hostile_clients_test.cc
+  hostile_clients_test.cc web_view_json_test.cc
   LIBS sparseplan_server_lib gateway_test_support LABELS "server;gateway")
+
+# The live web view with the real server and the real robot, and in headless Chromium (its checks skip
+# without a chromium binary); the screenshot goes to artifacts/web_view.png in this build folder.
+if(TARGET sparseplan-robot)
+  sparseplan_test(web_view_test SOURCES web_view_test.cc
+    LIBS gateway_test_support sparseplan_test_support absl::strings LABELS "server;gateway;e2e")
+  add_dependencies(web_view_test sparseplan-robot)
+  target_compile_definitions(web_view_test PRIVATE
+    SPARSEPLAN_WEB_VIEW_ARTIFACTS="${CMAKE_CURRENT_BINARY_DIR}/artifacts")
+  set_tests_properties(web_view_test PROPERTIES TIMEOUT 300)
+endif()

@@ -1,5 +1,6 @@
 // The JSON gateway against the real sparseplan-server binary: routes, the JSON mapping, auth, limits,
-// deadlines, error bodies, and parity with the same calls over gRPC.
+// deadlines, error bodies (google.rpc.Status with BadRequest details), and parity with the same calls over
+// gRPC.
 #include <grpcpp/grpcpp.h>
 
 #include <memory>
@@ -28,15 +29,21 @@ json Body(const HttpResponse& r) {
   return j;
 }
 
-// Expects a google.rpc.Status-shaped error body with `code` and returns its message.
-std::string ExpectError(const HttpResponse& r, long http_status, int code, const std::string& name) {
+// Expects a google.rpc.Status error body ({"code", "message", "details"}) with `code` and returns it.
+json ExpectStatus(const HttpResponse& r, long http_status, int code) {
   EXPECT_EQ(r.status, http_status) << r.body << r.error;
   EXPECT_EQ(r.headers.count("content-type") ? r.headers.at("content-type") : "", "application/json");
   const json j = Body(r);
   EXPECT_EQ(j.value("code", -1), code) << r.body;
-  EXPECT_EQ(j.value("status", ""), name) << r.body;
   EXPECT_FALSE(j.value("message", "").empty()) << r.body;
-  return j.value("message", "");
+  EXPECT_TRUE(j.contains("details") && j["details"].is_array()) << r.body;
+  EXPECT_EQ(j.size(), 3u) << "only google.rpc.Status's fields: " << r.body;
+  return j;
+}
+
+// ExpectStatus's message.
+std::string ExpectError(const HttpResponse& r, long http_status, int code) {
+  return ExpectStatus(r, http_status, code).value("message", "");
 }
 
 class GatewayApiTest : public ::testing::Test {
@@ -111,42 +118,54 @@ TEST_F(GatewayApiTest, PlanReturnsChunk) {
 
 TEST_F(GatewayApiTest, MalformedJsonIs400WithMessage) {
   const HttpResponse r = Post(Url("/v1/planner:rank"), R"({"model": {"name": "default")", Key(kPlanningKey));
-  const std::string message = ExpectError(r, 400, 3, "INVALID_ARGUMENT");
+  const json j = ExpectStatus(r, 400, 3);
+  const std::string message = j["message"];
   EXPECT_EQ(message.rfind("request body: ", 0), 0u) << message;
   EXPECT_GT(message.size(), std::string("request body: ").size()) << message;
+  EXPECT_EQ(j["details"], json::array()) << "the parser's message names no field of the request";
 }
 
 TEST_F(GatewayApiTest, UnknownFieldIs400NamingIt) {
   json body = RankJson();
   body["settings"]["bogusKnob"] = 3;
-  const std::string message = ExpectError(Rank(body), 400, 3, "INVALID_ARGUMENT");
+  const std::string message = ExpectError(Rank(body), 400, 3);
   EXPECT_NE(message.find("bogusKnob"), std::string::npos) << message;
 }
 
 TEST_F(GatewayApiTest, WrongTypeIs400NamingField) {
   json body = RankJson();
   body["history"]["observations"][0]["timestep"] = "soon";
-  const std::string message = ExpectError(Rank(body), 400, 3, "INVALID_ARGUMENT");
+  const std::string message = ExpectError(Rank(body), 400, 3);
   EXPECT_NE(message.find("timestep"), std::string::npos) << message;
 }
 
 TEST_F(GatewayApiTest, EmptyBodyIs400) {
-  const std::string message =
-      ExpectError(Post(Url("/v1/planner:rank"), "", Key(kPlanningKey)), 400, 3, "INVALID_ARGUMENT");
+  const std::string message = ExpectError(Post(Url("/v1/planner:rank"), "", Key(kPlanningKey)), 400, 3);
   EXPECT_NE(message.find("empty"), std::string::npos) << message;
 }
 
-TEST_F(GatewayApiTest, ValidationErrorNamesField) {
+TEST_F(GatewayApiTest, ValidationErrorNamesFieldAndCarriesBadRequest) {
   json body = RankJson();
-  body["candidates"]["shape"] = {"4", "7", "2"};  // 7 raw steps: not a multiple of frameskip 5
-  const std::string message = ExpectError(Rank(body), 400, 3, "INVALID_ARGUMENT");
-  EXPECT_NE(message.find("candidates"), std::string::npos) << message;
+  body["candidates"]["shape"] = {"4", "7", "2"};  // 56 values, but the body has 80
+  const json j = ExpectStatus(Rank(body), 400, 3);
+  const std::string message = j["message"];
+  EXPECT_EQ(message, "candidates.values: 80 values, shape needs 56");
+  ASSERT_EQ(j["details"].size(), 1u) << j.dump();
+  EXPECT_EQ(j["details"][0], json::parse(R"({"@type": "type.googleapis.com/google.rpc.BadRequest",
+      "fieldViolations": [{"field": "candidates.values", "description": "80 values, shape needs 56"}]})"));
+  // The header is named the same way.
+  std::vector<std::string> headers = Key(kPlanningKey);
+  headers.push_back("X-Deadline-Ms: soon");
+  const json d = ExpectStatus(Post(Url("/v1/planner:rank"), RankJson().dump(), headers), 400, 3);
+  EXPECT_EQ(d["details"][0]["fieldViolations"][0]["field"], "X-Deadline-Ms") << d.dump();
 }
 
 TEST_F(GatewayApiTest, UnknownModelIs404) {
-  std::string message = ExpectError(Rank(RankJson(4, 2, "no-such-model")), 404, 5, "NOT_FOUND");
+  const json j = ExpectStatus(Rank(RankJson(4, 2, "no-such-model")), 404, 5);
+  std::string message = j["message"];
   EXPECT_NE(message.find("no-such-model"), std::string::npos) << message;
-  message = ExpectError(Get(Url("/v1/models/no-such-model"), Key(kPlanningKey)), 404, 5, "NOT_FOUND");
+  EXPECT_EQ(j["details"], json::array());  // BadRequest is for INVALID_ARGUMENT only
+  message = ExpectError(Get(Url("/v1/models/no-such-model"), Key(kPlanningKey)), 404, 5);
   EXPECT_NE(message.find("no-such-model"), std::string::npos) << message;
 }
 
@@ -162,61 +181,58 @@ TEST_F(GatewayApiTest, ListAndDescribeModels) {
   r = Get(Url("/v1/models/default?version=1"), Key(kPlanningKey));
   ASSERT_EQ(r.status, 200) << r.body;
   EXPECT_EQ(Body(r)["version"], "1");
-  ExpectError(Get(Url("/v1/models/default?version=9"), Key(kPlanningKey)), 404, 5, "NOT_FOUND");
+  ExpectError(Get(Url("/v1/models/default?version=9"), Key(kPlanningKey)), 404, 5);
   const std::string message =
-      ExpectError(Get(Url("/v1/models/default?versoin=1"), Key(kPlanningKey)), 400, 3, "INVALID_ARGUMENT");
+      ExpectError(Get(Url("/v1/models/default?versoin=1"), Key(kPlanningKey)), 400, 3);
   EXPECT_NE(message.find("versoin"), std::string::npos) << message;
 }
 
 TEST_F(GatewayApiTest, MissingOrUnknownKeyIs401) {
-  ExpectError(Post(Url("/v1/planner:rank"), RankJson().dump()), 401, 16, "UNAUTHENTICATED");
-  ExpectError(Rank(RankJson(), "not-a-key"), 401, 16, "UNAUTHENTICATED");
-  ExpectError(Get(Url("/v1/models")), 401, 16, "UNAUTHENTICATED");
+  ExpectError(Post(Url("/v1/planner:rank"), RankJson().dump()), 401, 16);
+  ExpectError(Rank(RankJson(), "not-a-key"), 401, 16);
+  ExpectError(Get(Url("/v1/models")), 401, 16);
   const HttpResponse bearer = Get(Url("/v1/models"), {std::string("Authorization: Bearer ") + kPlanningKey});
   EXPECT_EQ(bearer.status, 200) << bearer.body;
 }
 
 TEST_F(GatewayApiTest, PlanningKeyOnLoadIs403) {
-  ExpectError(Post(Url("/v1/models:load"), R"({"name": "default"})", Key(kPlanningKey)), 403, 7,
-              "PERMISSION_DENIED");
-  ExpectError(Post(Url("/v1/models:unload"), R"({"model": {"name": "default"}})", Key(kPlanningKey)), 403, 7,
-              "PERMISSION_DENIED");
-  // The admin key passes auth; this server has no repository to load from.
-  ExpectError(Post(Url("/v1/models:load"), R"({"name": "default"})", Key(kAdminKey)), 412, 9,
-              "FAILED_PRECONDITION");
-  ExpectError(Post(Url("/v1/models:unload"), R"({"model": {"name": "absent"}})", Key(kAdminKey)), 404, 5,
-              "NOT_FOUND");
+  ExpectError(Post(Url("/v1/models:load"), R"({"name": "default"})", Key(kPlanningKey)), 403, 7);
+  ExpectError(Post(Url("/v1/models:unload"), R"({"model": {"name": "default"}})", Key(kPlanningKey)), 403, 7);
+  // The admin key passes auth; this server has no repository to load from: FAILED_PRECONDITION, which
+  // is 400 over HTTP (google.rpc's mapping).
+  ExpectError(Post(Url("/v1/models:load"), R"({"name": "default"})", Key(kAdminKey)), 400, 9);
+  ExpectError(Post(Url("/v1/models:unload"), R"({"model": {"name": "absent"}})", Key(kAdminKey)), 404, 5);
 }
 
 TEST_F(GatewayApiTest, OversizedBodyIs413) {
   json body = RankJson();
   body["sessionId"] = std::string(200000, 'x');  // the server allows 131072 bytes
-  const std::string message = ExpectError(Rank(body), 413, 8, "RESOURCE_EXHAUSTED");
-  EXPECT_NE(message.find("131072"), std::string::npos) << message;
+  const json j = ExpectStatus(Rank(body), 413, 8);
+  EXPECT_NE(j["message"].get<std::string>().find("131072"), std::string::npos) << j.dump();
+  EXPECT_EQ(j["details"], json::array()) << "no RetryInfo: the same body would be refused again";
 }
 
 TEST_F(GatewayApiTest, DeadlineHeader) {
   std::vector<std::string> headers = Key(kPlanningKey);
   headers.push_back("X-Deadline-Ms: soon");
-  const std::string message =
-      ExpectError(Post(Url("/v1/planner:rank"), RankJson().dump(), headers), 400, 3, "INVALID_ARGUMENT");
+  const std::string message = ExpectError(Post(Url("/v1/planner:rank"), RankJson().dump(), headers), 400, 3);
   EXPECT_NE(message.find("X-Deadline-Ms"), std::string::npos) << message;
 
   // 1 ms cannot cover 20 CEM iterations: a later iteration's job expires in the queue.
   headers.back() = "X-Deadline-Ms: 1";
   ExpectError(Post(Url("/v1/planner:plan"), PlanJson(/*iterations=*/20, /*samples=*/64).dump(), headers), 504,
-              4, "DEADLINE_EXCEEDED");
+              4);
   headers.back() = "X-Deadline-Ms: 60000";
   EXPECT_EQ(Post(Url("/v1/planner:rank"), RankJson().dump(), headers).status, 200);
 }
 
 TEST_F(GatewayApiTest, UnknownRoutesAndMethods) {
-  std::string message = ExpectError(Get(Url("/v2/nothing")), 404, 5, "NOT_FOUND");
+  std::string message = ExpectError(Get(Url("/v2/nothing")), 404, 5);
   EXPECT_NE(message.find("/v2/nothing"), std::string::npos) << message;
   const HttpResponse r = Get(Url("/v1/planner:rank"), Key(kPlanningKey));
-  ExpectError(r, 405, 12, "UNIMPLEMENTED");
+  ExpectError(r, 405, 12);
   EXPECT_EQ(r.headers.count("allow") ? r.headers.at("allow") : "", "POST");
-  message = ExpectError(Post(Url("/v1/planner:stream"), "{}", Key(kPlanningKey)), 501, 12, "UNIMPLEMENTED");
+  message = ExpectError(Post(Url("/v1/planner:stream"), "{}", Key(kPlanningKey)), 501, 12);
   EXPECT_NE(message.find("gRPC"), std::string::npos) << message;
 }
 

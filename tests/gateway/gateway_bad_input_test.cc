@@ -1,6 +1,7 @@
 // The bad-input table (tests/server/bad_input_table.h) over the JSON gateway: every Rank and Plan row,
 // its request printed as JSON and POSTed, must get the row's code in a google.rpc.Status body, the HTTP
-// status that code maps to, and the row's message. Every such row can be written as JSON (a string that
+// status that code maps to, and the row's message; an INVALID_ARGUMENT row also a BadRequest detail
+// naming the field its message starts with. Every such row can be written as JSON (a string that
 // is not UTF-8 could not: the gateway's refusal of such bodies is in json_mapping_test). Stream is
 // gRPC-only (the gateway answers 501). After the table, valid Rank and Plan requests still succeed.
 #include <string>
@@ -59,6 +60,15 @@ TEST_P(GatewayBadInputTest, IsRefusedWithTheFieldNamed) {
   const std::string message = j.value("message", "");
   EXPECT_NE(message.find(row.message), std::string::npos)
       << "message: '" << message << "'\nexpected to contain: '" << row.message << "'";
+  // Every refused argument names its field: the message is "<field>: <problem>", and the body says the
+  // same as a google.rpc.BadRequest field violation.
+  const nlohmann::json& details = j["details"];
+  ASSERT_TRUE(details.is_array()) << r.body;
+  if (row.code != Code::INVALID_ARGUMENT) return;
+  ASSERT_EQ(details.size(), 1u) << r.body;
+  EXPECT_EQ(details[0].value("@type", ""), "type.googleapis.com/google.rpc.BadRequest") << r.body;
+  const nlohmann::json& violation = details[0]["fieldViolations"][0];
+  EXPECT_EQ(violation.value("field", "") + ": " + violation.value("description", ""), message) << r.body;
 }
 
 std::vector<Row> UnaryRows() {

@@ -191,7 +191,7 @@ TEST(DrainTest, NewHttpCallsGet503WhileDraining) {
   } while (r.status == 200 && std::chrono::steady_clock::now() < give_up);
   EXPECT_EQ(r.status, 503) << r.body << r.error;
   const json body = json::parse(r.body, nullptr, false);
-  EXPECT_EQ(body.value("status", ""), "UNAVAILABLE") << r.body;
+  EXPECT_EQ(body.value("code", -1), 14) << r.body;  // UNAVAILABLE
   EXPECT_NE(body.value("message", "").find("draining"), std::string::npos) << r.body;
   EXPECT_EQ(Get(s.metrics_url("/readyz")).status, 503);
 

@@ -1,8 +1,10 @@
-// The gateway's JSON forms: strict parsing, complete printing, status bodies, Retry-After.
+// The gateway's JSON forms: strict parsing, complete printing, status bodies (google.rpc.Status with
+// RetryInfo and BadRequest details), Retry-After; the HTTP codes; the field an error message names.
 #include "server/json_mapping.h"
 
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
+#include "server/error_text.h"
 #include "server/status_mapping.h"
 #include "sparseplan/v1/planner.pb.h"
 
@@ -66,12 +68,81 @@ TEST(JsonMappingTest, PrintsDefaultsToo) {
 
 TEST(JsonMappingTest, StatusBodyIsGoogleRpcStatusShaped) {
   const auto j = nlohmann::json::parse(StatusJson(absl::NotFoundError("model.name: no model 'x' is loaded")));
-  EXPECT_EQ(j,
-            nlohmann::json(
-                {{"code", 5}, {"message", "model.name: no model 'x' is loaded"}, {"status", "NOT_FOUND"}}));
+  EXPECT_EQ(j, nlohmann::json({{"code", 5},
+                               {"message", "model.name: no model 'x' is loaded"},
+                               {"details", nlohmann::json::array()}}));
   // Invalid UTF-8 from a client is replaced, not a crash.
   const auto k = nlohmann::json::parse(StatusJson(absl::InvalidArgumentError("bad \xff byte")));
   EXPECT_EQ(k["code"], 3);
+}
+
+TEST(JsonMappingTest, InvalidArgumentNamingAFieldCarriesBadRequest) {
+  for (const auto code : {absl::StatusCode::kInvalidArgument, absl::StatusCode::kOutOfRange}) {
+    const absl::Status st(code, "candidates.shape[1]: 7 actions per chunk must be a multiple of frameskip 5");
+    const auto j = nlohmann::json::parse(StatusJson(st));
+    EXPECT_EQ(j["code"], static_cast<int>(code));
+    EXPECT_EQ(j["message"], std::string(st.message()));
+    EXPECT_EQ(j["details"], nlohmann::json::parse(R"([{"@type": "type.googleapis.com/google.rpc.BadRequest",
+                                         "fieldViolations": [{"field": "candidates.shape[1]",
+                                           "description": "7 actions per chunk must be a multiple of frameskip 5"}]}])"));
+  }
+  // A header is named like a field.
+  auto j = nlohmann::json::parse(StatusJson(absl::InvalidArgumentError("X-Deadline-Ms: expected a number")));
+  EXPECT_EQ(j["details"][0]["fieldViolations"][0]["field"], "X-Deadline-Ms");
+  // No field named: no BadRequest (a body that does not parse, a message without the "field: " form).
+  for (const char* message : {"request body: invalid JSON", "query parameter 'x': not accepted",
+                              "malformed HTTP request or incomplete body", ": empty field"}) {
+    j = nlohmann::json::parse(StatusJson(absl::InvalidArgumentError(message)));
+    EXPECT_EQ(j["details"], nlohmann::json::array()) << message;
+  }
+  // Other codes name fields too, but carry no BadRequest.
+  j = nlohmann::json::parse(StatusJson(absl::NotFoundError("model.name: no model 'x' is loaded")));
+  EXPECT_EQ(j["details"], nlohmann::json::array());
+}
+
+TEST(JsonMappingTest, RetryHintCarriesRetryInfo) {
+  absl::Status st = absl::ResourceExhaustedError("planner queue is full (512 jobs); retry later");
+  SetRetryAfterMs(st, 1500);
+  const auto j = nlohmann::json::parse(StatusJson(st));
+  EXPECT_EQ(j,
+            nlohmann::json::parse(R"({"code": 8, "message": "planner queue is full (512 jobs); retry later",
+      "details": [{"@type": "type.googleapis.com/google.rpc.RetryInfo", "retryDelay": "1.500s"}]})"));
+  // Without a hint (a body over the size limit): no RetryInfo, a retry would not help.
+  EXPECT_EQ(
+      nlohmann::json::parse(StatusJson(absl::ResourceExhaustedError("request body: too large")))["details"],
+      nlohmann::json::array());
+}
+
+TEST(JsonMappingTest, DurationsAsProtobufWritesThem) {
+  EXPECT_EQ(DurationJson(0), "0s");
+  EXPECT_EQ(DurationJson(10), "0.010s");
+  EXPECT_EQ(DurationJson(1500), "1.500s");
+  EXPECT_EQ(DurationJson(2000), "2s");
+  EXPECT_EQ(DurationJson(10001), "10.001s");
+}
+
+TEST(StatusMappingTest, HttpCodes) {
+  EXPECT_EQ(ToHttpStatus(absl::StatusCode::kInvalidArgument), 400);
+  EXPECT_EQ(ToHttpStatus(absl::StatusCode::kOutOfRange), 400);
+  EXPECT_EQ(ToHttpStatus(absl::StatusCode::kFailedPrecondition), 400);
+  EXPECT_EQ(ToHttpStatus(absl::StatusCode::kResourceExhausted), 429);
+  EXPECT_EQ(ToHttpStatus(absl::StatusCode::kNotFound), 404);
+  EXPECT_EQ(ToHttpStatus(absl::StatusCode::kDataLoss), 500);
+}
+
+TEST(ErrorTextTest, FieldNamedByAMessage) {
+  FieldAndProblem f = FieldNamedBy("history.observations[2].proprio: 3 values, the model needs 4");
+  EXPECT_EQ(f.field, "history.observations[2].proprio");
+  EXPECT_EQ(f.problem, "3 values, the model needs 4");
+  f = FieldNamedBy("settings.cem.topk: 17 outside 1..16: see topk");  // the first ": " ends the field
+  EXPECT_EQ(f.field, "settings.cem.topk");
+  EXPECT_EQ(f.problem, "17 outside 1..16: see topk");
+  for (const char* none : {"", "no colon here", "request body: x", "'quoted': x", "/models/a/model.json: x",
+                           "9lives: x", "field:no space"}) {
+    f = FieldNamedBy(none);
+    EXPECT_EQ(f.field, "") << none;
+    EXPECT_EQ(f.problem, "") << none;
+  }
 }
 
 TEST(JsonMappingTest, RetryAfterRoundsUpToSeconds) {
