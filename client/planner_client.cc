@@ -25,6 +25,10 @@ std::string Seconds(absl::Duration d) { return absl::StrFormat("%.3fs", absl::To
 
 absl::Status Validate(const PlannerClientOptions& o) {
   if (o.target.empty()) return absl::InvalidArgumentError("target: empty (expected host:port)");
+  if (o.load_balancing != "round_robin" && o.load_balancing != "pick_first") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("load_balancing: '", o.load_balancing, "' is not round_robin or pick_first"));
+  }
   if (o.max_attempts < 1 || o.max_attempts > 5) {
     return absl::InvalidArgumentError(absl::StrCat("max_attempts: ", o.max_attempts, " outside 1..5"));
   }
@@ -55,11 +59,12 @@ std::string ServiceConfigJson(const PlannerClientOptions& o) {
                             R"({"service":"sparseplan.v1.Planner","method":"Plan"},)"
                             R"({"service":"sparseplan.v1.Models"},)"
                             R"({"service":"grpc.health.v1.Health","method":"Check"}])";
-  if (o.max_attempts <= 1) return absl::StrCat(R"({"methodConfig":[{"name":)", names, "}]}");
-  return absl::StrCat(R"({"methodConfig":[{"name":)", names, R"(,"retryPolicy":{"maxAttempts":)",
-                      o.max_attempts, R"(,"initialBackoff":")", Seconds(o.initial_backoff),
-                      R"(","maxBackoff":")", Seconds(o.max_backoff), R"(","backoffMultiplier":)",
-                      absl::StrFormat("%.3f", o.backoff_multiplier),
+  const std::string balancing = absl::StrCat(R"("loadBalancingConfig":[{")", o.load_balancing, R"(":{}}],)");
+  if (o.max_attempts <= 1) return absl::StrCat("{", balancing, R"("methodConfig":[{"name":)", names, "}]}");
+  return absl::StrCat("{", balancing, R"("methodConfig":[{"name":)", names,
+                      R"(,"retryPolicy":{"maxAttempts":)", o.max_attempts, R"(,"initialBackoff":")",
+                      Seconds(o.initial_backoff), R"(","maxBackoff":")", Seconds(o.max_backoff),
+                      R"(","backoffMultiplier":)", absl::StrFormat("%.3f", o.backoff_multiplier),
                       R"(,"retryableStatusCodes":["UNAVAILABLE"]}}]})");
 }
 

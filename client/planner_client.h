@@ -1,7 +1,10 @@
 // PlannerClient: a connection to a sparseplan server (Planner, Models, Health) with the channel set up
 // the way a robot needs it: TLS or mutual TLS, an API key on every call, keepalive pings, message size
 // limits, a deadline on every unary call, and retries with exponential backoff for UNAVAILABLE only
-// (through gRPC's service config, so they are transparent and honour the call's deadline).
+// (through gRPC's service config, so they are transparent and honour the call's deadline), and
+// round-robin load balancing over every address the target resolves to (a headless Kubernetes Service,
+// or "ipv4:10.0.0.1:50051,10.0.0.2:50051"): each new call, Planner.Stream included, goes to the next
+// ready replica, and a lost replica's calls move to the others.
 //
 // Errors are absl::Status values whose message starts with the RPC ("Planner.Rank: ...") and keeps the
 // server's message (which names the offending field for INVALID_ARGUMENT).
@@ -22,8 +25,11 @@
 namespace sparseplan::client {
 
 struct PlannerClientOptions {
-  std::string target = "127.0.0.1:50051";  // host:port (any gRPC target URI)
-  std::string api_key;                     // sent as "x-api-key" on every call; empty: none
+  std::string target = "127.0.0.1:50051";  // host:port (any gRPC target URI, several addresses included)
+  // gRPC load-balancing policy over the target's addresses: "round_robin" (default: calls spread over
+  // every replica) or "pick_first" (gRPC's own default: every call of the channel to one address).
+  std::string load_balancing = "round_robin";
+  std::string api_key;  // sent as "x-api-key" on every call; empty: none
 
   // TLS is on when `tls` is set or any tls_* file is given.
   bool tls = false;
@@ -51,7 +57,8 @@ struct PlannerClientOptions {
   absl::Duration max_reconnect_backoff = absl::Seconds(2);
 };
 
-// The gRPC service config (JSON) that `options` implies: the retry policy of the unary methods.
+// The gRPC service config (JSON) that `options` implies: the load-balancing policy and the retry policy
+// of the unary methods.
 std::string ServiceConfigJson(const PlannerClientOptions& options);
 
 // A channel with `options`' credentials, limits, keepalive, retry policy and reconnect backoff (it

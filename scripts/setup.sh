@@ -23,7 +23,13 @@ PACKAGES=(
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # test-time references and third-party clients (never linked into the product)
-  python3 python3-numpy python3-torch python3-grpcio python3-yaml
+  python3 python3-numpy python3-torch python3-grpcio python3-protobuf python3-yaml
+  # the Python client's packaging (pip install from the source tree, in a venv)
+  python3-pip python3-venv python3-setuptools python3-wheel
+  # the installable C++ client's .deb (CPack with dpkg-shlibdeps)
+  dpkg-dev file
+  # the live web view's browser test (headless)
+  chromium fonts-dejavu-core
   # the BLAS behind python3-torch for the PyTorch baseline of the benchmarks (netlib BLAS otherwise)
   libopenblas0-pthread
 )

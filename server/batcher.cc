@@ -348,6 +348,7 @@ void Batcher::Loop() {
         if (s->job.expect_next) ++expected_;
       }
     }
+    if (options_.engine_call_observer) options_.engine_call_observer(static_cast<int>(live.size()), rows);
     const absl::Time end = absl::Now();
     for (JobState* s : finished) {
       JobReport report;

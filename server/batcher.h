@@ -50,6 +50,9 @@ struct BatcherOptions {
   // engine time in 99 of 100 calls (sized by the cost model's 99th-percentile correction, not its mean):
   // the bound on how long one engine call can delay others and on how late a cancellation takes effect.
   double max_chunk_seconds = 0.05;
+  // Optional: called after every engine call with its job slices (a whole job counts one) and ring rows,
+  // on the engine thread, outside the batcher's lock. Must be fast and must not call into the batcher.
+  std::function<void(int jobs, int64_t rows)> engine_call_observer;
 };
 
 // What happened to a job, reported to its completion callback.

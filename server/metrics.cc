@@ -44,18 +44,9 @@ const Histogram::BucketBoundaries& BatchRowBuckets() {
   return *buckets;
 }
 
-// `count` observations of `mean` (their sum is `sum`) added to a histogram in one step.
-void ObserveMean(Histogram& histogram, const Histogram::BucketBoundaries& bounds, double count, double sum) {
-  const double mean = sum / count;
-  std::vector<double> increments(bounds.size() + 1, 0.0);
-  const auto it = std::find_if(bounds.begin(), bounds.end(), [mean](double b) { return b >= mean; });
-  increments[static_cast<size_t>(it - bounds.begin())] = count;
-  histogram.ObserveMultiple(increments, sum);
-}
-
 }  // namespace
 
-ServerMetrics::ServerMetrics()
+ServerMetrics::ServerMetrics(const BuildInfo& build)
     : registry_(std::make_shared<prometheus::Registry>()),
       requests_(BuildCounter()
                     .Name("sparseplan_requests_total")
@@ -68,33 +59,29 @@ ServerMetrics::ServerMetrics()
       queue_seconds_(BuildHistogram()
                          .Name("sparseplan_queue_seconds")
                          .Help("Time a Rank/Plan call or a Stream observation waited in the batcher queue")
-                         .Register(*registry_)
-                         .Add({}, LatencyBuckets())),
+                         .Register(*registry_)),
       imagine_seconds_(
           BuildHistogram()
               .Name("sparseplan_imagine_seconds")
               .Help("Engine time of a Rank/Plan call or a Stream observation (rollouts and costs)")
-              .Register(*registry_)
-              .Add({}, LatencyBuckets())),
+              .Register(*registry_)),
       encode_seconds_(
           BuildHistogram()
               .Name("sparseplan_encode_seconds")
               .Help("Encoder time of a call's frames (Rank/Plan: history and goal; Stream: the observation)")
-              .Register(*registry_)
-              .Add({}, LatencyBuckets())),
+              .Register(*registry_)),
       drop_ratio_(BuildHistogram()
                       .Name("sparseplan_drop_ratio")
                       .Help("Fraction of patch tokens dropped by a Rank/Plan call or a Stream observation")
-                      .Register(*registry_)
-                      .Add({}, DropRatioBuckets())),
+                      .Register(*registry_)),
       batch_jobs_(BuildHistogram()
                       .Name("sparseplan_batch_jobs")
-                      .Help("Jobs per engine call (sampled: interval means)")
+                      .Help("Job slices per engine call (a whole job counts one)")
                       .Register(*registry_)
                       .Add({}, BatchJobBuckets())),
       batch_rows_(BuildHistogram()
                       .Name("sparseplan_batch_rows")
-                      .Help("Token rows per engine call (sampled: interval means)")
+                      .Help("Ring rows (candidates x history x tokens) per engine call")
                       .Register(*registry_)
                       .Add({}, BatchRowBuckets())),
       tokens_(BuildCounter()
@@ -154,19 +141,34 @@ ServerMetrics::ServerMetrics()
                               .Name("sparseplan_goal_cache_entries")
                               .Help("Cached goal encodings (session, model, version)")
                               .Register(*registry_)
-                              .Add({})) {}
+                              .Add({})) {
+  BuildGauge()
+      .Name("sparseplan_build_info")
+      .Help("The server's version, git revision and the instruction sets its engine was compiled for")
+      .Register(*registry_)
+      .Add({{"version", build.version}, {"revision", build.revision}, {"cpu", build.cpu}})
+      .Set(1);
+}
 
-void ServerMetrics::RecordRpc(const RpcRecord& r) {
+void ServerMetrics::RecordRpc(const RpcRecord& r, const std::string& transport) {
   const std::string method = r.method;
-  requests_.Add({{"method", method}, {"code", absl::StatusCodeToString(r.code)}}).Increment();
-  request_seconds_.Add({{"method", method}}, LatencyBuckets()).Observe(r.total_ms * 1e-3);
+  requests_.Add({{"method", method}, {"code", absl::StatusCodeToString(r.code)}, {"transport", transport}})
+      .Increment();
+  request_seconds_.Add({{"method", method}, {"transport", transport}}, LatencyBuckets())
+      .Observe(r.total_ms * 1e-3);
+  const prometheus::Labels by_transport = {{"transport", transport}};
   // Only calls that reached the engine report imagination time.
   if (r.imagine_ms > 0) {
-    queue_seconds_.Observe(r.queue_ms * 1e-3);
-    imagine_seconds_.Observe(r.imagine_ms * 1e-3);
+    queue_seconds_.Add(by_transport, LatencyBuckets()).Observe(r.queue_ms * 1e-3);
+    imagine_seconds_.Add(by_transport, LatencyBuckets()).Observe(r.imagine_ms * 1e-3);
   }
-  if (r.drop_ratio >= 0) drop_ratio_.Observe(r.drop_ratio);
-  if (r.encode_ms > 0) encode_seconds_.Observe(r.encode_ms * 1e-3);
+  if (r.drop_ratio >= 0) drop_ratio_.Add(by_transport, DropRatioBuckets()).Observe(r.drop_ratio);
+  if (r.encode_ms > 0) encode_seconds_.Add(by_transport, LatencyBuckets()).Observe(r.encode_ms * 1e-3);
+}
+
+void ServerMetrics::ObserveEngineCall(int jobs, int64_t rows) {
+  batch_jobs_.Observe(jobs);
+  batch_rows_.Observe(static_cast<double>(rows));
 }
 
 void ServerMetrics::Sample(const Batcher::Counters& c, int queued_jobs, int active_sessions) {
@@ -178,15 +180,8 @@ void ServerMetrics::Sample(const Batcher::Counters& c, int queued_jobs, int acti
     last = std::max(last, now);
     return static_cast<double>(d);
   };
-  const double calls = delta(c.engine_calls, last_.engine_calls);
-  const double jobs = delta(c.chunks_run, last_.chunks_run);  // job slices per call (a whole job is one)
-  const double rows = delta(c.rows, last_.rows);
-  if (calls > 0) {
-    ObserveMean(batch_jobs_, BatchJobBuckets(), calls, jobs);
-    ObserveMean(batch_rows_, BatchRowBuckets(), calls, rows);
-    engine_calls_.Increment(calls);
-  }
-  tokens_.Increment(rows);
+  engine_calls_.Increment(delta(c.engine_calls, last_.engine_calls));
+  tokens_.Increment(delta(c.rows, last_.rows));
   jobs_expired_.Increment(delta(c.jobs_expired, last_.jobs_expired));
   jobs_cancelled_.Increment(delta(c.jobs_cancelled, last_.jobs_cancelled));
   chunks_dropped_.Increment(delta(c.chunks_dropped, last_.chunks_dropped));

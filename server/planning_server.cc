@@ -2,8 +2,13 @@
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/server_credentials.h>
+#include <grpcpp/security/tls_certificate_provider.h>
+#include <grpcpp/security/tls_credentials_options.h>
 #include <malloc.h>
+#include <openssl/ssl.h>
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
@@ -13,6 +18,7 @@
 #include "absl/strings/str_cat.h"
 #include "nlohmann/json.hpp"
 #include "server/metrics_endpoint.h"
+#include "server/openssl_context.h"
 #include "server/parse_error_interceptor.h"
 
 namespace sparseplan::server {
@@ -24,6 +30,42 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) 
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+// gRPC's TLS credentials over the certificate files, watched for rotation (every reload_interval_s), with
+// client certificates verified against client_ca_file when one is given. The files are checked first
+// with OpenSSL, so a missing file or a key that does not match fails here, naming the flag, rather than
+// at the first handshake.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> GrpcTlsCredentials(const TlsOptions& tls) {
+  for (const auto& [path, flag] : {std::pair{tls.cert_file, "tls-cert"}, std::pair{tls.key_file, "tls-key"},
+                                   std::pair{tls.client_ca_file, "tls-client-ca"}}) {
+    if (path.empty()) continue;
+    if (auto contents = ReadFile(path, flag); !contents.ok()) return contents.status();
+  }
+  {
+    std::unique_ptr<SSL_CTX, decltype(&SSL_CTX_free)> check(SSL_CTX_new(TLS_server_method()), SSL_CTX_free);
+    std::string error;
+    if (check == nullptr || !ConfigureServerTls(tls, *check, &error)) {
+      return absl::InvalidArgumentError(error.empty() ? "tls-cert: " + OpenSslError() : error);
+    }
+  }
+  const unsigned interval = static_cast<unsigned>(std::max(1, tls.reload_interval_s));
+  auto provider = tls.client_ca_file.empty()
+                      ? std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(
+                            tls.key_file, tls.cert_file, interval)
+                      : std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(
+                            tls.key_file, tls.cert_file, tls.client_ca_file, interval);
+  grpc::experimental::TlsServerCredentialsOptions options(provider);
+  options.watch_identity_key_cert_pairs();
+  if (!tls.client_ca_file.empty()) {
+    options.watch_root_certs();
+    options.set_cert_request_type(tls.require_client_cert
+                                      ? GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY
+                                      : GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY);
+  } else {
+    options.set_cert_request_type(GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
+  }
+  return grpc::experimental::TlsServerCredentials(options);
 }
 
 }  // namespace
@@ -67,9 +109,15 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   s->options_ = options;
   s->pool_ = std::make_unique<ComputePool>(options.compute_threads > 0 ? options.compute_threads
                                                                        : ComputePool::DefaultThreads());
-  s->batcher_ = std::make_unique<Batcher>(options.batcher, *s->pool_);
+  BuildInfo build = options.build;
+  if (build.cpu.empty()) build.cpu = Eigen::SimdInstructionSetsInUse();
+  s->metrics_ = std::make_unique<ServerMetrics>(build);
+  BatcherOptions batcher = options.batcher;
+  batcher.engine_call_observer = [metrics = s->metrics_.get()](int jobs, int64_t rows) {
+    metrics->ObserveEngineCall(jobs, rows);
+  };
+  s->batcher_ = std::make_unique<Batcher>(batcher, *s->pool_);
   s->sessions_ = std::make_unique<SessionStore>(options.sessions);
-  s->metrics_ = std::make_unique<ServerMetrics>();
   // The probe endpoint comes up before the (possibly slow) model loads: live, not yet ready.
   if (!options.metrics_listen.empty()) {
     MetricsEndpointHooks hooks;
@@ -97,26 +145,11 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
   s->planner_service_ = std::make_unique<PlannerService>(*s->core_, s->admission_, s->reply_gate_, observer);
   s->models_service_ = std::make_unique<ModelsService>(*s->models_, s->admission_, observer);
 
-  std::shared_ptr<grpc::ServerCredentials> creds;
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
   if (tls) {
-    auto cert = ReadFile(options.tls.cert_file, "tls-cert");
-    if (!cert.ok()) return cert.status();
-    auto key = ReadFile(options.tls.key_file, "tls-key");
-    if (!key.ok()) return key.status();
-    grpc::SslServerCredentialsOptions ssl(options.tls.require_client_cert
-                                              ? GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY
-                                              : GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
-    if (!options.tls.client_ca_file.empty()) {
-      auto ca = ReadFile(options.tls.client_ca_file, "tls-client-ca");
-      if (!ca.ok()) return ca.status();
-      ssl.pem_root_certs = *ca;
-      if (!options.tls.require_client_cert)
-        ssl.client_certificate_request = GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_AND_VERIFY;
-    }
-    ssl.pem_key_cert_pairs.push_back({*key, *cert});
-    creds = grpc::SslServerCredentials(ssl);
-  } else {
-    creds = grpc::InsecureServerCredentials();
+    auto tls_creds = GrpcTlsCredentials(options.tls);
+    if (!tls_creds.ok()) return tls_creds.status();
+    creds = std::move(*tls_creds);
   }
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -159,7 +192,7 @@ absl::StatusOr<std::unique_ptr<PlanningServer>> PlanningServer::Start(const Serv
     s->gateway_ = std::move(*gateway);
   }
   s->housekeeping_ = std::thread([raw = s.get()] {
-    // Metrics every 100 ms (batch sizes are interval means: finer is truer), idle sweeps every second.
+    // Metrics and health every 100 ms, idle sweeps every second.
     for (int tick = 1; !raw->stop_housekeeping_.WaitForNotificationWithTimeout(absl::Milliseconds(100));
          ++tick) {
       raw->SampleEngine();
@@ -231,13 +264,17 @@ absl::Status PlanningServer::Readiness() const {
 
 void PlanningServer::SyncHealth() {
   if (!server_) return;
-  const int serving = Readiness().ok() ? 1 : 0;
+  const int planner = Readiness().ok() ? 1 : 0;
+  const int models = serving_ && !terminating_ ? 1 : 0;
   absl::MutexLock lock(&health_mu_);
-  if (serving == health_serving_) return;
-  health_serving_ = serving;
+  if (planner == health_planner_ && models == health_models_) return;
+  health_planner_ = planner;
+  health_models_ = models;
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
-  health->SetServingStatus(serving == 1);
-  health->SetServingStatus("sparseplan.v1.Planner", serving == 1);
+  // The bool overload sets every service registered so far, so the named services follow it.
+  health->SetServingStatus(planner == 1);
+  health->SetServingStatus("sparseplan.v1.Planner", planner == 1);
+  health->SetServingStatus("sparseplan.v1.Models", models == 1);
 }
 
 void PlanningServer::SampleEngine() {
@@ -246,7 +283,7 @@ void PlanningServer::SampleEngine() {
 }
 
 void PlanningServer::ObserveRpc(const RpcRecord& r, const char* transport) {
-  metrics_->RecordRpc(r);
+  metrics_->RecordRpc(r, transport);
   LogRpc(r, transport);
 }
 

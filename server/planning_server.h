@@ -59,6 +59,8 @@ struct ServerOptions {
   // /metrics, /healthz, /readyz host:port (plain HTTP, no keys); "" (default): off. The
   // sparseplan-server binary's flag defaults to 127.0.0.1:9464.
   std::string metrics_listen;
+  // sparseplan_build_info's labels; an empty cpu is filled with the instruction sets Eigen was built for.
+  BuildInfo build;
 };
 
 // True for 127.0.0.0/8, localhost, ::1 (with or without brackets).
@@ -101,17 +103,18 @@ class PlanningServer {
   void LogRpc(const RpcRecord& record, const char* transport);
   // Feeds the batcher counters and session count into the metrics.
   void SampleEngine();
-  // gRPC health (overall and sparseplan.v1.Planner) follows Readiness(): SERVING only while ready.
-  // Called at start, by the housekeeping thread (so a model loaded or unloaded shows within 100 ms)
-  // and by Drain.
+  // gRPC health: the overall status and sparseplan.v1.Planner follow Readiness() (SERVING only while a
+  // model is loaded and the server is not draining); sparseplan.v1.Models is SERVING while the server is
+  // up and not draining (models can be loaded through it when none is). Called at start, by the
+  // housekeeping thread (so a model loaded or unloaded shows within 100 ms) and by Drain.
   void SyncHealth();
 
   ServerOptions options_;
   std::unique_ptr<ComputePool> pool_;
   std::unique_ptr<ModelRepository> models_;
+  std::unique_ptr<ServerMetrics> metrics_;  // before batcher_: the batcher reports engine calls to it
   std::unique_ptr<Batcher> batcher_;
   std::unique_ptr<SessionStore> sessions_;
-  std::unique_ptr<ServerMetrics> metrics_;
   std::unique_ptr<PlannerCore> core_;
   std::atomic<bool> serving_{false};               // every listener is up
   std::atomic<bool> terminating_{false};           // Drain has begun: not ready
@@ -126,8 +129,10 @@ class PlanningServer {
   bool drained_ ABSL_GUARDED_BY(drain_mu_) = false;
   absl::Mutex log_mu_;
   absl::Mutex health_mu_;
-  int health_serving_ ABSL_GUARDED_BY(health_mu_) = -1;  // last status set: -1 none, 0 NOT_SERVING, 1 SERVING
-  std::thread housekeeping_;                             // idle-session sweeps and metrics samples
+  // Last statuses set (-1 none, 0 NOT_SERVING, 1 SERVING): the planner's (and overall), the Models API's.
+  int health_planner_ ABSL_GUARDED_BY(health_mu_) = -1;
+  int health_models_ ABSL_GUARDED_BY(health_mu_) = -1;
+  std::thread housekeeping_;  // idle-session sweeps and metrics samples
   absl::Notification stop_housekeeping_;
   std::unique_ptr<JsonGateway> gateway_;
   std::unique_ptr<HttpListener> metrics_endpoint_;

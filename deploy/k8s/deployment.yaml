@@ -25,10 +25,14 @@ spec:
     spec:
       # Above --drain-delay-s (5) + --drain-grace-s (15) of server.json, so SIGKILL never cuts a drain short.
       terminationGracePeriodSeconds: 30
+      # The "restricted" Pod Security Standard: non-root, no privilege escalation, all capabilities
+      # dropped, and the container runtime's default seccomp profile.
       securityContext:
         runAsNonRoot: true
         runAsUser: 65532
         runAsGroup: 65532
+        seccompProfile:
+          type: RuntimeDefault
       containers:
         - name: server
           image: sparseplan:latest
@@ -50,10 +54,13 @@ spec:
               containerPort: 8080
             - name: metrics
               containerPort: 9464
-          # Model load and timing calibration happen before the ports open.
+          # The metrics port answers /healthz as soon as the process runs, before the models load; the
+          # pod has started once they have loaded and been calibrated, i.e. once /readyz says ready.
+          # (A server started with no models at all, to load them through the Models API, never gets
+          # ready: give it a startupProbe on /healthz instead.)
           startupProbe:
             httpGet:
-              path: /healthz
+              path: /readyz
               port: metrics
             periodSeconds: 2
             failureThreshold: 60

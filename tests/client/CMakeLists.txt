@@ -20,3 +20,10 @@ sparseplan_test(client_cli_e2e_test SOURCES cli_e2e_test.cc
 add_dependencies(client_robot_e2e_test sparseplan-robot)
 add_dependencies(client_cli_e2e_test sparseplan-robot sparseplan)
 set_tests_properties(client_robot_e2e_test client_cli_e2e_test PROPERTIES TIMEOUT 180)
+
+# Client-side load balancing over two real server replicas (round_robin, pick_first, failover of a robot).
+sparseplan_test(client_load_balancing_test SOURCES load_balancing_test.cc
+  LIBS sparseplan_test_support sparseplan_client gateway_test_support sparseplan_request_testing
+    nlohmann_json::nlohmann_json LABELS client e2e)
+add_dependencies(client_load_balancing_test sparseplan-robot)
+set_tests_properties(client_load_balancing_test PROPERTIES TIMEOUT 180)

@@ -152,6 +152,16 @@ TEST(ServiceConfigTest, RetriesUnaryMethodsOnUnavailableOnly) {
   EXPECT_EQ(ServiceConfigJson(o).find("retryPolicy"), std::string::npos);
 }
 
+TEST(ServiceConfigTest, BalancesRoundRobinUnlessPickFirstIsChosen) {
+  PlannerClientOptions o;
+  EXPECT_NE(ServiceConfigJson(o).find(R"("loadBalancingConfig":[{"round_robin":{}}])"), std::string::npos)
+      << ServiceConfigJson(o);
+  o.load_balancing = "pick_first";
+  EXPECT_NE(ServiceConfigJson(o).find(R"("loadBalancingConfig":[{"pick_first":{}}])"), std::string::npos);
+  o.max_attempts = 1;
+  EXPECT_NE(ServiceConfigJson(o).find(R"("loadBalancingConfig":[{"pick_first":{}}])"), std::string::npos);
+}
+
 TEST(PlannerClientOptionsTest, BadOptionsNameTheField) {
   PlannerClientOptions o;
   o.max_attempts = 9;
@@ -159,6 +169,12 @@ TEST(PlannerClientOptionsTest, BadOptionsNameTheField) {
   ASSERT_FALSE(c.ok());
   EXPECT_EQ(c.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(c.status().message().find("max_attempts"), std::string::npos);
+  o = PlannerClientOptions();
+  o.load_balancing = "random";
+  c = PlannerClient::Create(o);
+  ASSERT_FALSE(c.ok());
+  EXPECT_EQ(c.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(c.status().message().find("load_balancing"), std::string::npos);
   o = PlannerClientOptions();
   o.tls_ca_file = "/nonexistent/ca.pem";
   c = PlannerClient::Create(o);

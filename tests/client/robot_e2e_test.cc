@@ -15,6 +15,7 @@
 #include "nlohmann/json.hpp"
 #include "tests/support/child_process.h"
 #include "tests/support/server_process.h"
+#include "tests/support/test_certificates.h"
 
 namespace sparseplan::client::testing {
 namespace {
@@ -28,6 +29,7 @@ using ::sparseplan::testing::RobotBinary;
 using ::sparseplan::testing::RunToExit;
 using ::sparseplan::testing::ServerProcess;
 using ::sparseplan::testing::TempDir;
+using ::sparseplan::testing::TestCertificates;
 
 // Small, fast planning: the default model is small and the machine shared.
 const std::vector<std::string> kFastPlanning = {"--horizon", "2", "--samples",    "12",
@@ -215,34 +217,10 @@ TEST(RobotE2eTest, ServerKilledAndRestartedMidEpisodeAndNoActionRunsTwice) {
   EXPECT_NE(restarted_log.find("\"session\":\"resume-test-0-0\""), std::string::npos) << restarted_log;
 }
 
-// A CA, a server certificate for 127.0.0.1 and a client certificate, made with the openssl CLI.
-class Certificates {
- public:
-  bool Make() {
-    const std::string script = dir_.File("make.sh");
-    std::ofstream(script) << "set -e\ncd '" << dir_.path() << "'\n"
-                          << R"(
-EC="-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes"
-openssl req -x509 $EC -keyout ca.key -out ca.pem -days 2 -subj /CN=sparseplan-test-ca
-openssl req $EC -keyout server.key -out server.csr -subj /CN=localhost
-printf 'subjectAltName=IP:127.0.0.1,DNS:localhost\nextendedKeyUsage=serverAuth\n' > server.ext
-openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out server.pem -days 2 -extfile server.ext
-openssl req $EC -keyout client.key -out client.csr -subj /CN=robot
-printf 'extendedKeyUsage=clientAuth\n' > client.ext
-openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out client.pem -days 2 -extfile client.ext
-)";
-    return std::system(("sh '" + script + "' > '" + dir_.File("openssl.log") + "' 2>&1").c_str()) == 0;
-  }
-  std::string File(const std::string& name) const { return dir_.File(name); }
-  std::string Log() const { return ReadFile(dir_.File("openssl.log")); }
-
- private:
-  TempDir dir_;
-};
-
 TEST(RobotE2eTest, TlsWithApiKeyWorksAndAWrongKeyFailsFast) {
-  Certificates certs;
-  ASSERT_TRUE(certs.Make()) << certs.Log();
+  TestCertificates certs;
+  const absl::Status made = certs.Make();
+  ASSERT_TRUE(made.ok()) << made;
   auto server = ServerProcess::Start({.args = {"--quiet", "--tls-cert", certs.File("server.pem"), "--tls-key",
                                                certs.File("server.key"), "--api-key", "k-right"}});
   ASSERT_TRUE(server.ok()) << server.status();

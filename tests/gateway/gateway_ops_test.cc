@@ -81,16 +81,25 @@ TEST(MetricsTest, EveryStreamObservationCountsLikeAUnaryCall) {
   const HttpResponse scrape = Get(s.metrics_url("/metrics"));
   ASSERT_EQ(scrape.status, 200) << scrape.error;
   const std::string& text = scrape.body;
-  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Stream.Observe"})"),
-            kObservations)
+  EXPECT_EQ(
+      SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Stream.Observe",transport="grpc"})"),
+      kObservations)
       << text;
-  EXPECT_EQ(SampleValue(text, R"(sparseplan_request_seconds_count{method="Stream.Observe"})"), kObservations);
-  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Stream"})"), 1) << text;
+  EXPECT_EQ(
+      SampleValue(text, R"(sparseplan_request_seconds_count{method="Stream.Observe",transport="grpc"})"),
+      kObservations);
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Stream",transport="grpc"})"), 1)
+      << text;
   for (const char* histogram : {"sparseplan_queue_seconds", "sparseplan_imagine_seconds",
                                 "sparseplan_drop_ratio", "sparseplan_encode_seconds"}) {
-    EXPECT_EQ(SampleValue(text, std::string(histogram) + "_count"), kObservations) << histogram << "\n"
-                                                                                   << text;
+    EXPECT_EQ(SampleValue(text, std::string(histogram) + R"(_count{transport="grpc"})"), kObservations)
+        << histogram << "\n"
+        << text;
   }
+  // Each observation's CEM iterations are engine calls, each observed (exactly) in the batch series.
+  EXPECT_GE(SampleValue(text, "sparseplan_batch_jobs_count"), kObservations) << text;
+  EXPECT_EQ(SampleValue(text, "sparseplan_batch_jobs_count"),
+            SampleValue(text, "sparseplan_engine_calls_total"));
   // The log has one line for the stream, none per observation.
   EXPECT_EQ(s.Log().find(R"("method":"Stream.Observe")"), std::string::npos);
   EXPECT_NE(s.Log().find(R"("method":"Stream")"), std::string::npos) << s.Log();
@@ -113,20 +122,34 @@ TEST(MetricsTest, CountsRequestsAndObservesHistograms) {
   ASSERT_EQ(scrape.status, 200) << scrape.error;
   EXPECT_EQ(scrape.headers.at("content-type").rfind("text/plain; version=0.0.4", 0), 0u);
   const std::string& text = scrape.body;
-  EXPECT_GE(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Rank"})"), kHttpRanks + 1)
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Rank",transport="http"})"),
+            kHttpRanks)
       << text;
-  EXPECT_GE(SampleValue(text, R"(sparseplan_requests_total{code="NOT_FOUND",method="Rank"})"), 1) << text;
-  EXPECT_GE(SampleValue(text, R"(sparseplan_request_seconds_count{method="Rank"})"), kHttpRanks + 2) << text;
-  EXPECT_GE(SampleValue(text, R"(sparseplan_request_seconds_bucket{method="Rank",le="+Inf"})"),
-            kHttpRanks + 2);
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_requests_total{code="OK",method="Rank",transport="grpc"})"), 1);
+  EXPECT_EQ(
+      SampleValue(text, R"(sparseplan_requests_total{code="NOT_FOUND",method="Rank",transport="http"})"), 1)
+      << text;
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_request_seconds_count{method="Rank",transport="http"})"),
+            kHttpRanks + 1)
+      << text;
+  EXPECT_EQ(
+      SampleValue(text, R"(sparseplan_request_seconds_bucket{method="Rank",transport="http",le="+Inf"})"),
+      kHttpRanks + 1);
   for (const char* histogram :
        {"sparseplan_queue_seconds", "sparseplan_imagine_seconds", "sparseplan_drop_ratio"}) {
-    EXPECT_GE(SampleValue(text, std::string(histogram) + "_count"), kHttpRanks + 1) << histogram << "\n"
-                                                                                    << text;
-    EXPECT_NE(text.find(std::string(histogram) + "_bucket{le="), std::string::npos) << histogram;
+    EXPECT_EQ(SampleValue(text, std::string(histogram) + R"(_count{transport="http"})"), kHttpRanks)
+        << histogram << "\n"
+        << text;
+    EXPECT_EQ(SampleValue(text, std::string(histogram) + R"(_count{transport="grpc"})"), 1) << histogram;
+    EXPECT_NE(text.find(std::string(histogram) + R"(_bucket{transport="http",le=)"), std::string::npos)
+        << histogram;
   }
-  EXPECT_GE(SampleValue(text, R"(sparseplan_drop_ratio_bucket{le="0.55"})"), kHttpRanks + 1) << text;
-  // Each Rank is one job; the scrape samples the batcher first, so these are exact.
+  EXPECT_EQ(SampleValue(text, R"(sparseplan_drop_ratio_bucket{transport="http",le="0.55"})"), kHttpRanks)
+      << text;
+  // The build is named once.
+  EXPECT_NE(text.find("sparseplan_build_info{"), std::string::npos) << text;
+  // Each Rank is one job; batch sizes are observed per engine call and the scrape samples the batcher
+  // counters first, so these are exact.
   const double calls = SampleValue(text, "sparseplan_engine_calls_total");
   EXPECT_GE(calls, 1) << text;
   EXPECT_EQ(SampleValue(text, "sparseplan_batch_jobs_count"), calls) << text;

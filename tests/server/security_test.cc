@@ -11,56 +11,12 @@
 #include "core/io/model_presets.h"
 #include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
+#include "tests/support/test_certificates.h"
 
 namespace sparseplan::testing {
 namespace {
 
-bool Run(const std::string& command) { return std::system((command + " >/dev/null 2>&1").c_str()) == 0; }
-
-// A CA, a server certificate for 127.0.0.1/localhost and a client certificate, all made with openssl.
-class Certificates {
- public:
-  // Returns false when openssl fails (the tests then fail with the command).
-  bool Make() {
-    const std::string d = dir_.path();
-    const std::string ec = "-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes";
-    auto ca = [&](const std::string& name) {
-      return "openssl req -x509 " + ec + " -keyout " + d + "/" + name + ".key -out " + d + "/" + name +
-             ".pem -days 2 -subj '/CN=sparseplan test " + name +
-             "' -addext basicConstraints=critical,CA:TRUE" + " -addext keyUsage=critical,keyCertSign,cRLSign";
-    };
-    auto leaf = [&](const std::string& name, const std::string& issuer, const std::string& ext) {
-      std::ofstream(d + "/" + name + ".ext") << ext;
-      return "openssl req " + ec + " -keyout " + d + "/" + name + ".key -out " + d + "/" + name +
-             ".csr -subj '/CN=" + name + "' && openssl x509 -req -in " + d + "/" + name + ".csr -CA " + d +
-             "/" + issuer + ".pem -CAkey " + d + "/" + issuer + ".key -CAcreateserial -days 2 -out " + d +
-             "/" + name + ".pem -extfile " + d + "/" + name + ".ext";
-    };
-    const std::vector<std::string> commands = {
-        ca("ca"),
-        ca("other-ca"),
-        leaf("server", "ca",
-             "subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\nextendedKeyUsage="
-             "serverAuth\n"),
-        leaf("client", "ca", "basicConstraints=CA:FALSE\nextendedKeyUsage=clientAuth\n"),
-        leaf("stranger", "other-ca", "basicConstraints=CA:FALSE\nextendedKeyUsage=clientAuth\n"),
-    };
-    for (const std::string& c : commands) {
-      if (!Run(c)) {
-        failed_ = c;
-        return false;
-      }
-    }
-    return true;
-  }
-  std::string File(const std::string& name) const { return dir_.File(name); }
-  std::string Pem(const std::string& name) const { return ReadFile(dir_.File(name)); }
-  const std::string& failed() const { return failed_; }
-
- private:
-  TempDir dir_;
-  std::string failed_;
-};
+using Certificates = TestCertificates;
 
 std::shared_ptr<grpc::Channel> TlsChannel(const std::string& address, const Certificates& certs,
                                           const std::string& client = "") {
@@ -88,7 +44,8 @@ class SecurityTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     certs_ = new Certificates();
-    ASSERT_TRUE(certs_->Make()) << "openssl failed: " << certs_->failed();
+    const absl::Status made = certs_->Make();
+    ASSERT_TRUE(made.ok()) << made;
   }
   static void TearDownTestSuite() {
     delete certs_;

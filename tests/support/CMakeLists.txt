@@ -2,7 +2,8 @@
 # output in files and bounded waits, and sparseplan-server on loopback. The binaries' paths are compiled in
 # ($SPARSEPLAN_{SERVER,ROBOT,CLI}_BINARY override them). The library depends on sparseplan-server only; a
 # test that starts sparseplan-robot or sparseplan adds that dependency itself.
-add_library(sparseplan_test_support STATIC temp_dir.cc binaries.cc child_process.cc server_process.cc)
+add_library(sparseplan_test_support STATIC temp_dir.cc binaries.cc child_process.cc server_process.cc
+  test_certificates.cc)
 target_include_directories(sparseplan_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_test_support PUBLIC absl::status absl::statusor
   PRIVATE absl::strings nlohmann_json::nlohmann_json)
