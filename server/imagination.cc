@@ -179,6 +179,7 @@ absl::StatusOr<Imagined> Imagination::Run(PreparedImagination& p, const CallCont
   im.raw_plan =
       search.RawActions(static_cast<int64_t>(search.cem().horizon) * p.hosted_->model->config().frameskip);
   im.best_costs = search.best_costs();
+  im.last_costs = search.last_costs();
   if (absl::Status st = CheckFinite(im.best_costs, "iteration"); !st.ok()) return st;
   return std::move(im);
 }

@@ -31,6 +31,7 @@ struct Imagined {
   std::vector<float> plan;        // CEM: (H, fs*A) normalized mean
   std::vector<float> raw_plan;    // CEM: (H * fs, A) the same plan in raw action units (MpcSearch)
   std::vector<float> best_costs;  // CEM: per iteration
+  std::vector<float> last_costs;  // CEM: (samples) the costs of the last iteration's candidates
   TokenSubset subset;
   bool single_token = false;  // a CLS-token model: the subset is its one token, no selector ran
   bool chosen_by_budget = false;

@@ -107,6 +107,7 @@ json LatestJson(const ObservationView& v) {
           {"plan",
            {{"kind", v.ranked ? "ranking" : "cem"},
             {"costs", v.costs},
+            {"iterationBest", v.iteration_best},
             {"bestIndex", v.best_index},
             {"cemIterations", v.cem_iterations}}},
           {"dropRatio", v.drop_ratio},

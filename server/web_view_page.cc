@@ -224,7 +224,7 @@ function renderCosts(plan) {
   clear(svg);
   const costs = plan.costs, W = 520, H = 170, pad = 22;
   setText('costs-title', plan.kind === 'ranking' ? 'Candidate costs of the last plan (robot proposals)'
-                                                 : 'Last plan: CEM best cost per iteration');
+                                                 : 'Candidate costs of the last plan (last CEM iteration, lowest first)');
   if (!costs.length) { setText('costs-legend', 'no costs'); return; }
   const lo = Math.min(...costs), hi = Math.max(...costs);
   const base = lo - (hi - lo) * 0.1 - 1e-6, span = hi - base;
@@ -233,18 +233,20 @@ function renderCosts(plan) {
   costs.forEach((c, i) => {
     const h = Math.max(1, (H - 2 * pad) * (c - base) / span);
     const bar = svgEl('rect', { x: pad + i * w + w * 0.1, y: H - pad - h, width: Math.max(1, w * 0.8), height: h,
-                                class: 'cost-bar' + (i === plan.bestIndex ? ' best' : ''), 'data-cost': c }, svg);
-    svgEl('title', {}, bar).textContent = (plan.kind === 'ranking' ? 'candidate ' : 'iteration ') + i + ': ' + c;
+                                class: 'cost-bar' + (i === plan.bestIndex || (plan.kind !== 'ranking' && i === 0) ? ' best' : ''),
+                                'data-cost': c }, svg);
+    svgEl('title', {}, bar).textContent = (plan.kind === 'ranking' ? 'candidate ' : 'rank ') + i + ': ' + c;
   });
   const label = (text, x, y, anchor) => {
     svgEl('text', { x, y, class: 'chart-label', 'text-anchor': anchor }, svg).textContent = text;
   };
   label(fixed(hi, 3), pad, 12, 'start');
   label(fixed(lo, 3), pad, H - 6, 'start');
-  label(plan.kind === 'ranking' ? costs.length + ' candidates' : costs.length + ' iterations', W - pad, H - 6, 'end');
+  label(costs.length + ' candidates', W - pad, H - 6, 'end');
   setText('costs-legend', plan.kind === 'ranking'
       ? 'best: candidate ' + plan.bestIndex + ' at ' + fixed(costs[plan.bestIndex], 4) + ' (highlighted)'
-      : plan.cemIterations + ' iterations; final best cost ' + fixed(costs[costs.length - 1], 4));
+      : plan.cemIterations + ' CEM iterations; best cost per iteration ' +
+        plan.iterationBest.map((c) => fixed(c, 4)).join(', '));
 }
 
 function renderLatency(latency, latest) {

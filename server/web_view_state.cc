@@ -1,5 +1,6 @@
 #include "server/web_view_state.h"
 
+#include <algorithm>
 #include <utility>
 
 namespace sparseplan::server {
@@ -17,7 +18,14 @@ ObservationView ViewOfReply(const Imagined& im, const io::ModelConfig& config,
   v.timestep = reply.observation_timestep();
   v.frame = std::move(frame);
   v.ranked = !im.order.empty();
-  v.costs = v.ranked ? im.costs : im.best_costs;
+  if (v.ranked) {
+    v.costs = im.costs;
+  } else {
+    v.costs = im.last_costs;
+    std::sort(v.costs.begin(), v.costs.end());
+    if (v.costs.size() > SessionViewState::kMaxCemCosts) v.costs.resize(SessionViewState::kMaxCemCosts);
+    v.iteration_best = im.best_costs;
+  }
   v.best_index = v.ranked ? im.order[0] : -1;
   v.cem_iterations = im.cem_iterations;
   v.kept_tokens = im.subset.indices;

@@ -4,7 +4,8 @@
 //
 // Memory is bounded per session: one frame at the model's image size (image_size^2 x 3 bytes, 12 KiB for
 // the embedded 64 px models; less than one of the session's encoded frames), at most 1024 costs (K
-// ranked candidates) or 100 (CEM iterations), P token indices and kMaxLatencies latencies.
+// ranked candidates, or the lowest kMaxCemCosts of a CEM search's last iteration) and one per CEM
+// iteration, P token indices and kMaxLatencies latencies.
 #ifndef SPARSEPLAN_SERVER_WEB_VIEW_STATE_H_
 #define SPARSEPLAN_SERVER_WEB_VIEW_STATE_H_
 
@@ -25,9 +26,12 @@ struct ObservationView {
   DecodedImage frame;     // its image, RGB at the model's image size (empty pixels: not kept)
   // The plan: a ranking of the robot's candidates, or a CEM search.
   bool ranked = false;
-  std::vector<float> costs;  // ranked: each candidate's cost (K, the robot's order); CEM: best per iteration
-  int best_index = -1;       // ranked: the candidate returned; CEM: -1
-  int cem_iterations = 0;    // CEM: iterations run
+  // Ranked: each candidate's cost (K, the robot's order). CEM: the last iteration's candidates' costs,
+  // lowest first (at most kMaxCemCosts of them).
+  std::vector<float> costs;
+  std::vector<float> iteration_best;  // CEM: the lowest cost of each iteration
+  int best_index = -1;                // ranked: the candidate returned; CEM: -1
+  int cem_iterations = 0;             // CEM: iterations run
   // The token subset the plan imagined with: patch indices (S) into the G x G grid of P patches.
   std::vector<int32_t> kept_tokens;
   int grid = 0;               // G
@@ -42,6 +46,7 @@ struct ObservationView {
 // Not thread-safe: a Session holds one under its mutex.
 struct SessionViewState {
   static constexpr int kMaxLatencies = 128;
+  static constexpr int kMaxCemCosts = 1024;
 
   ObservationView latest;
   int64_t observations = 0;         // observations answered with a chunk

@@ -66,12 +66,14 @@ TEST(SessionViewStateTest, KeepsTheLatestObservationAndABoundedLatencyWindow) {
 
   Imagined cem;
   cem.best_costs = {4.0f, 3.5f};
+  cem.last_costs = {3.9f, 3.5f, 4.2f};  // the last iteration's samples, in sample order
   cem.cem_iterations = 2;
   cem.subset.num_patches = 64;
   cem.subset.indices = {5};
   v = ViewOfReply(cem, c, Reply(15, 6), DecodedImage{});
   EXPECT_FALSE(v.ranked);
-  EXPECT_EQ(v.costs, std::vector<float>({4.0f, 3.5f}));  // best per iteration
+  EXPECT_EQ(v.costs, std::vector<float>({3.5f, 3.9f, 4.2f}));  // the last iteration's, lowest first
+  EXPECT_EQ(v.iteration_best, std::vector<float>({4.0f, 3.5f}));
   EXPECT_EQ(v.best_index, -1);
   EXPECT_EQ(v.cem_iterations, 2);
 

@@ -242,13 +242,17 @@ TEST_F(WebViewTest, SessionShowsItsLatestFramePlanAndLatencies) {
     }
   }
   EXPECT_NEAR(latest["dropRatio"].get<double>(), 0.5, 1e-6);
-  // The robot asks for server CEM: the costs are the best of each iteration run.
+  // The robot asks for server CEM (12 samples): the costs are those of the last iteration's 12 candidates,
+  // lowest first, the best of each iteration beside them; the lowest is that of the last iteration.
   const json& plan = latest["plan"];
   EXPECT_EQ(plan["kind"], "cem");
   EXPECT_EQ(plan["bestIndex"], -1);
   EXPECT_GE(plan["cemIterations"].get<int>(), 1);
-  EXPECT_EQ(plan["costs"].size(), plan["cemIterations"].get<size_t>());
+  ASSERT_EQ(plan["costs"].size(), 12u) << plan.dump();
   for (const json& c : plan["costs"]) EXPECT_TRUE(std::isfinite(c.get<double>()));
+  for (size_t i = 1; i < plan["costs"].size(); ++i) EXPECT_LE(plan["costs"][i - 1], plan["costs"][i]);
+  ASSERT_EQ(plan["iterationBest"].size(), plan["cemIterations"].get<size_t>());
+  EXPECT_FLOAT_EQ(plan["iterationBest"].back().get<float>(), plan["costs"][0].get<float>());
   EXPECT_GT(latest["timingsMs"]["total"].get<double>(), 0.0);
   // Latency percentiles over the recent observations.
   const json& latency = s["latencyMs"];
