@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 project(sparseplan VERSION 0.1.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
 
 # ---- options (all prefixed SPARSEPLAN_) -------------------------------------------------------------
 option(SPARSEPLAN_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
@@ -68,6 +69,7 @@ function(sparseplan_test name)
 endfunction()
 
 add_subdirectory(core)
+add_subdirectory(cli)  # every binary's --version, usage exit status and installed-data lookup
 if(SPARSEPLAN_BUILD_SERVER)
   find_package(Protobuf REQUIRED)
   find_package(gRPC CONFIG REQUIRED)
@@ -76,6 +78,10 @@ if(SPARSEPLAN_BUILD_SERVER)
   add_subdirectory(server)
   add_subdirectory(loadtest)
   add_subdirectory(client)
+  # python/: the Python client (stubs generated from proto/ at build time, tests against the real server).
+  if(EXISTS ${PROJECT_SOURCE_DIR}/python/CMakeLists.txt)
+    add_subdirectory(python)
+  endif()
 endif()
 if(SPARSEPLAN_BUILD_SIM)
   add_subdirectory(sim)
@@ -98,3 +104,8 @@ endif()
 if(SPARSEPLAN_BUILD_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# cmake --install and cpack -G DEB: layout in cmake/SparseplanInstall.cmake, package in
+# cmake/SparseplanPackaging.cmake.
+include(cmake/SparseplanInstall.cmake)
+include(cmake/SparseplanPackaging.cmake)

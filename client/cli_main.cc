@@ -1,9 +1,12 @@
 // sparseplan: the command-line client of a planning server.
 //
 //   sparseplan health
-//   sparseplan models list | describe NAME | load NAME [--version V] | unload NAME [--version V]
+//   sparseplan models list | describe NAME [--model-version V] | load NAME [--model-version V] |
+//                   unload NAME [--model-version V]
 //   sparseplan rank --image obs.png --goal goal.png --candidates chunks.json [--json]
 //   sparseplan plan --image t0.png --image t5.png --executed-actions a.json --goal goal.png --samples 64
+//
+//   sparseplan --version
 //
 // Global flags (--target, --api-key, --tls-*, --deadline-s, --json) may come before or after the command.
 // Output is a table, or the response in protobuf's JSON mapping with --json. Exit codes: 0 OK, 1 the call
@@ -20,6 +23,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "cli/command_line.h"
 #include "client/float_array_json.h"
 #include "client/image_codec.h"
 #include "client/planner_client.h"
@@ -284,13 +288,13 @@ int main(int argc, char** argv) {
   CLI::App* list = models->add_subcommand("list", "hosted models");
   CLI::App* describe = models->add_subcommand("describe", "one model's shapes, bounds and source");
   describe->add_option("name", f.model_name, "model name")->required();
-  describe->add_option("--version", f.model_version, "version (default: the latest loaded)");
+  describe->add_option("--model-version", f.model_version, "version (default: the latest loaded)");
   CLI::App* load = models->add_subcommand("load", "load (or reload) a model from the repository (admin key)");
   load->add_option("name", f.model_name, "model name")->required();
-  load->add_option("--version", f.model_version, "version folder (default: the newest)");
+  load->add_option("--model-version", f.model_version, "version folder (default: the newest)");
   CLI::App* unload = models->add_subcommand("unload", "stop serving a model (admin key)");
   unload->add_option("name", f.model_name, "model name")->required();
-  unload->add_option("--version", f.model_version, "version (default: every version)");
+  unload->add_option("--model-version", f.model_version, "version (default: every version)");
   CLI::App* rank = app.add_subcommand("rank", "score candidate chunks (a JSON file) against a goal");
   AddPlanningFlags(rank, &f);
   rank->add_option(
@@ -299,11 +303,8 @@ int main(int argc, char** argv) {
       ->required();
   CLI::App* plan = app.add_subcommand("plan", "optimize a chunk with CEM (one MPC step)");
   AddPlanningFlags(plan, &f);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;  // --help is 0; every usage error is 2
-  }
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan"))
+    return *exit_status;
 
   if (f.channel.api_key.empty()) {
     if (const char* key = std::getenv("SPARSEPLAN_API_KEY")) f.channel.api_key = key;

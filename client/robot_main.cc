@@ -16,6 +16,8 @@
 #include "CLI/CLI.hpp"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
+#include "cli/command_line.h"
+#include "cli/installed_data.h"
 #include "client/planner_client.h"
 #include "client/robot_run.h"
 
@@ -70,7 +72,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--env", f.env, "pointmaze, wall, pusht or blockpush")->capture_default_str();
   app.add_option("--variant", f.variant, "env layout variant (pointmaze: umaze, medium)");
-  app.add_option("--assets", f.assets, "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS or the source tree)");
+  app.add_option(
+      "--assets", f.assets,
+      "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS, else the installed copy, else the source tree's)");
   app.add_option("--episodes", f.episodes, "episodes to run")
       ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
@@ -150,17 +154,15 @@ int main(int argc, char** argv) {
   app.add_option("--video-size", f.video_size, "video frame size")
       ->check(CLI::Range(16, 4096))
       ->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;  // --help is 0; every usage error is 2
-  }
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-robot"))
+    return *exit_status;
   if (f.channel.api_key.empty()) {
     if (const char* key = std::getenv("SPARSEPLAN_API_KEY")) f.channel.api_key = key;
   }
   if (f.assets.empty()) {
     if (const char* dir = std::getenv("SPARSEPLAN_SIM_ASSETS")) f.assets = dir;
   }
+  if (f.assets.empty()) f.assets = sparseplan::cli::InstalledDataPath("sim/assets");
   f.channel.deadline = absl::Seconds(deadline_s);
   if (f.drop_ratio && f.latency_budget_ms)
     return Fail("--drop-ratio and --latency-budget-ms exclude each other", 2);

@@ -4,13 +4,17 @@
 #   podman run --rm -p 127.0.0.1:50051:50051 -p 127.0.0.1:9464:9464 sparseplan:latest
 #
 # Without a registry, make the base image first: bash deploy/make_base_image.sh (see deploy/README.md).
-# The image is portable (no -march=native); the trainer, tests and benchmarks are not built.
+# The image is portable (no -march=native); the trainer, tests and benchmarks are not built. The runtime
+# stage installs the build's .deb (cpack), so it holds what `cmake --install` installs, under /usr.
 ARG BASE=debian:bookworm
 
 FROM ${BASE} AS build
 ARG DEBIAN_FRONTEND=noninteractive
+# What --version prints after the project version (the context has no .git):
+#   --build-arg SPARSEPLAN_GIT_DESCRIBE="$(git describe --always --dirty --tags)"
+ARG SPARSEPLAN_GIT_DESCRIBE=
 RUN apt-get update -q && apt-get install -y -q --no-install-recommends \
-      build-essential cmake ninja-build pkg-config ca-certificates \
+      build-essential cmake ninja-build pkg-config ca-certificates dpkg-dev file \
       libeigen3-dev nlohmann-json3-dev libabsl-dev \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev libcurl4-openssl-dev \
       libcpp-httplib-dev prometheus-cpp-dev grpc-proto \
@@ -19,7 +23,9 @@ RUN apt-get update -q && apt-get install -y -q --no-install-recommends \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt CMakePresets.json ./
+COPY cmake/ cmake/
 COPY core/ core/
+COPY cli/ cli/
 COPY proto/ proto/
 COPY server/ server/
 COPY client/ client/
@@ -29,26 +35,20 @@ COPY tools/ tools/
 COPY models/ models/
 RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSPARSEPLAN_NATIVE=OFF \
       -DSPARSEPLAN_BUILD_TESTS=OFF -DSPARSEPLAN_BUILD_BENCH=OFF -DSPARSEPLAN_BUILD_TRAINER=OFF \
-    && cmake --build build --target sparseplan-server sparseplan-robot sparseplan-loadgen sparseplan
-# The Debian packages that own the shared libraries the binaries link: the runtime stage installs
-# exactly these.
-RUN for b in build/server/sparseplan-server build/client/sparseplan-robot build/client/sparseplan \
-             build/loadtest/sparseplan-loadgen; do ldd "$b"; done \
-    | awk '$3 ~ /^\// {print $3}' | sort -u \
-    | while read -r lib; do p="$(realpath "$lib")"; dpkg -S "$p" 2>/dev/null || dpkg -S "${p#/usr}"; done \
-    | cut -d: -f1 | sort -u > /runtime-packages \
-    && cat /runtime-packages
+      -DSPARSEPLAN_GIT_DESCRIBE="${SPARSEPLAN_GIT_DESCRIBE}" \
+    && cmake --build build
+# The Debian package of the install tree (cmake/SparseplanPackaging.cmake): the programs in /usr/bin, the
+# default models and sim assets in /usr/share/sparseplan (where the programs look for them), and a Depends
+# field that dpkg-shlibdeps derived from the libraries the programs link.
+RUN cd build && cpack -G DEB && mv sparseplan_*.deb /sparseplan.deb \
+    && dpkg-deb -f /sparseplan.deb Depends
 
 FROM ${BASE}
 ARG DEBIAN_FRONTEND=noninteractive
-COPY --from=build /runtime-packages /runtime-packages
-RUN apt-get update -q && apt-get install -y -q --no-install-recommends $(cat /runtime-packages) ca-certificates \
-    && rm -rf /var/lib/apt/lists/*
-COPY --from=build /src/build/server/sparseplan-server /src/build/client/sparseplan-robot \
-                  /src/build/client/sparseplan /src/build/loadtest/sparseplan-loadgen /usr/local/bin/
-# The embedded default models and the simulator's MJCF assets are looked up where they were built from.
-COPY --from=build /src/models /src/models
-COPY --from=build /src/sim/assets /src/sim/assets
+COPY --from=build /sparseplan.deb /tmp/sparseplan.deb
+# apt resolves the package's Depends: exactly the runtime libraries, nothing from the build stage.
+RUN apt-get update -q && apt-get install -y -q --no-install-recommends /tmp/sparseplan.deb ca-certificates \
+    && rm -rf /var/lib/apt/lists/* /tmp/sparseplan.deb
 COPY deploy/config/server.json /etc/sparseplan/server.json
 # OSMesa (the simulated robot's renderer) would try to create a shader cache in $HOME.
 ENV MESA_SHADER_CACHE_DISABLE=true

@@ -8,15 +8,15 @@ target_link_libraries(sparseplan_loadgen
   PUBLIC sparseplan_proto gRPC::grpc++ nlohmann_json::nlohmann_json absl::status absl::statusor
   PRIVATE sparseplan_client absl::strings absl::str_format opencv_core opencv_imgproc opencv_imgcodecs)
 add_executable(sparseplan-loadgen loadgen_main.cc)
-target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_loadgen CLI11::CLI11 absl::synchronization)
+target_link_libraries(sparseplan-loadgen PRIVATE sparseplan_loadgen sparseplan_cli_support absl::synchronization)
 
 # In-process: engine time per job vs jobs per RunRollouts call (the ceiling of batching's gain).
 add_executable(sparseplan-batch-scaling batch_scaling_main.cc)
-target_link_libraries(sparseplan-batch-scaling PRIVATE sparseplan_core CLI11::CLI11)
+target_link_libraries(sparseplan-batch-scaling PRIVATE sparseplan_core sparseplan_cli_support)
 target_include_directories(sparseplan-batch-scaling PRIVATE ${PROJECT_SOURCE_DIR})
 
 # The neighbours drill's misbehaving client: malformed Rank and Stream calls at a steady rate.
 add_executable(sparseplan-misbehave misbehave_main.cc)
-target_link_libraries(sparseplan-misbehave PRIVATE sparseplan_proto gRPC::grpc++ CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(sparseplan-misbehave PRIVATE sparseplan_proto gRPC::grpc++ sparseplan_cli_support nlohmann_json::nlohmann_json
   absl::synchronization)
 target_include_directories(sparseplan-misbehave PRIVATE ${PROJECT_SOURCE_DIR})

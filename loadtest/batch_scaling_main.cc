@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "CLI/CLI.hpp"
+#include "cli/command_line.h"
 #include "core/imagine/token_subset.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
@@ -60,7 +61,8 @@ int main(int argc, char** argv) {
   app.add_option("--drop-ratio", drop, "token drop ratio");
   app.add_option("--jobs", jobs_list, "jobs per call to try")->delimiter(',');
   app.add_option("--seconds", seconds, "time per setting");
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-batch-scaling"))
+    return *exit_status;
 
   std::unique_ptr<WorldModel> model;
   if (bundle.empty()) {

@@ -8,6 +8,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
+#include "cli/command_line.h"
 #include "loadtest/loadgen.h"
 #include "loadtest/loadgen_options.h"
 
@@ -56,11 +57,8 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--plot", f.plot,
                  "with --sweep-rates: write latency (p50, p99) and refusals vs offered load as PNG");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;  // --help is 0; every usage error is 2
-  }
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-loadgen"))
+    return *exit_status;
   if (absl::Status st = sparseplan::loadtest::ValidateLoadgenOptions(f); !st.ok()) {
     std::cerr << "sparseplan-loadgen: " << st.message() << "\n";
     return 2;

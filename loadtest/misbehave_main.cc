@@ -22,6 +22,7 @@
 
 #include "CLI/CLI.hpp"
 #include "absl/synchronization/mutex.h"
+#include "cli/command_line.h"
 #include "nlohmann/json.hpp"
 #include "sparseplan/v1/planner.grpc.pb.h"
 
@@ -108,7 +109,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", f.threads, "client threads, each paced to rate / threads")
       ->check(CLI::Range(1, 256));
   app.add_option("--timeout-s", f.timeout_s, "deadline of each call")->check(CLI::Range(0.01, 600.0));
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-misbehave"))
+    return *exit_status;
   std::signal(SIGTERM, OnSignal);
   std::signal(SIGINT, OnSignal);
 

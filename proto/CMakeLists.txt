@@ -13,6 +13,7 @@ set(GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${GEN_DIR})
 
 set(GEN_SRCS)
+set(GEN_HDRS)
 foreach(proto ${SPARSEPLAN_PROTOS} ${HEALTH_PROTO})
   if(proto STREQUAL HEALTH_PROTO OR proto MATCHES "grpc/health")
     set(root ${GRPC_PROTO_ROOT})
@@ -32,10 +33,13 @@ foreach(proto ${SPARSEPLAN_PROTOS} ${HEALTH_PROTO})
     DEPENDS ${proto} ${SPARSEPLAN_PROTOS}
     COMMENT "protoc ${rel}")
   list(APPEND GEN_SRCS ${GEN_DIR}/${base}.pb.cc ${GEN_DIR}/${base}.grpc.pb.cc)
+  list(APPEND GEN_HDRS ${GEN_DIR}/${base}.pb.h ${GEN_DIR}/${base}.grpc.pb.h)
 endforeach()
 
 add_library(sparseplan_proto ${GEN_SRCS})
-target_include_directories(sparseplan_proto PUBLIC ${GEN_DIR})
+# The generated headers, included as "sparseplan/v1/planner.pb.h" (and "grpc/health/v1/health.pb.h");
+# installed under include/sparseplan/ with the client's.
+target_sources(sparseplan_proto PUBLIC FILE_SET HEADERS BASE_DIRS ${GEN_DIR} FILES ${GEN_HDRS})
 target_link_libraries(sparseplan_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # Generated code is not ours to warn about.
 target_compile_options(sparseplan_proto PRIVATE -w)

@@ -59,3 +59,4 @@ target_link_libraries(sparseplan_server_flags PUBLIC sparseplan_server_lib PRIVA
 add_executable(sparseplan-server server_main.cc)
 target_link_libraries(sparseplan-server PRIVATE sparseplan_server_flags)
 target_compile_definitions(sparseplan-server PRIVATE SPARSEPLAN_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
+target_link_libraries(sparseplan_server_flags PUBLIC sparseplan_cli_support)  # cli/: --version, share/ lookup

@@ -9,6 +9,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
+#include "cli/command_line.h"
 #include "nlohmann/json.hpp"
 
 namespace sparseplan::server {
@@ -143,7 +144,7 @@ absl::Status ApplyConfig(CLI::App& app, const std::string& program, const std::s
   }
   std::vector<std::string> args{program};
   for (const auto& [key, value] : j.items()) {
-    if (app.get_option_no_throw("--" + key) == nullptr || key == "config") {
+    if (app.get_option_no_throw("--" + key) == nullptr || key == "config" || key == "version") {
       return absl::InvalidArgumentError(absl::StrCat("--config: unknown key '", key, "'"));
     }
     auto add = [&](const nlohmann::json& item) {
@@ -226,6 +227,7 @@ absl::StatusOr<ServerCommand> ParseServerFlags(const std::vector<std::string>& a
       "sparseplan-server: serves world-model planning (Planner, Models, Health) over gRPC, "
       "optionally as JSON over HTTP, with Prometheus metrics and probes"};
   AddFlags(app, command.flags, values);
+  cli::AddVersionFlag(app, "sparseplan-server");
 
   // The config is parsed first, so that the command line parsed after it wins.
   std::string config_path;
@@ -242,6 +244,9 @@ absl::StatusOr<ServerCommand> ParseServerFlags(const std::vector<std::string>& a
     app.parse(static_cast<int>(cargv.size()), cargv.data());
   } catch (const CLI::CallForHelp&) {
     command.help = app.help();
+    return command;
+  } catch (const CLI::CallForVersion& e) {
+    command.help = std::string(e.what()) + "\n";
     return command;
   } catch (const CLI::ParseError& e) {
     return absl::InvalidArgumentError(e.what());

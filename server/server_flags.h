@@ -27,8 +27,8 @@ struct ServerFlags {
 // The binary's defaults: ServerOptions' own, except the metrics endpoint, which is on 127.0.0.1:9464.
 ServerFlags DefaultServerFlags();
 
-// What a command line asks for: to serve with `flags`, or (help non-empty) to print `help` on stdout
-// and exit 0, in which case `flags` is unspecified.
+// What a command line asks for: to serve with `flags`, or (help non-empty: --help or --version) to print
+// `help` on stdout and exit 0, in which case `flags` is unspecified.
 struct ServerCommand {
   ServerFlags flags;
   std::string help;

@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "absl/synchronization/mutex.h"
+#include "cli/installed_data.h"
+#include "cli/version.h"
 #include "server/planning_server.h"
 #include "server/server_flags.h"
 
@@ -93,9 +95,15 @@ int main(int argc, char** argv) {
   // under load). Tests keep it on; the binaries turn it off.
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   sparseplan::server::ServerFlags defaults = sparseplan::server::DefaultServerFlags();
+  // The embedded default model: the installed copy (<prefix>/share/sparseplan/models), else the source
+  // tree's, whose path the build compiles in.
 #ifdef SPARSEPLAN_MODELS_DIR
-  defaults.options.models.default_model_dir = std::string(SPARSEPLAN_MODELS_DIR) + "/pointmaze";
+  defaults.options.models.default_model_dir =
+      sparseplan::cli::InstalledDataPath("models/pointmaze", SPARSEPLAN_MODELS_DIR "/pointmaze");
 #endif
+  // sparseplan_build_info{version,revision}: what --version prints.
+  defaults.options.build.version = std::string(sparseplan::cli::ProjectVersion());
+  defaults.options.build.revision = std::string(sparseplan::cli::GitDescribe());
   auto command = sparseplan::server::ParseServerFlags(std::vector<std::string>(argv, argv + argc), defaults);
   if (!command.ok()) {
     std::cerr << "sparseplan-server: " << command.status().message()

@@ -21,7 +21,8 @@ add_library(sparseplan_sim
   experts.cc
 )
 target_include_directories(sparseplan_sim PUBLIC ${PROJECT_SOURCE_DIR})
-# The default assets folder; binaries accept a runtime override (--assets / SPARSEPLAN_SIM_ASSETS).
+# The default assets folder; binaries accept a runtime override (--assets / SPARSEPLAN_SIM_ASSETS) and
+# prefer the installed copy (share/sparseplan/sim/assets, cli/installed_data.h) when there is one.
 target_compile_definitions(sparseplan_sim PRIVATE SPARSEPLAN_SIM_ASSETS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/assets")
 # Episode starts, goals and policies draw from the engine's Rng (core/ops/rng.h).
 target_link_libraries(sparseplan_sim
@@ -41,7 +42,7 @@ target_link_libraries(sparseplan_sim_data PUBLIC sparseplan_sim sparseplan_io nl
 
 find_package(CLI11 REQUIRED)
 add_executable(sparseplan-datagen datagen_main.cc)
-target_link_libraries(sparseplan-datagen PRIVATE sparseplan_sim_data CLI11::CLI11)
+target_link_libraries(sparseplan-datagen PRIVATE sparseplan_sim_data sparseplan_cli_support)
 
 # The episode viewer (OpenCV for PNG and MP4 output). OpenCV's libraries pull in libGLX but no EGL, which
 # leaves OSMesa the only GL platform MuJoCo can find (checked: frames render identically).
@@ -51,4 +52,4 @@ target_include_directories(sparseplan_sim_viewer PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_sim_viewer PUBLIC absl::status absl::strings
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 add_executable(sparseplan-viewer viewer_main.cc)
-target_link_libraries(sparseplan-viewer PRIVATE sparseplan_sim_viewer sparseplan_sim_data CLI11::CLI11)
+target_link_libraries(sparseplan-viewer PRIVATE sparseplan_sim_viewer sparseplan_sim_data sparseplan_cli_support)

@@ -11,6 +11,8 @@
 #include <string>
 
 #include "CLI/CLI.hpp"
+#include "cli/command_line.h"
+#include "cli/installed_data.h"
 #include "nlohmann/json.hpp"
 #include "sim/datagen.h"
 #include "sim/dataset_reader.h"
@@ -93,17 +95,20 @@ int main(int argc, char** argv) {
   app.add_option("--expert-max-step", options.expert.max_step,
                  "Expert's largest pusher target offset per step (table units, 1 = 100 px)")
       ->capture_default_str();
-  app.add_option("--assets", options.assets_dir,
-                 "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS or the source tree)");
+  app.add_option(
+      "--assets", options.assets_dir,
+      "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS, else the installed copy, else the source tree's)");
   app.add_flag("--verify", verify, "Only re-read and check every shard of --out");
   app.add_flag("--json", json, "Print a machine-readable summary on stdout");
   app.add_flag("--quiet", quiet, "No progress bar");
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-datagen"))
+    return *exit_status;
 
   if (verify) return Verify(options.out_dir, json);
   if (options.assets_dir.empty()) {
     if (const char* env = std::getenv("SPARSEPLAN_SIM_ASSETS")) options.assets_dir = env;
   }
+  if (options.assets_dir.empty()) options.assets_dir = sparseplan::cli::InstalledDataPath("sim/assets");
   ProgressBar bar(!quiet && isatty(STDERR_FILENO));
   options.progress = [&bar](int64_t done, int64_t total) { bar.Update(done, total); };
   const Clock::time_point start = Clock::now();

@@ -10,6 +10,8 @@
 
 #include "CLI/CLI.hpp"
 #include "absl/strings/match.h"
+#include "cli/command_line.h"
+#include "cli/installed_data.h"
 #include "sim/dataset_reader.h"
 #include "sim/env_registry.h"
 #include "sim/episode_viewer.h"
@@ -104,9 +106,12 @@ int main(int argc, char** argv) {
   app.add_option("--size", f.size, "Frame size for live rollouts")->capture_default_str();
   app.add_option("--columns", f.columns, "Contact sheet columns")->capture_default_str();
   app.add_option("--fps", f.fps, "Video frame rate")->capture_default_str();
-  app.add_option("--assets", f.assets, "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS or the source tree)");
+  app.add_option(
+      "--assets", f.assets,
+      "MJCF folder (default: $SPARSEPLAN_SIM_ASSETS, else the installed copy, else the source tree's)");
   app.add_option("--out", f.out, "Output .png (contact sheet) or .mp4 (video)")->required();
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-viewer"))
+    return *exit_status;
   if (f.every <= 0 || f.steps < 0) {
     std::cerr << "sparseplan-viewer: --every must be > 0 and --steps >= 0\n";
     return 2;
@@ -114,6 +119,7 @@ int main(int argc, char** argv) {
   if (f.assets.empty()) {
     if (const char* env = std::getenv("SPARSEPLAN_SIM_ASSETS")) f.assets = env;
   }
+  if (f.assets.empty()) f.assets = sparseplan::cli::InstalledDataPath("sim/assets");
   std::vector<Frame> frames;
   std::vector<int> steps;
   int size = f.size;

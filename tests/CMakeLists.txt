@@ -20,6 +20,7 @@ if(SPARSEPLAN_BUILD_SERVER)
 endif()
 if(SPARSEPLAN_BUILD_SERVER AND SPARSEPLAN_BUILD_SIM)
   add_subdirectory(client)
+  add_subdirectory(install)  # cmake --install, find_package(sparseplan), pkg-config, cpack -G DEB
   if(SPARSEPLAN_BUILD_BENCH)
     add_subdirectory(eval)
   endif()

@@ -2,4 +2,4 @@
 find_package(CLI11 CONFIG REQUIRED)
 
 add_executable(sparseplan-engine engine_main.cc)
-target_link_libraries(sparseplan-engine PRIVATE sparseplan_core CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(sparseplan-engine PRIVATE sparseplan_core sparseplan_cli_support nlohmann_json::nlohmann_json)

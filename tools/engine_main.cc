@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "CLI/CLI.hpp"
+#include "cli/command_line.h"
 #include "core/io/model_bundle.h"
 #include "core/io/model_presets.h"
 #include "core/model/world_model.h"
@@ -312,7 +313,8 @@ int main(int argc, char** argv) {
   CLI::App* inspect_cmd = app.add_subcommand("inspect", "validate a bundle and print its model.json");
   inspect_cmd->add_option("dir", inspect_dir, "bundle folder")->required();
 
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-engine"))
+    return *exit_status;
   if (*demo_cmd) return sparseplan::RunDemo(demo);
   if (*make_cmd) return sparseplan::RunMakeBundle(preset, out_dir, seed, visual_tokens, pos_embedding);
   if (*inspect_cmd) return sparseplan::RunInspect(inspect_dir);

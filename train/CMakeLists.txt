@@ -27,4 +27,4 @@ target_link_libraries(sparseplan_train
 target_precompile_headers(sparseplan_train PRIVATE <torch/torch.h>)
 
 add_executable(sparseplan-train train_main.cc)
-target_link_libraries(sparseplan-train PRIVATE sparseplan_train CLI11::CLI11)
+target_link_libraries(sparseplan-train PRIVATE sparseplan_train sparseplan_cli_support)

@@ -21,6 +21,7 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "cli/command_line.h"
 #include "nlohmann/json.hpp"
 #include "train/encoder_training.h"
 #include "train/feature_cache.h"
@@ -162,7 +163,8 @@ int Run(int argc, char** argv) {
       "diagnostic: give each window another window's actions (how much the predictor uses them)");
   validate->add_option("--out", val_out, "also write the report as JSON here");
 
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-train"))
+    return *exit_status;
   if (threads > 0) torch::set_num_threads(threads);
 
   if (*encoder) {

@@ -11,4 +11,4 @@ target_link_libraries(sparseplan_eval PUBLIC sparseplan_core sparseplan_sim spar
 
 # The binary: its flags, then RunEvaluation (eval_run.h) or the calibration.
 add_executable(sparseplan-eval eval_main.cc)
-target_link_libraries(sparseplan-eval PRIVATE sparseplan_eval CLI11::CLI11)
+target_link_libraries(sparseplan-eval PRIVATE sparseplan_eval sparseplan_cli_support)

@@ -20,6 +20,7 @@
 #include "absl/status/status.h"
 #include "bench/eval/calibration.h"
 #include "bench/eval/eval_run.h"
+#include "cli/command_line.h"
 #include "nlohmann/json.hpp"
 
 namespace sparseplan::eval {
@@ -153,7 +154,8 @@ int main(int argc, char** argv) {
                   "a near miss is within this many times the farthest arrived pair's distance")
       ->check(CLI::Range(1.0, 100.0))
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-eval"))
+    return *exit_status;
   if (*run) {
     const absl::Status st = sparseplan::eval::RunEvaluation(r);
     return st.ok() ? 0 : sparseplan::eval::Fail(std::string(st.message()));

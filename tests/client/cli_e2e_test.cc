@@ -1,6 +1,6 @@
 // End to end: the sparseplan command-line tool against the real server (health, models, rank and plan
 // from image files and a JSON file of candidates, errors, admin keys, mutual TLS), and --help on every
-// binary.
+// binary (--version and usage exit codes of all of them: tests/tools/cli_conventions_test.py).
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -36,6 +36,10 @@ TEST(HelpTest, EveryBinaryExplainsItself) {
   auto r = RunToExit(CliBinary(), {"models", "--help"}, std::chrono::seconds(10));
   ASSERT_TRUE(r.ok());
   EXPECT_NE(r->out.find("describe"), std::string::npos);
+  auto version = RunToExit(CliBinary(), {"--version"}, std::chrono::seconds(10));
+  ASSERT_TRUE(version.ok());
+  EXPECT_EQ(version->exit_code, 0);
+  EXPECT_EQ(version->out.rfind("sparseplan 0.", 0), 0u) << version->out;
   auto bad = RunToExit(RobotBinary(), {"--threshold", "2"}, std::chrono::seconds(10));
   ASSERT_TRUE(bad.ok());
   EXPECT_EQ(bad->exit_code, 2);
@@ -97,6 +101,12 @@ TEST_F(CliTest, HealthAndModels) {
   r = Cli({"models", "describe", "default"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("default v1  READY"), std::string::npos) << r.out;
+  // A model version is --model-version (--version is the program's own).
+  r = Cli({"models", "describe", "default", "--model-version", "1"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("default v1  READY"), std::string::npos) << r.out;
+  r = Cli({"models", "describe", "default", "--model-version", "7"});
+  EXPECT_EQ(r.exit_code, 1) << r.out;
   r = Cli({"models", "describe", "nosuch"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("NOT_FOUND"), std::string::npos) << r.err;

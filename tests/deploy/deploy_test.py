@@ -4,7 +4,11 @@
 Static: every Kubernetes manifest and the compose file parse; every flag the Deployment passes and every
 key of deploy/config/server.json is an option of `sparseplan-server --help`; probes and Services name
 declared container ports; selectors match the pod labels; the termination grace period covers the
-configured drain; the Dockerfile copies only paths that exist and exposes the container ports.
+configured drain; the Dockerfile copies only paths that exist and exposes the container ports; it copies
+every source folder and cmake/ file the top-level CMakeLists.txt needs for the image's build; its runtime
+stage installs the CPack .deb (dependencies from dpkg-shlibdeps) instead of a list made with ldd, and
+copies nothing else from the build stage; the entry point is a program the package installs, which
+answers --version.
 Live: the server starts from deploy/config/server.json plus the Deployment's arguments (TLS certificate,
 API key files, made here with openssl; listen addresses moved to loopback), answers /healthz and /readyz,
 serves `sparseplan health` over TLS with a planning key, turns /readyz 503 on SIGTERM and exits within
@@ -108,7 +112,34 @@ def static_checks(deploy, repo, server_flags):
     check(exposed == set(ports.values()), f"Dockerfile EXPOSE {exposed} vs container ports {set(ports.values())}")
     check("/etc/sparseplan/server.json" in dockerfile and
           mounts["config"]["mountPath"] == "/etc/sparseplan/server.json", "config path: image vs Deployment")
+    dockerfile_checks(dockerfile, repo)
     return config, container
+
+
+def dockerfile_checks(dockerfile, repo):
+    """The image's build copies what the build needs, and its runtime stage is the package."""
+    copied = {src.rstrip("/") for line in re.findall(r"^COPY (?!--from)(.+)$", dockerfile, re.M)
+              for src in line.split()[:-1]}
+    top = (repo / "CMakeLists.txt").read_text()
+    # Folders the image's configuration (tests, benchmarks, trainer off; no python/) adds, and cmake/ files.
+    needed = set(re.findall(r"^\s*add_subdirectory\((\w+)\)", top, re.M)) - {"tests", "bench", "train", "python"}
+    needed |= {inc.split("/")[0] for inc in re.findall(r"^include\((cmake/\S+)\)", top, re.M)}
+    for path in sorted(needed):
+        check(path in copied, f"Dockerfile: the build needs {path}/ but does not COPY it")
+    stages = re.split(r"^FROM ", dockerfile, flags=re.M)
+    check(len(stages) == 3, f"Dockerfile: {len(stages) - 1} stages, expected build + runtime")
+    build, runtime = stages[1], stages[-1]
+    check("ldd" not in dockerfile, "Dockerfile: still derives the runtime packages with ldd")
+    check(re.search(r"\bcpack -G DEB\b", build), "Dockerfile: the build stage does not run cpack -G DEB")
+    from_build = re.findall(r"^COPY --from=build (\S+)", runtime, re.M)
+    check(from_build and all(src.endswith(".deb") for src in from_build),
+          f"Dockerfile: the runtime stage copies {from_build} from the build stage, not just the .deb")
+    installs = re.findall(r"apt-get install [^&]*", runtime)
+    check(any(re.search(r"\s/\S+\.deb\b", i) for i in installs),
+          "Dockerfile: the runtime stage does not apt-get install the .deb (its Depends)")
+    (entry,) = re.findall(r'^ENTRYPOINT \["([^"]+)"', dockerfile, re.M)
+    installed = (repo / "cmake" / "SparseplanInstall.cmake").read_text()
+    check(re.search(rf"\b{re.escape(entry)}\b", installed), f"Dockerfile: entry point {entry} is not installed")
 
 
 def live_checks(server, cli, deploy, config, container):
@@ -167,6 +198,9 @@ def main():
     repo = Path(a.repo)
     deploy = repo / "deploy"
     help_text = subprocess.run([a.server, "--help"], capture_output=True, text=True, check=True).stdout
+    version = subprocess.run([a.server, "--version"], capture_output=True, text=True)
+    check(version.returncode == 0 and version.stdout.startswith("sparseplan-server "),
+          f"sparseplan-server --version: exit {version.returncode}: {version.stdout!r}")
     server_flags = set(re.findall(r"--[a-z0-9][a-z0-9-]*", help_text))
     config, container = static_checks(deploy, repo, server_flags)
     live_checks(a.server, a.cli, deploy, config, container)
