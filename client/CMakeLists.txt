@@ -38,14 +38,13 @@ add_library(sparseplan_client
   async_robot_options.cc
   robot_history.cc
   async_robot.cc
-  percentile.cc
   float_array_json.cc
   report_json.cc
 )
 # The public headers (installed under include/sparseplan/client/); the sim robot's are not.
 target_sources(sparseplan_client PUBLIC FILE_SET HEADERS BASE_DIRS ${PROJECT_SOURCE_DIR} FILES
   planner_client.h grpc_stream_transport.h chunk_transport.h clock.h robot_io.h async_robot.h
-  async_robot_options.h robot_history.h proposal_source.h image_codec.h float_array_json.h percentile.h
+  async_robot_options.h robot_history.h proposal_source.h image_codec.h float_array_json.h
   report_json.h)
 target_compile_features(sparseplan_client PUBLIC cxx_std_20)
 target_link_libraries(sparseplan_client

@@ -269,7 +269,13 @@ int main(int argc, char** argv) {
   CLI::App app{"sparseplan: command-line client of a sparseplan planning server"};
   app.fallthrough();  // global flags may follow the command
   app.require_subcommand(1);
-  app.add_option("--target", f.channel.target, "server host:port")->capture_default_str();
+  app.add_option("--target", f.channel.target,
+                 "server host:port, or a gRPC target URI (ipv4:ADDR,ADDR; dns:///NAME:PORT)")
+      ->capture_default_str();
+  app.add_option("--load-balancing", f.channel.load_balancing,
+                 "gRPC policy over the target's addresses: round_robin or pick_first")
+      ->check(CLI::IsMember({"round_robin", "pick_first"}))
+      ->capture_default_str();
   app.add_option("--api-key", f.channel.api_key, "API key (default: $SPARSEPLAN_API_KEY)");
   app.add_flag("--tls", f.channel.tls, "connect with TLS (system roots unless --tls-ca)");
   app.add_option("--tls-ca", f.channel.tls_ca_file, "PEM CA to verify the server (implies TLS)");

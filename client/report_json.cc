@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "client/percentile.h"
+#include "core/ops/percentile.h"
 
 namespace sparseplan::client {
 

@@ -39,8 +39,14 @@ void AddChannelFlags(CLI::App& app, client::PlannerClientOptions* o, const std::
          "--" + prefix + "target", o->target,
          what + " host:port" +
              (prefix.empty() ? std::string(" (several, comma-separated: replicas; a broken stream re-opens "
-                                           "its session on the next)")
+                                           "its session on the next), or a gRPC target URI balanced by "
+                                           "--load-balancing (ipv4:ADDR,ADDR; dns:///NAME:PORT)")
                              : std::string()))
+      ->capture_default_str();
+  app.add_option("--" + prefix + "load-balancing", o->load_balancing,
+                 "gRPC policy over the target's addresses: round_robin (calls spread over replicas) or "
+                 "pick_first")
+      ->check(CLI::IsMember({"round_robin", "pick_first"}))
       ->capture_default_str();
   app.add_option("--" + prefix + "api-key", o->api_key,
                  prefix.empty() ? "API key sent as x-api-key (default: $SPARSEPLAN_API_KEY)"

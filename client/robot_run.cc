@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
@@ -13,9 +14,9 @@
 #include "client/episode_media.h"
 #include "client/expert_proposals.h"
 #include "client/grpc_stream_transport.h"
-#include "client/percentile.h"
 #include "client/report_json.h"
 #include "client/sim_robot.h"
+#include "core/ops/percentile.h"
 #include "nlohmann/json.hpp"
 #include "sim/env_registry.h"
 #include "sim/random.h"
@@ -30,11 +31,18 @@ int Fail(std::ostream& err, absl::string_view message, int code = 1) {
   return code;
 }
 
-// One PlannerClient per comma-separated target of channel.target, in failover order.
+// One PlannerClient per comma-separated host:port of channel.target, in failover order. A gRPC target
+// URI ("ipv4:10.0.0.1:50051,10.0.0.2:50051", "dns:///sparseplan:50051") is one channel that balances over
+// its addresses itself (round_robin by default), so it is not split.
 absl::StatusOr<std::vector<std::unique_ptr<PlannerClient>>> ConnectReplicas(
     const PlannerClientOptions& channel) {
   std::vector<std::unique_ptr<PlannerClient>> replicas;
-  for (absl::string_view target : absl::StrSplit(channel.target, ',', absl::SkipEmpty())) {
+  const bool uri = absl::StrContains(channel.target, ":///") || absl::StartsWith(channel.target, "ipv4:") ||
+                   absl::StartsWith(channel.target, "ipv6:") || absl::StartsWith(channel.target, "unix:");
+  const std::vector<std::string> targets =
+      uri ? std::vector<std::string>{channel.target}
+          : std::vector<std::string>(absl::StrSplit(channel.target, ',', absl::SkipEmpty()));
+  for (const std::string& target : targets) {
     PlannerClientOptions options = channel;
     options.target = std::string(target);
     auto replica = PlannerClient::Create(options);

@@ -14,7 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/percentile.h"
+#include "core/ops/percentile.h"
 #include "loadtest/latency_histogram.h"
 #include "loadtest/sweep_plot.h"
 #include "sparseplan/v1/models.grpc.pb.h"
@@ -23,7 +23,6 @@ namespace sparseplan::loadtest {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-using client::Percentile;
 
 // Every robot thread's samples.
 struct Results {
@@ -85,6 +84,7 @@ absl::StatusOr<LoadTarget> ConnectLoadTarget(const LoadgenOptions& o) {
   }
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
+  args.SetLoadBalancingPolicyName(o.load_balancing);  // over the target's addresses (replicas)
   LoadTarget target;
   target.channel = grpc::CreateCustomChannel(o.target, creds, args);
   if (!target.channel->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(10))) {

@@ -19,7 +19,13 @@ int main(int argc, char** argv) {
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   sparseplan::loadtest::LoadgenOptions f;
   CLI::App app{"sparseplan-loadgen: many simulated robots against a planning server"};
-  app.add_option("--target", f.target, "server host:port");
+  app.add_option("--target", f.target,
+                 "server host:port, or a gRPC target URI (ipv4:ADDR,ADDR; dns:///NAME:PORT)");
+  app.add_option(
+         "--load-balancing", f.load_balancing,
+         "gRPC policy over the target's addresses: round_robin (robots spread over replicas) or pick_first")
+      ->check(CLI::IsMember({"round_robin", "pick_first"}))
+      ->capture_default_str();
   app.add_option(
          "--mode", f.mode,
          "rank (K given candidates), plan (server-side CEM) or stream (one Planner.Stream session per "

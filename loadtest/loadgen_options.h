@@ -12,7 +12,8 @@
 namespace sparseplan::loadtest {
 
 struct LoadgenOptions {
-  std::string target = "127.0.0.1:50051";  // server host:port
+  std::string target = "127.0.0.1:50051";      // server host:port, or a gRPC target URI of several
+  std::string load_balancing = "round_robin";  // gRPC policy over the target's addresses (or pick_first)
   // rank (K given candidates), plan (server-side CEM) or stream (one Planner.Stream session per robot,
   // ranking K candidates per observation; closed loop only).
   std::string mode = "rank";

@@ -40,12 +40,11 @@ target_sources(sparseplan_server_core PRIVATE metrics.cc metrics_endpoint.cc htt
   json_gateway.cc)
 target_link_libraries(sparseplan_server_core PUBLIC prometheus-cpp::core PkgConfig::CPP_HTTPLIB)
 # The live web view on the gateway port: its JSON (web_view.cc) and its page (web_view_page.cc).
-# Latency percentiles are client/percentile.h's nearest-rank definition, the one the robot reports use:
-# its one source file is built here as a library of its own (sparseplan_client compiles it too).
-add_library(sparseplan_percentile STATIC ${PROJECT_SOURCE_DIR}/client/percentile.cc)
-target_include_directories(sparseplan_percentile PUBLIC ${PROJECT_SOURCE_DIR})
 target_sources(sparseplan_server_core PRIVATE web_view.cc web_view_page.cc)
-target_link_libraries(sparseplan_server_core PUBLIC sparseplan_percentile)
+# The log (server/log.h): spdlog, with levels and a JSON or text format.
+find_package(spdlog CONFIG REQUIRED)
+target_sources(sparseplan_server_core PRIVATE log.cc)
+target_link_libraries(sparseplan_server_core PUBLIC spdlog::spdlog)
 
 # The gRPC services and PlanningServer (which assembles both transports), on top of the core.
 add_library(sparseplan_server_lib grpc_status.cc services.cc parse_error_interceptor.cc planning_server.cc)

@@ -416,6 +416,12 @@ void HttpListener::Stop() {
   impl_->stopping = true;
   impl_->Wake();
   if (impl_->poller.joinable()) impl_->poller.join();
+  // No more connections: close the port now, not when the listener is destroyed (the kernel would
+  // otherwise keep accepting into the backlog, and clients would wait for answers that never come).
+  if (impl_->listen_fd >= 0) {
+    close(impl_->listen_fd);
+    impl_->listen_fd = -1;
+  }
   // Requests being handled answer (their connections then close); queued ones are served too.
   if (impl_->workers) impl_->workers->shutdown();
   absl::MutexLock returned(&impl_->mu);

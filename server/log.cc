@@ -68,7 +68,7 @@ LogState& State() {
 
 }  // namespace
 
-absl::StatusOr<LogLevel> ParseLogLevel(std::string_view name) {
+absl::StatusOr<LogLevel> ParseLogLevel(absl::string_view name) {
   const std::string n = absl::AsciiStrToLower(name);
   if (n == "debug") return LogLevel::kDebug;
   if (n == "info") return LogLevel::kInfo;
@@ -79,7 +79,7 @@ absl::StatusOr<LogLevel> ParseLogLevel(std::string_view name) {
       absl::StrCat("log-level: '", name, "' is not debug, info, warning, error or off"));
 }
 
-absl::StatusOr<LogFormat> ParseLogFormat(std::string_view name) {
+absl::StatusOr<LogFormat> ParseLogFormat(absl::string_view name) {
   if (name == "json") return LogFormat::kJson;
   if (name == "text") return LogFormat::kText;
   return absl::InvalidArgumentError(absl::StrCat("log-format: '", name, "' is not json or text"));
@@ -91,7 +91,7 @@ void InitLogging(const LogOptions& options) {
   s.logger->set_level(SpdLevel(options.level));
 }
 
-std::string FormatLogLine(LogFormat format, LogLevel level, const std::string& ts, std::string_view message,
+std::string FormatLogLine(LogFormat format, LogLevel level, const std::string& ts, absl::string_view message,
                           const nlohmann::json& fields) {
   if (format == LogFormat::kJson) {
     nlohmann::json line = {{"ts", ts}, {"level", LevelName(level)}, {"msg", std::string(message)}};
@@ -108,7 +108,7 @@ std::string FormatLogLine(LogFormat format, LogLevel level, const std::string& t
   return line;
 }
 
-void Log(LogLevel level, std::string_view message, const nlohmann::json& fields) {
+void Log(LogLevel level, absl::string_view message, const nlohmann::json& fields) {
   LogState& s = State();
   if (!s.logger->should_log(SpdLevel(level))) return;
   const std::string ts = absl::FormatTime("%Y-%m-%dT%H:%M:%E6SZ", absl::Now(), absl::UTCTimeZone());

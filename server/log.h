@@ -8,9 +8,9 @@
 #define SPARSEPLAN_SERVER_LOG_H_
 
 #include <string>
-#include <string_view>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "nlohmann/json.hpp"
 
 namespace sparseplan::server {
@@ -24,9 +24,9 @@ struct LogOptions {
 };
 
 // "debug", "info", "warning" (or "warn"), "error", "off"; InvalidArgument naming --log-level otherwise.
-absl::StatusOr<LogLevel> ParseLogLevel(std::string_view name);
+absl::StatusOr<LogLevel> ParseLogLevel(absl::string_view name);
 // "json" or "text"; InvalidArgument naming --log-format otherwise.
-absl::StatusOr<LogFormat> ParseLogFormat(std::string_view name);
+absl::StatusOr<LogFormat> ParseLogFormat(absl::string_view name);
 
 // Sets the level and format of every later Log call. Call once, early in main, before threads log;
 // without it the log is JSON at info.
@@ -34,10 +34,10 @@ void InitLogging(const LogOptions& options);
 
 // Writes one event if `level` is enabled: `message` and `fields` (an object; its keys must not be "ts",
 // "level" or "msg"). Invalid UTF-8 in strings from clients (session ids, model names) is replaced.
-void Log(LogLevel level, std::string_view message, const nlohmann::json& fields = nlohmann::json::object());
+void Log(LogLevel level, absl::string_view message, const nlohmann::json& fields = nlohmann::json::object());
 
 // One event as its line (no newline), at time `ts` (RFC 3339, UTC): what Log writes. For tests.
-std::string FormatLogLine(LogFormat format, LogLevel level, const std::string& ts, std::string_view message,
+std::string FormatLogLine(LogFormat format, LogLevel level, const std::string& ts, absl::string_view message,
                           const nlohmann::json& fields);
 
 }  // namespace sparseplan::server

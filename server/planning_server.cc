@@ -17,6 +17,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "nlohmann/json.hpp"
+#include "server/log.h"
 #include "server/metrics_endpoint.h"
 #include "server/openssl_context.h"
 #include "server/parse_error_interceptor.h"
@@ -291,8 +292,7 @@ void PlanningServer::LogRpc(const RpcRecord& r, const char* transport) {
   // One line per call, not per Stream observation (robots observe at their control rate: the metrics
   // count those).
   if (!options_.log_requests || std::string_view(r.method) == "Stream.Observe") return;
-  nlohmann::json line = {{"ts", absl::FormatTime(absl::RFC3339_full, absl::Now(), absl::UTCTimeZone())},
-                         {"method", r.method},
+  nlohmann::json line = {{"method", r.method},
                          {"peer", r.peer},
                          {"code", absl::StatusCodeToString(r.code)},
                          {"total_ms", r.total_ms}};
@@ -303,10 +303,8 @@ void PlanningServer::LogRpc(const RpcRecord& r, const char* transport) {
   if (r.imagine_ms > 0) line["imagine_ms"] = r.imagine_ms;
   if (r.drop_ratio >= 0) line["drop_ratio"] = r.drop_ratio;
   if (r.goal_cache != nullptr) line["goal_cache"] = r.goal_cache;
-  // Replace, not throw, on invalid UTF-8: session ids and model names come from clients.
-  const std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
-  absl::MutexLock lock(&log_mu_);
-  std::fputs(text.c_str(), stderr);
+  // Session ids and model names come from clients: the log replaces invalid UTF-8.
+  Log(LogLevel::kInfo, "call", line);
 }
 
 }  // namespace sparseplan::server

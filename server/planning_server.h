@@ -127,7 +127,6 @@ class PlanningServer {
   int port_ = 0;
   absl::Mutex drain_mu_;
   bool drained_ ABSL_GUARDED_BY(drain_mu_) = false;
-  absl::Mutex log_mu_;
   absl::Mutex health_mu_;
   // Last statuses set (-1 none, 0 NOT_SERVING, 1 SERVING): the planner's (and overall), the Models API's.
   int health_planner_ ABSL_GUARDED_BY(health_mu_) = -1;

@@ -20,6 +20,7 @@ struct FlagValues {
   std::string config_path, api_key_file, admin_key_file;
   std::vector<std::string> api_keys, admin_keys;
   bool no_batching = false, no_calibrate = false, quiet = false;
+  std::string log_level = "info", log_format = "json";
   double idle_timeout_s = 0, drain_grace_s = 0, drain_delay_s = 0, max_chunk_ms = 0;
 };
 
@@ -113,6 +114,11 @@ void AddFlags(CLI::App& app, ServerFlags& f, FlagValues& v) {
   app.add_option("--tls-client-ca", o.tls.client_ca_file, "PEM CA for client certificates (mutual TLS)");
   app.add_flag("--tls-require-client-cert", o.tls.require_client_cert,
                "reject clients without a valid certificate");
+  app.add_option("--tls-reload-interval-s", o.tls.reload_interval_s,
+                 "seconds between checks of the certificate and key files: a rotated pair serves new "
+                 "connections without a restart")
+      ->check(CLI::Range(1, 86400))
+      ->capture_default_str();
   app.add_flag("--allow-insecure-remote", o.allow_insecure_remote,
                "allow plaintext on a non-loopback address");
   app.add_option("--drain-grace-s", v.drain_grace_s, "seconds in-flight work may take after SIGTERM")
@@ -124,6 +130,12 @@ void AddFlags(CLI::App& app, ServerFlags& f, FlagValues& v) {
   app.add_option("--max-message-bytes", o.max_message_bytes, "largest request or response")
       ->check(CLI::Range(1 << 16, 1 << 30));
   app.add_flag("--quiet", v.quiet, "no per-request log lines");
+  app.add_option("--log-level", v.log_level,
+                 "least severe log events written: debug, info, warning, error, off")
+      ->capture_default_str();
+  app.add_option("--log-format", v.log_format,
+                 "json (one object per line: ts, level, msg and the event's fields) or text")
+      ->capture_default_str();
   app.footer(
       "Exit status: 0 after a drain (SIGTERM or SIGINT); 2 for a usage error (an unknown flag or config key, "
       "a "
@@ -179,6 +191,11 @@ absl::Status Finish(const FlagValues& v, ServerFlags& f) {
   o.batcher.max_chunk_seconds = v.max_chunk_ms * 1e-3;
   o.drain_grace = absl::Seconds(v.drain_grace_s);
   o.drain_delay = absl::Seconds(v.drain_delay_s);
+  auto level = ParseLogLevel(v.log_level);
+  if (!level.ok()) return absl::InvalidArgumentError(absl::StrCat("--", level.status().message()));
+  auto format = ParseLogFormat(v.log_format);
+  if (!format.ok()) return absl::InvalidArgumentError(absl::StrCat("--", format.status().message()));
+  f.log = {*level, *format};
   if (!f.http_port_file.empty() && o.http_listen.empty()) {
     return absl::InvalidArgumentError("--http-port-file needs --http-listen");
   }

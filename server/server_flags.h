@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "server/log.h"
 #include "server/planning_server.h"
 
 namespace sparseplan::server {
@@ -22,6 +23,7 @@ struct ServerFlags {
   std::string port_file;          // --port-file: the bound gRPC port, written last ("": none)
   std::string http_port_file;     // --http-port-file: the JSON gateway's port ("": none)
   std::string metrics_port_file;  // --metrics-port-file: the metrics endpoint's port ("": none)
+  LogOptions log;                 // --log-level, --log-format
 };
 
 // The binary's defaults: ServerOptions' own, except the metrics endpoint, which is on 127.0.0.1:9464.

@@ -1,6 +1,7 @@
 // sparseplan-server: the planning server. Flags override the JSON --config file; see --help
 // (server/server_flags.h parses both). Exit status: 0 after a drain, 2 for a usage error, 1 when
-// serving fails.
+// serving fails. Usage errors go to stderr as text; everything after parsing goes through the log
+// (server/log.h: --log-level, --log-format).
 #include <malloc.h>
 #include <signal.h>
 #include <unistd.h>
@@ -12,13 +13,20 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/synchronization/mutex.h"
 #include "cli/installed_data.h"
 #include "cli/version.h"
+#include "nlohmann/json.hpp"
+#include "server/log.h"
 #include "server/planning_server.h"
 #include "server/server_flags.h"
 
 namespace {
+
+using sparseplan::server::Log;
+using sparseplan::server::LogLevel;
 
 constexpr int kUsageError = 2;
 constexpr int kServingError = 1;
@@ -57,33 +65,41 @@ int Run(const sparseplan::server::ServerFlags& flags) {
 
   auto server = sparseplan::server::PlanningServer::Start(o);
   if (!server.ok()) {
-    std::cerr << "sparseplan-server: " << server.status().message() << "\n";
+    Log(LogLevel::kError, std::string(server.status().message()));
     return server.status().code() == absl::StatusCode::kInvalidArgument ? kUsageError : kServingError;
   }
   const auto& srv = **server;
-  std::fprintf(stderr, "sparseplan-server: serving on port %d (%s, batching %s, %d model(s))", srv.port(),
-               o.tls.cert_file.empty() ? "plaintext" : "TLS", o.batcher.enabled ? "on" : "off",
-               static_cast<int>((*server)->models().List().size()));
-  if (srv.http_port() > 0) std::fprintf(stderr, ", JSON gateway on port %d", srv.http_port());
-  if (srv.metrics_port() > 0) std::fprintf(stderr, ", metrics on port %d", srv.metrics_port());
-  std::fprintf(stderr, "\n");
+  const int models = static_cast<int>((*server)->models().List().size());
+  std::string serving = absl::StrFormat("serving on port %d (%s, batching %s, %d model(s))", srv.port(),
+                                        o.tls.cert_file.empty() ? "plaintext" : "TLS",
+                                        o.batcher.enabled ? "on" : "off", models);
+  nlohmann::json fields = {{"port", srv.port()}, {"tls", !o.tls.cert_file.empty()}, {"models", models}};
+  if (srv.http_port() > 0) {
+    absl::StrAppend(&serving, ", JSON gateway on port ", srv.http_port());
+    fields["http_port"] = srv.http_port();
+  }
+  if (srv.metrics_port() > 0) {
+    absl::StrAppend(&serving, ", metrics on port ", srv.metrics_port());
+    fields["metrics_port"] = srv.metrics_port();
+  }
+  Log(LogLevel::kInfo, serving, fields);
   // The gRPC port file goes last: once it exists, every listener is up.
   for (auto [file, port] :
        {std::pair{&flags.http_port_file, srv.http_port()},
         std::pair{&flags.metrics_port_file, srv.metrics_port()}, std::pair{&flags.port_file, srv.port()}}) {
     if (!file->empty() && !WritePortFile(*file, port)) {
-      std::cerr << "sparseplan-server: cannot write port file '" << *file << "'\n";
+      Log(LogLevel::kError, absl::StrCat("cannot write port file '", *file, "'"));
       return kServingError;
     }
   }
   char c;
   while (read(g_signal_pipe[0], &c, 1) < 0 && errno == EINTR) {
   }
-  std::fprintf(stderr, "sparseplan-server: draining (delay %.1f s, grace %.1f s)\n",
-               absl::ToDoubleSeconds(o.drain_delay), absl::ToDoubleSeconds(o.drain_grace));
+  Log(LogLevel::kInfo, "draining",
+      {{"delay_s", absl::ToDoubleSeconds(o.drain_delay)}, {"grace_s", absl::ToDoubleSeconds(o.drain_grace)}});
   (*server)->Drain();
   (*server)->Wait();
-  std::fprintf(stderr, "sparseplan-server: stopped\n");
+  Log(LogLevel::kInfo, "stopped");
   return 0;
 }
 
@@ -114,5 +130,6 @@ int main(int argc, char** argv) {
     std::cout << command->help;
     return 0;
   }
+  sparseplan::server::InitLogging(command->flags.log);
   return Run(command->flags);
 }

@@ -8,7 +8,7 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
-#include "client/percentile.h"
+#include "core/ops/percentile.h"
 #include "nlohmann/json.hpp"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/imgproc.hpp"
@@ -58,9 +58,9 @@ SessionCopy CopyOf(Session& s, bool full) {
 
 json LatencyJson(const std::vector<double>& ms, bool recent) {
   json j = {{"count", ms.size()},
-            {"p50", client::Percentile(ms, 50)},
-            {"p90", client::Percentile(ms, 90)},
-            {"p99", client::Percentile(ms, 99)}};
+            {"p50", Percentile(ms, 50)},
+            {"p90", Percentile(ms, 90)},
+            {"p99", Percentile(ms, 99)}};
   if (recent) j["recent"] = ms;
   return j;
 }

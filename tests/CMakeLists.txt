@@ -21,6 +21,7 @@ endif()
 if(SPARSEPLAN_BUILD_SERVER AND SPARSEPLAN_BUILD_SIM)
   add_subdirectory(client)
   add_subdirectory(install)  # cmake --install, find_package(sparseplan), pkg-config, cpack -G DEB
+  add_subdirectory(docs)     # the README's examples, run against a real server
   if(SPARSEPLAN_BUILD_BENCH)
     add_subdirectory(eval)
   endif()

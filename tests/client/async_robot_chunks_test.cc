@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "client/async_robot.h"
-#include "client/percentile.h"
+#include "core/ops/percentile.h"
 #include "tests/client/async_robot_fixture.h"
 #include "tests/client/fakes.h"
 

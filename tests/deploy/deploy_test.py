@@ -85,6 +85,15 @@ def static_checks(deploy, repo, server_flags):
         check(get["port"] in ports, f"{probe}: port {get['port']} is not a container port")
         check(get["path"] in ("/healthz", "/readyz"), f"{probe}: path {get['path']}")
     check(container["readinessProbe"]["httpGet"]["path"] == "/readyz", "readiness must use /readyz")
+    # The server answers /healthz before its models load: startup is done once it is ready.
+    check(container["startupProbe"]["httpGet"]["path"] == "/readyz", "the startupProbe must wait for /readyz")
+    # The "restricted" Pod Security Standard.
+    pod_security = pod["spec"].get("securityContext", {})
+    check(pod_security.get("runAsNonRoot") is True, "pod: runAsNonRoot")
+    check(pod_security.get("seccompProfile", {}).get("type") == "RuntimeDefault", "pod: seccompProfile RuntimeDefault")
+    container_security = container.get("securityContext", {})
+    check(container_security.get("allowPrivilegeEscalation") is False, "container: allowPrivilegeEscalation")
+    check(container_security.get("capabilities", {}).get("drop") == ["ALL"], "container: drop ALL capabilities")
     check(ports["metrics"] == int(config["metrics-listen"].rsplit(":", 1)[1]), "metrics port vs server.json")
     check(ports["grpc"] == int(config["listen"].rsplit(":", 1)[1]), "grpc port vs server.json")
     check(ports["http"] == int(config["http-listen"].rsplit(":", 1)[1]), "http port vs server.json")

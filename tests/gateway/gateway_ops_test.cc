@@ -188,7 +188,7 @@ TEST(ProbeTest, ReadyzTurns503OnSigtermWhileStillServing) {
   EXPECT_EQ(Get(s.metrics_url("/healthz")).status, 200);
   EXPECT_EQ(Get(s.http_url("/v1/models")).status, 200);
   EXPECT_EQ(s.WaitExit(std::chrono::seconds(30)), 0) << s.Log();
-  EXPECT_NE(s.Log().find("sparseplan-server: stopped"), std::string::npos) << s.Log();
+  EXPECT_NE(s.Log().find(R"("msg":"stopped")"), std::string::npos) << s.Log();
 }
 
 TEST(DrainTest, NewHttpCallsGet503WhileDraining) {

@@ -169,6 +169,12 @@ def consumer_main(a, work):
     check_server_and_consumer(prefix, work, consumer)
 
 
+def provided_names(package):
+    """The virtual package names `package` (installed) provides."""
+    out = subprocess.run(["dpkg-query", "-W", "-f=${Provides}", package], capture_output=True, text=True).stdout
+    return {p.strip().split(" ")[0] for p in out.split(",") if p.strip()}
+
+
 def owning_package(lib_path):
     real = os.path.realpath(lib_path)
     for candidate in (real, real.removeprefix("/usr"), lib_path):
@@ -222,7 +228,10 @@ def deb_main(a, work):
         path = resolve_needed(lib, ldconfig)
         pkg = owning_package(path) if path else None
         if check(pkg is not None, f"{lib}: no owning Debian package found ({path})"):
-            check(pkg.split(":")[0] in depends, f"{lib} (package {pkg}) is not in Depends")
+            name = pkg.split(":")[0]
+            # A dependency may name a virtual package the owner provides (libspdlog1.10 provides
+            # libspdlog1.10-fmt9, which its shlibs file names).
+            check(name in depends or provided_names(name) & depends, f"{lib} (package {pkg}) is not in Depends")
     print(f"{len(needed)} shared libraries needed, {len(depends)} packages in Depends")
 
 

@@ -103,7 +103,8 @@ TEST(TlsRotationTest, NewConnectionsGetTheRotatedCertificateWithoutARestart) {
       << "the gateway still presents: " << GatewaySubject(s, certs);
   // The connection made before the rotation still serves calls (with the certificate it was made with).
   EXPECT_EQ(GrpcPeerName(before), "server");
-  // A file that is no certificate at all is ignored: the last good pair stays.
+  // A file that is no certificate at all: the gateway keeps its last good pair; gRPC's provider fails new
+  // handshakes until the files hold a good pair again (OPERATIONS.md, "TLS and keys"), and then serves it.
   {
     FILE* f = std::fopen((cert + ".new").c_str(), "w");
     ASSERT_NE(f, nullptr);
@@ -112,8 +113,11 @@ TEST(TlsRotationTest, NewConnectionsGetTheRotatedCertificateWithoutARestart) {
     std::filesystem::rename(cert + ".new", cert);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));
-  EXPECT_EQ(GrpcPeerName(FreshChannel(s, certs)), "rotated");
   EXPECT_NE(GatewaySubject(s, certs).find("CN = rotated"), std::string::npos) << GatewaySubject(s, certs);
+  EXPECT_EQ(GrpcPeerName(before), "server");  // open connections are not affected
+  Replace(certs.File("rotated.pem"), cert);
+  EXPECT_TRUE(
+      WaitFor(std::chrono::seconds(20), [&] { return GrpcPeerName(FreshChannel(s, certs)) == "rotated"; }));
 }
 
 }  // namespace
