@@ -10,6 +10,7 @@
 #include "nlohmann/json.hpp"
 #include "tests/support/child_process.h"
 #include "tests/support/server_process.h"
+#include "tests/support/test_certificates.h"
 
 namespace sparseplan::client::testing {
 namespace {
@@ -25,6 +26,7 @@ using ::sparseplan::testing::RunToExit;
 using ::sparseplan::testing::ServerBinary;
 using ::sparseplan::testing::ServerProcess;
 using ::sparseplan::testing::TempDir;
+using ::sparseplan::testing::TestCertificates;
 
 TEST(HelpTest, EveryBinaryExplainsItself) {
   for (const std::string& binary : {ServerBinary(), RobotBinary(), CliBinary()}) {
@@ -169,21 +171,9 @@ TEST_F(CliTest, BadInputsNameTheFieldOrFlag) {
 }
 
 TEST(CliTlsTest, MutualTls) {
-  TempDir dir;
-  const std::string script = dir.File("make.sh");
-  std::ofstream(script) << "set -e\ncd '" << dir.path() << "'\n"
-                        << R"(
-EC="-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes"
-openssl req -x509 $EC -keyout ca.key -out ca.pem -days 2 -subj /CN=sparseplan-test-ca
-openssl req $EC -keyout server.key -out server.csr -subj /CN=localhost
-printf 'subjectAltName=IP:127.0.0.1,DNS:localhost\n' > server.ext
-openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out server.pem -days 2 -extfile server.ext
-openssl req $EC -keyout client.key -out client.csr -subj /CN=robot
-printf 'extendedKeyUsage=clientAuth\n' > client.ext
-openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out client.pem -days 2 -extfile client.ext
-)";
-  ASSERT_EQ(std::system(("sh '" + script + "' > '" + dir.File("log") + "' 2>&1").c_str()), 0)
-      << ReadFile(dir.File("log"));
+  TestCertificates dir;
+  const absl::Status made = dir.Make();
+  ASSERT_TRUE(made.ok()) << made;
   auto server = ServerProcess::Start(
       {.args = {"--quiet", "--tls-cert", dir.File("server.pem"), "--tls-key", dir.File("server.key"),
                 "--tls-client-ca", dir.File("ca.pem"), "--tls-require-client-cert"}});

@@ -18,6 +18,7 @@
 #include "tests/gateway/http_client.h"
 #include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
+#include "tests/support/test_certificates.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -227,15 +228,10 @@ TEST(DrainTest, NewHttpCallsGet503WhileDraining) {
 }
 
 TEST(TlsTest, GatewayServesHttpsWithTheServerCertificate) {
-  const TempDir scratch;
-  const std::string& dir = scratch.path();
-  const std::string cert = dir + "/cert.pem", key = dir + "/key.pem";
-  const std::string command =
-      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
-      "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " +
-      key + " -out " + cert + " >/dev/null 2>&1";
-  if (std::system(command.c_str()) != 0)
-    FAIL() << "openssl cannot make a test certificate (scripts/setup.sh installs openssl)";
+  TestCertificates certs;
+  const absl::Status made = certs.Make();
+  ASSERT_TRUE(made.ok()) << made;
+  const std::string cert = certs.File("server.pem"), key = certs.File("server.key");
   auto server =
       ServerProcess::Start({.args = {"--tls-cert", cert, "--tls-key", key}, .http = true, .threads = 1});
   ASSERT_TRUE(server.ok()) << server.status();
@@ -243,14 +239,14 @@ TEST(TlsTest, GatewayServesHttpsWithTheServerCertificate) {
   const std::string base = "https://127.0.0.1:" + std::to_string(s.http_port());
   HttpRequest get;
   get.url = base + "/v1/models";
-  get.ca_file = cert;
+  get.ca_file = certs.File("ca.pem");
   HttpResponse r = Fetch(get);
   EXPECT_EQ(r.status, 200) << r.body << r.error;
   HttpRequest rank;
   rank.method = "POST";
   rank.url = base + "/v1/planner:rank";
   rank.body = RankJson().dump();
-  rank.ca_file = cert;
+  rank.ca_file = certs.File("ca.pem");
   r = Fetch(rank);
   EXPECT_EQ(r.status, 200) << r.body << r.error;
   // Plaintext to the TLS port gets no API answer.
