@@ -205,7 +205,8 @@ TEST_F(ModelReloadTest, UnloadDoesNotPullAModelFromUnderAnOpenSession) {
   EXPECT_EQ(stream2->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
 }
 
-// gRPC health says what /readyz says: NOT_SERVING with no model loaded, SERVING again once one is.
+// gRPC health says what /readyz says: NOT_SERVING with no model loaded, SERVING again once one is; the
+// Models service serves throughout.
 TEST_F(ModelReloadTest, HealthFollowsReadinessAsModelsComeAndGo) {
   auto health_becomes = [&](const std::string& want) {
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
@@ -226,8 +227,11 @@ TEST_F(ModelReloadTest, HealthFollowsReadinessAsModelsComeAndGo) {
   for (const v1::ModelDescription& m : listed.models())
     ASSERT_TRUE(Unload(m.name(), m.version()).ok()) << m.name();
   EXPECT_EQ(health_becomes("NOT_SERVING"), "NOT_SERVING");
+  // The Models API still serves (it is how a model gets loaded again).
+  EXPECT_EQ(HealthCheck(channel_, "sparseplan.v1.Models"), "SERVING");
   ASSERT_TRUE(Load("leg", "").ok());
   EXPECT_EQ(health_becomes("SERVING"), "SERVING");
+  EXPECT_EQ(HealthCheck(channel_, "sparseplan.v1.Models"), "SERVING");
 }
 
 }  // namespace
