@@ -70,13 +70,36 @@ std::string CheckOptions(const PredictorTrainOptions& o) {
   if (!(o.dropout >= 0 && o.dropout < 1)) problems.push_back("--dropout: must be in [0, 1)");
   if (o.frameskip < 0) problems.push_back("--frameskip: must be >= 0");
   if (o.rollout < 1 || o.rollout > 16) problems.push_back("--rollout: must be in [1, 16]");
+  if (!(o.change_weight >= 0 && o.change_weight <= 1000))
+    problems.push_back("--change-weight: must be in [0, 1000]");
   return absl::StrJoin(problems, "; ");
 }
 
 }  // namespace
 
+namespace {
+
+// The MSE of `predicted` against `target` (B, T, D), each token (B, T) weighted 1 + change_weight when it
+// changed from `previous` (the validation's definition); plain MSE for change_weight 0.
+torch::Tensor TokenLoss(const torch::Tensor& predicted, const torch::Tensor& target,
+                        const torch::Tensor& previous, double change_weight) {
+  const torch::Tensor p = predicted.to(torch::kFloat32), t = target.to(torch::kFloat32);
+  if (change_weight <= 0) return torch::mse_loss(p, t);
+  torch::Tensor changed;
+  {
+    torch::NoGradGuard no_grad;
+    const torch::Tensor change = (t - previous.to(torch::kFloat32)).pow(2).sum(-1);
+    changed = (change > 0.01 * t.pow(2).sum(-1)).to(torch::kFloat32);
+  }
+  const torch::Tensor weight = 1.0 + change_weight * changed;  // (B, T)
+  return ((p - t).pow(2).sum(-1) * weight).sum() / (weight.sum() * t.size(-1));
+}
+
+}  // namespace
+
 torch::Tensor PredictorLoss(const ParamStore& s, const io::ModelConfig& c, int P, const WindowBatch& w,
-                            const torch::Tensor& allowed, double dropout, bool training, int rollout) {
+                            const torch::Tensor& allowed, double dropout, bool training, int rollout,
+                            double change_weight) {
   const int nh = c.predictor.num_hist;
   const int64_t B = w.visual.size(0), S = w.visual.size(2), keep = c.encoder.width + c.proprio.emb_dim;
   torch::Tensor tokens = MakeTokens(s, w.visual, w.proprio, w.actions);  // (B, nh + rollout, S, D)
@@ -85,8 +108,9 @@ torch::Tensor PredictorLoss(const ParamStore& s, const io::ModelConfig& c, int P
   torch::Tensor index = torch::arange(S, torch::kLong);
   torch::Tensor out =
       PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
-  torch::Tensor loss =
-      torch::mse_loss(out.slice(-1, 0, keep).to(torch::kFloat32), target.to(torch::kFloat32));
+  // The frame each target follows, for the changed-token weights.
+  const torch::Tensor previous = tokens.slice(1, 0, nh).reshape({B, nh * S, -1}).slice(-1, 0, keep).detach();
+  torch::Tensor loss = TokenLoss(out.slice(-1, 0, keep), target, previous, change_weight);
   for (int r = 1; r < rollout; ++r) {
     const int64_t f = nh + r - 1;  // the frame just predicted
     torch::Tensor predicted = out.view({B, nh, S, -1}).select(1, nh - 1).slice(-1, 0, keep);
@@ -95,8 +119,8 @@ torch::Tensor PredictorLoss(const ParamStore& s, const io::ModelConfig& c, int P
     window = torch::cat({window.slice(1, 1), next.unsqueeze(1)}, 1);
     out = PredictorForward(s, c, P, window.reshape({B, nh * S, -1}), nh, index, allowed, dropout, training);
     torch::Tensor last = out.view({B, nh, S, -1}).select(1, nh - 1).slice(-1, 0, keep);
-    loss = loss + torch::mse_loss(last.to(torch::kFloat32),
-                                  tokens.select(1, f + 1).slice(-1, 0, keep).detach().to(torch::kFloat32));
+    loss = loss + TokenLoss(last, tokens.select(1, f + 1).slice(-1, 0, keep).detach(),
+                            tokens.select(1, f).slice(-1, 0, keep).detach(), change_weight);
   }
   return loss / rollout;
 }
@@ -153,7 +177,8 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
           AttentionModeName(o.mode), o.steps, o.batch, o.lr, o.warmup, o.weight_decay, o.dropout,
           o.val_fraction, o.seed, o.bf16, o.cache_path),
       o.init_bundle.empty() ? "" : absl::StrCat(" init ", o.init_bundle),
-      R == 1 ? "" : absl::StrCat(" rollout ", R));
+      R == 1 ? "" : absl::StrCat(" rollout ", R),
+      o.change_weight > 0 ? absl::StrCat(" change_weight ", o.change_weight) : "");
   SeedStep(o.seed, -1);
   InitWorldModelHeads(config, P, &store);
   AdamW optimizer(store, {"predictor.", "action_encoder.", "proprio_encoder."},
@@ -206,7 +231,7 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
     torch::Tensor loss;
     {
       Bf16Autocast autocast(o.bf16);
-      loss = PredictorLoss(store, config, P, batch, mask, o.dropout, true, R);
+      loss = PredictorLoss(store, config, P, batch, mask, o.dropout, true, R, o.change_weight);
     }
     optimizer.ZeroGrad();
     loss.backward();

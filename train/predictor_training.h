@@ -42,6 +42,11 @@ struct PredictorTrainOptions {
   // Loss terms per window: 1 is DINO-WM's teacher-forced next-frame loss; R > 1 adds R - 1 steps of the
   // predictor fed its own last prediction (as planning rolls it out), on windows of num_hist + R frames.
   int rollout = 1;
+  // > 0: tokens that change between a frame and the next (squared change above 1% of the target's
+  // squared norm, the validation report's "changed tokens") weigh 1 + change_weight in the loss, so that
+  // the few tokens where the agent and what it pushes move are not drowned by the static background.
+  // 0: DINO-WM's plain MSE. The held-out losses stay plain MSE (comparable across runs).
+  double change_weight = 0;
   int64_t steps = 3000;
   int batch = 32;
   double lr = 5e-4;
@@ -71,9 +76,11 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& options
 // result is the mean over the rollout terms (rollout 1: the teacher-forced loss alone).
 // `w` holds windows of num_hist + rollout frames (GatherWindows with num_hist + rollout - 1), `allowed`
 // the attention mask of num_hist frames (grouped or full), P the predictor's tokens per frame.
+// change_weight > 0 weighs each term's changed tokens (PredictorTrainOptions::change_weight); each term is
+// then the weighted mean, sum(w * err^2) / (sum(w) * D).
 torch::Tensor PredictorLoss(const ParamStore& store, const io::ModelConfig& config, int P,
                             const WindowBatch& w, const torch::Tensor& allowed, double dropout, bool training,
-                            int rollout);
+                            int rollout, double change_weight = 0);
 
 // The first held-out episode for a dataset of `episodes` episodes (the split every stage shares).
 int64_t FirstValidationEpisode(int64_t episodes, double val_fraction);

@@ -121,6 +121,11 @@ int Run(int argc, char** argv) {
                    "loss terms per window: 1 teacher-forced; R > 1 adds R - 1 steps fed the model's own "
                    "predictions, as planning rolls out")
       ->capture_default_str();
+  predictor
+      ->add_option("--change-weight", pred.change_weight,
+                   "extra loss weight of the tokens that change between frames (0: plain MSE); held-out "
+                   "losses stay plain")
+      ->capture_default_str();
   predictor->add_option("--steps", pred.steps, "optimizer steps")->capture_default_str();
   predictor->add_option("--batch", pred.batch, "windows per step")->capture_default_str();
   predictor->add_option("--lr", pred.lr, "peak learning rate (warmup + cosine)")->capture_default_str();

@@ -242,5 +242,55 @@ TEST(PredictorLoss, RolloutTermsScoreTheEngineRolloutsPredictions) {
             1e-6);
 }
 
+// change_weight: the teacher-forced term is the weighted mean sum(w * err^2) / (sum(w) * D) with
+// w = 1 + change_weight on the tokens whose squared change from the previous frame exceeds 1% of the
+// target's squared norm; weight 0 is plain MSE. Checked against a loop over the tokens.
+TEST(PredictorLoss, ChangeWeightWeighsTheTokensThatChange) {
+  const io::ModelConfig c = TinyConfig(io::PosEmbedding::kSpatioTemporal, io::VisualTokens::kPatch);
+  ParamStore store;
+  MakeParams(c, &store);
+  const int P = c.predictor_tokens(), nh = c.predictor.num_hist;
+  const int64_t B = 2, E = c.encoder.width, keep = E + c.proprio.emb_dim;
+  torch::manual_seed(9);
+  // Frames that repeat, except that patch 1 moves in every frame (and the proprio drifts slightly).
+  torch::Tensor visual = torch::randn({B, 1, P, E}).repeat({1, nh + 1, 1, 1});
+  visual.select(2, 1).copy_(torch::randn({B, nh + 1, E}));
+  torch::Tensor proprio = torch::randn({B, 1, c.proprio.dim}).repeat({1, nh + 1, 1});
+  const WindowBatch w{visual, proprio, torch::randn({B, nh + 1, c.step_action_dim()})};
+  const torch::Tensor mask = AttentionMask(nh, P);
+  torch::NoGradGuard no_grad;
+  const double plain = PredictorLoss(store, c, P, w, mask, 0, false, 1).item<double>();
+  EXPECT_DOUBLE_EQ(PredictorLoss(store, c, P, w, mask, 0, false, 1, 0.0).item<double>(), plain);
+
+  const torch::Tensor tokens = MakeTokens(store, w.visual, w.proprio, w.actions);  // (B, nh + 1, S, D)
+  const int64_t S = tokens.size(2);
+  const torch::Tensor out = PredictorForward(store, c, P, tokens.slice(1, 0, nh).reshape({B, nh * S, -1}), nh,
+                                             torch::arange(S, torch::kLong), mask, 0, false)
+                                .view({B, nh, S, -1})
+                                .slice(-1, 0, keep);
+  const double weight = 7;
+  double num = 0, den = 0;
+  int changed_tokens = 0;
+  for (int64_t b = 0; b < B; ++b) {
+    for (int f = 0; f < nh; ++f) {
+      for (int64_t t = 0; t < S; ++t) {
+        const torch::Tensor target = tokens[b][f + 1][t].slice(0, 0, keep);
+        const torch::Tensor before = tokens[b][f][t].slice(0, 0, keep);
+        const bool changed =
+            (target - before).pow(2).sum().item<double>() > 0.01 * target.pow(2).sum().item<double>();
+        changed_tokens += changed;
+        const double wt = changed ? 1 + weight : 1;
+        num += wt * (out[b][f][t] - target).pow(2).sum().item<double>();
+        den += wt * keep;
+      }
+    }
+  }
+  EXPECT_GE(changed_tokens, B * nh);  // patch 1 at least, in every frame
+  EXPECT_LT(changed_tokens, B * nh * S / 2);
+  const double weighted = PredictorLoss(store, c, P, w, mask, 0, false, 1, weight).item<double>();
+  EXPECT_NEAR(weighted, num / den, 1e-5 * std::max(1.0, num / den));
+  EXPECT_GT(std::abs(weighted - plain), 1e-6);  // the weights matter here
+}
+
 }  // namespace
 }  // namespace sparseplan::train
