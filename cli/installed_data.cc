@@ -1,5 +1,6 @@
 #include "cli/installed_data.h"
 
+#include <cstdlib>
 #include <filesystem>
 #include <system_error>
 
@@ -17,6 +18,12 @@ std::string InstalledDataPath(std::string_view relative, std::string_view fallba
       (exe.parent_path() / SPARSEPLAN_BIN_TO_DATA_DIR / relative).lexically_normal();
   if (!std::filesystem::exists(installed, error)) return std::string(fallback);
   return installed.string();
+}
+
+std::string SimAssetsDir(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  if (const char* env = std::getenv("SPARSEPLAN_SIM_ASSETS"); env != nullptr && *env != '\0') return env;
+  return InstalledDataPath("sim/assets");
 }
 
 }  // namespace sparseplan::cli

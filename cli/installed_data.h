@@ -17,6 +17,11 @@ namespace sparseplan::cli {
 // be located. Thread-safe; a few filesystem calls.
 std::string InstalledDataPath(std::string_view relative, std::string_view fallback = "");
 
+// The simulator's MJCF folder for a program's --assets flag: `flag` when given, else
+// $SPARSEPLAN_SIM_ASSETS, else the installed copy (InstalledDataPath("sim/assets")), else "" (the sim
+// library then uses the source tree's, whose path it has compiled in).
+std::string SimAssetsDir(const std::string& flag);
+
 }  // namespace sparseplan::cli
 
 #endif  // SPARSEPLAN_CLI_INSTALLED_DATA_H_

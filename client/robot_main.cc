@@ -165,10 +165,7 @@ int main(int argc, char** argv) {
   if (f.channel.api_key.empty()) {
     if (const char* key = std::getenv("SPARSEPLAN_API_KEY")) f.channel.api_key = key;
   }
-  if (f.assets.empty()) {
-    if (const char* dir = std::getenv("SPARSEPLAN_SIM_ASSETS")) f.assets = dir;
-  }
-  if (f.assets.empty()) f.assets = sparseplan::cli::InstalledDataPath("sim/assets");
+  f.assets = sparseplan::cli::SimAssetsDir(f.assets);
   f.channel.deadline = absl::Seconds(deadline_s);
   if (f.drop_ratio && f.latency_budget_ms)
     return Fail("--drop-ratio and --latency-budget-ms exclude each other", 2);

@@ -5,7 +5,8 @@
 namespace sparseplan::server {
 absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, const DecodeLimits& limits,
                                                        const std::vector<FrameInput>& inputs,
-                                                       const CallContext& call, TimingsAcc* timings) {
+                                                       const CallContext& call, TimingsAcc* timings,
+                                                       std::vector<DecodedImage>* images) {
   const io::ModelConfig& c = model.config();
   auto t0 = Clock::now();
   std::vector<DecodedImage> decoded;
@@ -40,6 +41,7 @@ absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, 
         frames[i].cls_attention[p] += out.cls_attention[(i * heads + h) * P + p] / heads;
   }
   timings->encode += SecondsSince(t0);
+  if (images != nullptr) *images = std::move(decoded);
   return frames;
 }
 

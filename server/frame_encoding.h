@@ -26,9 +26,11 @@ struct FrameInput {
 // encodes them in one encoder call, unless the caller is gone by then (CheckCallLive: the encoder is
 // not run). Adds the decode and encode time to *timings. Frames come back in input order, their
 // timesteps unset. An image's tokens may differ in the last bits with the other images of its call.
+// `images`, when given, receives the decoded images too (input order; the web view shows them).
 absl::StatusOr<std::vector<EncodedFrame>> EncodeFrames(const WorldModel& model, const DecodeLimits& limits,
                                                        const std::vector<FrameInput>& inputs,
-                                                       const CallContext& call, TimingsAcc* timings);
+                                                       const CallContext& call, TimingsAcc* timings,
+                                                       std::vector<DecodedImage>* images = nullptr);
 
 }  // namespace sparseplan::server
 

@@ -169,8 +169,9 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session,
     }
     pinned = std::move(*decoded);
   }
-  auto frames =
-      EncodeFrames(model, options_.limits, {{&obs.image(), &obs.proprio(), "observation"}}, call, &timings);
+  std::vector<DecodedImage> shown;  // the decoded frame, kept for the web view
+  auto frames = EncodeFrames(model, options_.limits, {{&obs.image(), &obs.proprio(), "observation"}}, call,
+                             &timings, &shown);
   if (!frames.ok()) return frames.status();
 
   DecodedSettings s = session.settings;
@@ -216,13 +217,6 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session,
     session.imagining = true;  // not idle while the lock is free
   }
   auto im = imagination_.Run(*prepared, call, &timings, &expected);  // without the session's lock
-  // The frame for the web view, decoded again (EncodeFrames keeps no pixels), without the lock. It decoded
-  // a moment ago; were it to fail now, the view would only go without this frame.
-  DecodedImage shown;
-  if (im.ok()) {
-    auto decoded = DecodeImage(obs.image(), c.encoder.image_size, options_.limits, "observation.image");
-    if (decoded.ok()) shown = *std::move(decoded);
-  }
   absl::MutexLock lock(&session.mu);
   session.imagining = false;
   session.last_used = absl::Now();
@@ -251,7 +245,7 @@ absl::StatusOr<v1::ActionChunkReply> PlannerCore::Observe(Session& session,
                                    EmbedNormalizedProprio(model, session.goal.proprio.data()), s.alpha)));
   FillReport(*im, s, model.predictor_tokens(), reply.mutable_imagination());
   FillTimings(timings, start, reply.mutable_timings());
-  session.view.Note(ViewOfReply(*im, c, reply, std::move(shown)));
+  session.view.Note(ViewOfReply(*im, c, reply, std::move(shown.front())));
   return reply;
 }
 

@@ -10,9 +10,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
-#include <cstdio>
-#include <fstream>
-#include <sstream>
+#include <memory>
 #include <string_view>
 
 #include "absl/strings/str_cat.h"
@@ -25,24 +23,11 @@
 namespace sparseplan::server {
 namespace {
 
-absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::InvalidArgumentError(absl::StrCat(what, ": cannot read '", path, "'"));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 // gRPC's TLS credentials over the certificate files, watched for rotation (every reload_interval_s), with
 // client certificates verified against client_ca_file when one is given. The files are checked first
-// with OpenSSL, so a missing file or a key that does not match fails here, naming the flag, rather than
-// at the first handshake.
+// with OpenSSL, as the gateway's are (ConfigureServerTls), so an unreadable file or a key that does not
+// match fails here, naming the flag, rather than at the first handshake.
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> GrpcTlsCredentials(const TlsOptions& tls) {
-  for (const auto& [path, flag] : {std::pair{tls.cert_file, "tls-cert"}, std::pair{tls.key_file, "tls-key"},
-                                   std::pair{tls.client_ca_file, "tls-client-ca"}}) {
-    if (path.empty()) continue;
-    if (auto contents = ReadFile(path, flag); !contents.ok()) return contents.status();
-  }
   {
     std::unique_ptr<SSL_CTX, decltype(&SSL_CTX_free)> check(SSL_CTX_new(TLS_server_method()), SSL_CTX_free);
     std::string error;

@@ -6,7 +6,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <iostream>
 #include <string>
 
@@ -105,10 +104,7 @@ int main(int argc, char** argv) {
     return *exit_status;
 
   if (verify) return Verify(options.out_dir, json);
-  if (options.assets_dir.empty()) {
-    if (const char* env = std::getenv("SPARSEPLAN_SIM_ASSETS")) options.assets_dir = env;
-  }
-  if (options.assets_dir.empty()) options.assets_dir = sparseplan::cli::InstalledDataPath("sim/assets");
+  options.assets_dir = sparseplan::cli::SimAssetsDir(options.assets_dir);
   ProgressBar bar(!quiet && isatty(STDERR_FILENO));
   options.progress = [&bar](int64_t done, int64_t total) { bar.Update(done, total); };
   const Clock::time_point start = Clock::now();

@@ -3,7 +3,6 @@
 //
 //   sparseplan-viewer --env pusht --steps 120 --every 20 --out pusht.png
 //   sparseplan-viewer --dataset data/pointmaze --episode 3 --out ep3.mp4
-#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -116,10 +115,7 @@ int main(int argc, char** argv) {
     std::cerr << "sparseplan-viewer: --every must be > 0 and --steps >= 0\n";
     return 2;
   }
-  if (f.assets.empty()) {
-    if (const char* env = std::getenv("SPARSEPLAN_SIM_ASSETS")) f.assets = env;
-  }
-  if (f.assets.empty()) f.assets = sparseplan::cli::InstalledDataPath("sim/assets");
+  f.assets = sparseplan::cli::SimAssetsDir(f.assets);
   std::vector<Frame> frames;
   std::vector<int> steps;
   int size = f.size;

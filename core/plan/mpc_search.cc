@@ -63,10 +63,7 @@ MpcSearch::MpcSearch(const WorldModel& model, TokenSubset subset, const MpcSearc
   problem_.costs = costs_.data();
 }
 
-void MpcSearch::Update() {
-  last_costs_ = costs_;  // the next iteration's rollouts overwrite costs_
-  search_.Update(costs_);
-}
+void MpcSearch::Update() { search_.Update(costs_); }
 
 std::vector<float> MpcSearch::RawActions(int64_t rows) const {
   const int A = model_.config().action.dim;

@@ -76,9 +76,9 @@ class MpcSearch {
   const std::vector<float>& plan() const { return search_.mean(); }
   // Lowest cost of each finished iteration.
   const std::vector<float>& best_costs() const { return search_.best_costs(); }
-  // The costs (K, one per sample) of the last iteration consumed by Update, in sample order; empty
-  // before the first Update.
-  const std::vector<float>& last_costs() const { return last_costs_; }
+  // The costs (K, one per sample, in sample order) of the last iteration, the one Update consumed last.
+  // REQUIRES: done() (before, the next iteration's rollouts write into the same buffer).
+  const std::vector<float>& last_costs() const { return costs_; }
   // Counters of the rollouts run for this search, when its driver passes mutable_stats() to RunRollouts.
   const RolloutStats& stats() const { return stats_; }
   RolloutStats* mutable_stats() { return &stats_; }
@@ -91,8 +91,7 @@ class MpcSearch {
   const WorldModel& model_;
   TokenSubset subset_;
   CemSearch search_;
-  std::vector<float> costs_;
-  std::vector<float> last_costs_;  // (K) of the last consumed iteration
+  std::vector<float> costs_;  // (K) the current iteration's, written by the rollouts of problem()
   RolloutProblem problem_;
   RolloutStats stats_;
   bool stopped_ = false;

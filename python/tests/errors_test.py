@@ -112,7 +112,7 @@ class OverloadTest(unittest.TestCase):
             with sparseplan.Client(server.address(), timeout=60) as client:
                 frame = sparseplan.Frame(fixtures.pattern_image(0), [0.0] * 4)
 
-                def call():
+                def call(_):
                     try:
                         client.plan(frame, fixtures.goal(), settings=sparseplan.Settings(
                             cem=sparseplan.Cem(horizon=2, samples=16, topk=3, iterations=3)))
@@ -122,11 +122,7 @@ class OverloadTest(unittest.TestCase):
                     with lock:
                         outcomes.append(outcome)
 
-                threads = [threading.Thread(target=call) for _ in range(16)]
-                for t in threads:
-                    t.start()
-                for t in threads:
-                    t.join(90)
+                fixtures.run_concurrently(call, 16, 90)
         finally:
             self.assertEqual(server.stop(), 0)
         refused = [o for o in outcomes if o != "ok"]

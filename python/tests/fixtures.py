@@ -1,6 +1,8 @@
 """Inputs for the embedded default model (models/pointmaze: 64x64 RGB, 2-d actions in [-1, 1], frameskip 5,
 4-d proprio, 3 frames of history), in pure Python, and a toy robot whose camera sees a dot move.
 """
+import threading
+
 import sparseplan
 
 SIZE, ACTION_DIM, FRAMESKIP, PROPRIO_DIM = 64, 2, 5, 4
@@ -21,6 +23,15 @@ def frames(count=3):
            for i in range(count)]
     actions = [[((i * 37) % 19) / 10.0 - 0.9, ((i * 11) % 7) / 10.0 - 0.3] for i in range((count - 1) * FRAMESKIP)]
     return out, actions
+
+
+def run_concurrently(call, count, timeout):
+    """Runs call(i) for i in 0..count-1 on `count` threads at once and waits up to `timeout` s for each."""
+    threads = [threading.Thread(target=call, args=(i,)) for i in range(count)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout)
 
 
 def goal():

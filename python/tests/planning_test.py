@@ -6,7 +6,6 @@ Usage: planning_test.py --server BIN [--models DIR] [unittest args]   (PYTHONPAT
 """
 import os
 import sys
-import threading
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -117,17 +116,13 @@ class PlanningTest(unittest.TestCase):
     def test_concurrent_calls_share_the_client(self):
         results, failures = [], []
 
-        def call():
+        def call(_):
             try:
                 results.append(self.rank_lists())
             except Exception as e:  # collected: asserted below on the main thread
                 failures.append(e)
 
-        threads = [threading.Thread(target=call) for _ in range(4)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join(60)
+        fixtures.run_concurrently(call, 4, 60)
         self.assertEqual(failures, [])
         self.assertEqual(len(results), 4)
         for r in results:  # batched together or not, the same answer (up to float summation order)

@@ -1,5 +1,6 @@
-"""The real sparseplan-server as a child process on 127.0.0.1:0 for the Python client's tests, and the
-command line every test program shares (--server BIN [--models DIR]).
+"""The real sparseplan-server as a child process on 127.0.0.1:0 for the project's Python tests (the Python
+client's, tests/server/python_interop_test.py, tests/docs/readme_examples_test.py), and the command line the
+Python client's test programs share (--server BIN [--models DIR]).
 
 The port comes from --port-file (written last, once every listener is up); start and stop are bounded.
 """
@@ -18,10 +19,10 @@ ARGS = argparse.Namespace(server=None, models=None, source_dir=None, protoc=None
 
 
 class ServerProcess:
-    """sparseplan-server with `extra_args` on `listen`; address() once started. stop() returns its exit
-    status."""
+    """sparseplan-server with `extra_args` on `listen`; address() once started (and http_port with
+    `http`: the JSON gateway on 127.0.0.1:0). stop() returns its exit status."""
 
-    def __init__(self, extra_args=(), binary=None, listen="127.0.0.1:0"):
+    def __init__(self, extra_args=(), binary=None, listen="127.0.0.1:0", http=False):
         binary = binary or ARGS.server
         self.dir = tempfile.mkdtemp(prefix="sparseplan-pyclient-")
         port_file = os.path.join(self.dir, "port")
@@ -30,6 +31,9 @@ class ServerProcess:
                 "--metrics-listen", "127.0.0.1:0"]
         if ARGS.models:
             args += ["--default-model", os.path.join(ARGS.models, "pointmaze")]
+        http_port_file = os.path.join(self.dir, "http-port")
+        if http:
+            args += ["--http-listen", "127.0.0.1:0", "--http-port-file", http_port_file]
         args += list(extra_args)
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=self._log, stdin=subprocess.DEVNULL)
@@ -47,6 +51,8 @@ class ServerProcess:
             log = self.log()
             self.stop()
             raise RuntimeError("sparseplan-server did not start:\n" + log[-4000:])
+        # Written before the gRPC port file: complete once that one is.
+        self.http_port = int(open(http_port_file).read()) if http else 0
 
     def address(self):
         return "127.0.0.1:%d" % self.port

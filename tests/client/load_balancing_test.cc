@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -18,6 +19,7 @@
 #include "tests/gateway/http_client.h"
 #include "tests/server/request_builders.h"
 #include "tests/support/server_process.h"
+#include "tests/support/wait_until.h"
 
 namespace sparseplan::client {
 namespace {
@@ -28,6 +30,7 @@ using ::sparseplan::testing::ReadFile;
 using ::sparseplan::testing::RobotBinary;
 using ::sparseplan::testing::ServerProcess;
 using ::sparseplan::testing::TempDir;
+using ::sparseplan::testing::WaitUntil;
 
 // Two replicas of the default model, each on its own free port.
 struct Replicas {
@@ -82,6 +85,17 @@ void WarmUp(PlannerClient& client, const Replicas& r, int limit) {
   }
 }
 
+// Sends `calls` Rank calls one after another; how many of them each replica logged.
+std::pair<int, int> RankCalls(PlannerClient& client, const Replicas& r, int calls) {
+  const int a0 = LoggedCalls(*r.a, "Rank"), b0 = LoggedCalls(*r.b, "Rank");
+  for (int i = 0; i < calls; ++i) {
+    EXPECT_TRUE(client.Rank(sparseplan::testing::MakeRankRequest(4, 2)).ok());
+  }
+  // The log line is written after the reply: give the last one a moment.
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  return {LoggedCalls(*r.a, "Rank") - a0, LoggedCalls(*r.b, "Rank") - b0};
+}
+
 TEST(LoadBalancingTest, RoundRobinSpreadsRankCallsOverBothReplicas) {
   Replicas r = StartReplicas();
   ASSERT_TRUE(r.a && r.b);
@@ -90,14 +104,8 @@ TEST(LoadBalancingTest, RoundRobinSpreadsRankCallsOverBothReplicas) {
   WarmUp(*client, r, 50);
   ASSERT_GE(LoggedCalls(*r.a, "Rank"), 1);
   ASSERT_GE(LoggedCalls(*r.b, "Rank"), 1);
-  const int a0 = LoggedCalls(*r.a, "Rank"), b0 = LoggedCalls(*r.b, "Rank");
   constexpr int kCalls = 10;
-  for (int i = 0; i < kCalls; ++i) {
-    ASSERT_TRUE(client->Rank(sparseplan::testing::MakeRankRequest(4, 2)).ok());
-  }
-  // The log line is written after the reply: give the last one a moment.
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  const int a = LoggedCalls(*r.a, "Rank") - a0, b = LoggedCalls(*r.b, "Rank") - b0;
+  const auto [a, b] = RankCalls(*client, r, kCalls);
   EXPECT_EQ(a + b, kCalls);
   // Round robin over two ready replicas alternates: 5 and 5.
   EXPECT_EQ(a, kCalls / 2) << "replica a " << a << ", replica b " << b;
@@ -110,11 +118,7 @@ TEST(LoadBalancingTest, PickFirstSendsEveryCallToOneReplica) {
   auto client = ClientOf(r.target(), "pick_first");
   ASSERT_TRUE(client);
   constexpr int kCalls = 6;
-  for (int i = 0; i < kCalls; ++i) {
-    ASSERT_TRUE(client->Rank(sparseplan::testing::MakeRankRequest(4, 2)).ok());
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  const int a = LoggedCalls(*r.a, "Rank"), b = LoggedCalls(*r.b, "Rank");
+  const auto [a, b] = RankCalls(*client, r, kCalls);
   EXPECT_EQ(a + b, kCalls);
   EXPECT_TRUE(a == 0 || b == 0) << "replica a " << a << ", replica b " << b;
 }
@@ -155,15 +159,6 @@ int LoggedActions(const std::string& path) {
   return lines;
 }
 
-bool WaitFor(std::chrono::seconds timeout, const std::function<bool()>& done) {
-  const auto until = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < until) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return false;
-}
-
 TEST(LoadBalancingTest, RobotStreamResumesOnTheOtherReplicaWhenItsReplicaDies) {
   Replicas r = StartReplicas();
   ASSERT_TRUE(r.a && r.b);
@@ -179,7 +174,7 @@ TEST(LoadBalancingTest, RobotStreamResumesOnTheOtherReplicaWhenItsReplicaDies) {
        .log_dir = dir.path(),
        .name = "robot"});
   ASSERT_TRUE(robot.ok()) << robot.status();
-  ASSERT_TRUE(WaitFor(std::chrono::seconds(30), [&] { return LoggedActions(log) >= 40; }))
+  ASSERT_TRUE(WaitUntil(std::chrono::seconds(30), [&] { return LoggedActions(log) >= 40; }))
       << (*robot)->Stderr();
   // The replica holding the session (one Stream session in its store) dies.
   const bool on_a = Gauge(*r.a, "sparseplan_active_sessions") == 1;
@@ -191,7 +186,7 @@ TEST(LoadBalancingTest, RobotStreamResumesOnTheOtherReplicaWhenItsReplicaDies) {
   ASSERT_TRUE(holder.WaitExit(std::chrono::seconds(5)).has_value());
   const int killed_at = LoggedActions(log);
   // The robot goes on with the other replica: the session is re-opened there and new actions arrive.
-  ASSERT_TRUE(WaitFor(std::chrono::seconds(30), [&] {
+  ASSERT_TRUE(WaitUntil(std::chrono::seconds(30), [&] {
     return Gauge(other, "sparseplan_active_sessions") == 1 && LoggedActions(log) >= killed_at + 40;
   })) << (*robot)->Stderr();
   (*robot)->Signal(SIGTERM);  // ends the episode early; the summary is still printed

@@ -16,6 +16,7 @@
 #include "tests/support/child_process.h"
 #include "tests/support/server_process.h"
 #include "tests/support/test_certificates.h"
+#include "tests/support/wait_until.h"
 
 namespace sparseplan::client::testing {
 namespace {
@@ -163,12 +164,8 @@ std::vector<LogLine> ReadLog(const std::string& path) {
 // Waits (up to `timeout`) until `done` holds for the action log.
 bool WaitForLog(const std::string& path, std::chrono::seconds timeout,
                 const std::function<bool(const std::vector<LogLine>&)>& done) {
-  const auto until = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < until) {
-    if (done(ReadLog(path))) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return false;
+  return ::sparseplan::testing::WaitUntil(
+      timeout, [&] { return done(ReadLog(path)); }, std::chrono::milliseconds(10));
 }
 
 TEST(RobotE2eTest, ServerKilledAndRestartedMidEpisodeAndNoActionRunsTwice) {

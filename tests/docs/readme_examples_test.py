@@ -12,12 +12,13 @@ Usage: readme_examples_test.py --repo DIR --build DIR
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
-import tempfile
-import time
 import unittest
+
+# The one server launcher of the project's Python tests (python/tests/server_process.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "python", "tests"))
+import server_process  # noqa: E402
 
 ARGS = None
 MARKER = "tests/docs/readme_examples_test.py"
@@ -40,49 +41,13 @@ def readme_commands(readme):
     return commands
 
 
-class Server:
-    """sparseplan-server with the gateway on free loopback ports (bounded start and stop)."""
-
-    def __init__(self, binary):
-        self.dir = tempfile.mkdtemp(prefix="sparseplan-readme-")
-        port_file, http_file = os.path.join(self.dir, "port"), os.path.join(self.dir, "http-port")
-        self.log = open(os.path.join(self.dir, "log"), "w+")
-        self.proc = subprocess.Popen([binary, "--listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0",
-                                      "--metrics-listen", "", "--port-file", port_file,
-                                      "--http-port-file", http_file, "--no-calibrate", "--quiet"],
-                                     stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.time() + 60
-        while not os.path.exists(port_file):
-            if self.proc.poll() is not None or time.time() > deadline:
-                out = self.output()
-                self.stop()
-                raise RuntimeError("server did not start:\n" + out)
-            time.sleep(0.05)
-        self.port = int(open(port_file).read())
-        self.http_port = int(open(http_file).read())
-
-    def output(self):
-        self.log.seek(0)
-        return self.log.read()
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.log.close()
-        shutil.rmtree(self.dir, ignore_errors=True)
-
-
 class ReadmeExamplesTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         with open(os.path.join(ARGS.repo, "README.md")) as f:
             cls.readme = f.read()
-        cls.server = Server(os.path.join(ARGS.build, "server", "sparseplan-server"))
+        cls.server = server_process.ServerProcess(
+            ["--quiet"], binary=os.path.join(ARGS.build, "server", "sparseplan-server"), http=True)
 
     @classmethod
     def tearDownClass(cls):

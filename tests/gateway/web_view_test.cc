@@ -279,8 +279,10 @@ TEST_F(WebViewTest, SessionUpdatesAsTheRobotGoes) {
 TEST_F(WebViewTest, PageInHeadlessChromiumShowsTheSession) {
   const std::string chromium = FindChromium();
   if (chromium.empty()) {
-    GTEST_SKIP() << "no chromium on PATH (Debian: apt-get install chromium fonts-dejavu-core; or set "
-                    "SPARSEPLAN_CHROMIUM): the page's browser checks need it";
+    // Fails rather than skips, as format_check does without clang-format-14: scripts/setup.sh installs
+    // chromium, so its absence is a broken setup, not a reason to leave the page untested.
+    FAIL() << "no chromium on PATH (scripts/setup.sh installs chromium fonts-dejavu-core; or set "
+              "SPARSEPLAN_CHROMIUM): the page's browser checks need it";
   }
   auto dom = Chromium(chromium, {"--dump-dom"});
   ASSERT_TRUE(dom.ok()) << dom.status();

@@ -15,12 +15,14 @@ import argparse
 import glob
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
-import time
 import unittest
+
+# The one server launcher of the project's Python tests (python/tests/server_process.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "python", "tests"))
+import server_process  # noqa: E402
 
 ARGS = None
 STUBS = None  # dict of generated modules
@@ -52,49 +54,6 @@ def generate_stubs(out_dir):
                 reflection_pb2_grpc=reflection_pb2_grpc)
 
 
-class Server:
-    """The server binary as a child process on 127.0.0.1:0 (bounded start and stop)."""
-
-    def __init__(self, extra_args=()):
-        self.dir = tempfile.mkdtemp(prefix="sparseplan-py-")
-        port_file = os.path.join(self.dir, "port")
-        self.log_path = os.path.join(self.dir, "stderr.log")
-        args = [ARGS.server, "--listen", "127.0.0.1:0", "--port-file", port_file, "--no-calibrate",
-                "--threads", "2"] + list(extra_args)
-        help_text = subprocess.run([ARGS.server, "--help"], capture_output=True, text=True, timeout=20).stdout
-        if "--metrics-listen" in help_text:  # parallel tests must not share its fixed default port
-            args += ["--metrics-listen", "127.0.0.1:0"]
-        self.log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(args, stdout=self.log, stderr=self.log, stdin=subprocess.DEVNULL)
-        deadline = time.monotonic() + 30
-        self.port = 0
-        while time.monotonic() < deadline:
-            if os.path.exists(port_file):
-                text = open(port_file).read()
-                if text.endswith("\n"):
-                    self.port = int(text)
-                    break
-            if self.proc.poll() is not None:
-                break
-            time.sleep(0.02)
-        if self.port == 0:
-            self.stop()
-            raise RuntimeError("server did not start:\n" + open(self.log_path).read()[-4000:])
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        self.log.close()
-        code = self.proc.returncode
-        shutil.rmtree(self.dir, ignore_errors=True)
-        return code
-
-
 def raw_image(seed, size=64):
     t = STUBS["types_pb2"]
     data = bytes(((x * 4 + y + seed * 13) & 255) for y in range(size) for x in range(size) for _ in range(3))
@@ -118,7 +77,7 @@ def rank_request(k=5, h=2):
 class InteropTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.server = Server()
+        cls.server = server_process.ServerProcess(binary=ARGS.server)
         grpc = STUBS["grpc"]
         cls.channel = grpc.insecure_channel("127.0.0.1:%d" % cls.server.port)
         grpc.channel_ready_future(cls.channel).result(timeout=10)

@@ -17,6 +17,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tests/support/server_process.h"
 #include "tests/support/test_certificates.h"
+#include "tests/support/wait_until.h"
 
 namespace sparseplan::testing {
 namespace {
@@ -63,13 +64,9 @@ std::string GatewaySubject(const ServerProcess& server, const TestCertificates& 
   return out;
 }
 
+// Each check makes a new TLS connection: poll every 200 ms.
 bool WaitFor(std::chrono::seconds timeout, const std::function<bool()>& done) {
-  const auto until = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < until) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  }
-  return false;
+  return WaitUntil(timeout, done, std::chrono::milliseconds(200));
 }
 
 TEST(TlsRotationTest, NewConnectionsGetTheRotatedCertificateWithoutARestart) {
