@@ -26,39 +26,67 @@ absl::Status LoadEncoderRun(const std::string& dir, io::ModelConfig* config, Par
   return store->Assign(tensors, "encoder.", dir + "/encoder.safetensors");
 }
 
-absl::Status BuildFeatureCache(const std::string& dataset_dir, const std::string& encoder_dir,
+absl::Status BuildFeatureCache(const std::vector<std::string>& dataset_dirs, const std::string& encoder_dir,
                                const std::string& out_path, int batch) {
-  auto data = DatasetFrames::Open(dataset_dir);
-  if (!data.ok()) return data.status();
+  if (dataset_dirs.empty()) return absl::InvalidArgumentError("cache: no dataset given (--data)");
+  std::vector<DatasetFrames> datasets;
+  for (const std::string& dir : dataset_dirs) {
+    auto data = DatasetFrames::Open(dir);
+    if (!data.ok()) return data.status();
+    const sim::DatasetInfo& a = datasets.empty() ? data->info() : datasets.front().info();
+    const sim::DatasetInfo& b = data->info();
+    if (a.env != b.env || a.variant != b.variant || a.image_size != b.image_size ||
+        a.frameskip != b.frameskip || a.proprio_dim != b.proprio_dim || a.action_dim != b.action_dim) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(dir, ": not the same env, layout, frame size, frameskip or action/proprio dims as ",
+                       dataset_dirs.front(), " (datasets cached together must match)"));
+    }
+    datasets.push_back(*std::move(data));
+  }
   io::ModelConfig config;
   ParamStore store;
   if (auto s = LoadEncoderRun(encoder_dir, &config, &store); !s.ok()) return s;
   store.SetTrainable("", false);
-  const int64_t N = data->num_frames(), P = config.num_patches(), E = config.encoder.width;
-  const int Pd = data->info().proprio_dim, A = data->info().action_dim;
+  const sim::DatasetInfo& first = datasets.front().info();
+  int64_t N = 0;
+  for (const DatasetFrames& d : datasets) N += d.num_frames();
+  const int64_t P = config.num_patches(), E = config.encoder.width;
+  const int Pd = first.proprio_dim, A = first.action_dim;
   std::vector<uint16_t> visual(static_cast<size_t>(N * P * E));
   std::vector<float> cls(static_cast<size_t>(N * E)), proprio(static_cast<size_t>(N * Pd)),
       actions(static_cast<size_t>(N * A));
+  std::vector<int64_t> lengths;
+  std::string infos = "[";
   torch::NoGradGuard no_grad;
-  Progress progress("cache", (N + batch - 1) / batch, 0, "");
+  int64_t batches = 0;
+  for (const DatasetFrames& d : datasets) batches += (d.num_frames() + batch - 1) / batch;
+  Progress progress("cache", batches, 0, "");
   std::vector<const uint8_t*> ptrs;
-  for (int64_t b0 = 0, step = 1; b0 < N; b0 += batch, ++step) {
-    const int64_t n = std::min<int64_t>(batch, N - b0);
-    ptrs.clear();
-    for (int64_t i = 0; i < n; ++i) ptrs.push_back(data->frame(b0 + i));
-    EncodedFrames enc = EncodeImages(store, config.encoder,
-                                     FramesToTensor(ptrs.data(), n, data->image_size(), config.encoder));
-    torch::Tensor half = enc.patches.to(torch::kHalf).contiguous();
-    std::memcpy(visual.data() + b0 * P * E, half.data_ptr<at::Half>(), sizeof(uint16_t) * n * P * E);
-    torch::Tensor c = enc.cls.contiguous();
-    std::memcpy(cls.data() + b0 * E, c.data_ptr<float>(), sizeof(float) * n * E);
-    progress.Update(step, 0.0, n * P);
+  int64_t offset = 0, step = 0;  // global row of the dataset's first frame; batches done
+  for (const DatasetFrames& data : datasets) {
+    const int64_t n_data = data.num_frames();
+    for (int64_t b0 = 0; b0 < n_data; b0 += batch) {
+      const int64_t n = std::min<int64_t>(batch, n_data - b0);
+      ptrs.clear();
+      for (int64_t i = 0; i < n; ++i) ptrs.push_back(data.frame(b0 + i));
+      EncodedFrames enc = EncodeImages(store, config.encoder,
+                                       FramesToTensor(ptrs.data(), n, data.image_size(), config.encoder));
+      torch::Tensor half = enc.patches.to(torch::kHalf).contiguous();
+      const int64_t row = offset + b0;
+      std::memcpy(visual.data() + row * P * E, half.data_ptr<at::Half>(), sizeof(uint16_t) * n * P * E);
+      torch::Tensor c = enc.cls.contiguous();
+      std::memcpy(cls.data() + row * E, c.data_ptr<float>(), sizeof(float) * n * E);
+      progress.Update(++step, 0.0, n * P);
+    }
+    for (int64_t i = 0; i < n_data; ++i) {
+      std::memcpy(proprio.data() + (offset + i) * Pd, data.proprio(i), sizeof(float) * Pd);
+      std::memcpy(actions.data() + (offset + i) * A, data.action(i), sizeof(float) * A);
+    }
+    lengths.insert(lengths.end(), data.lengths().begin(), data.lengths().end());
+    absl::StrAppend(&infos, infos.size() > 1 ? "," : "", sim::DatasetInfoToJson(data.info()));
+    offset += n_data;
   }
-  for (int64_t i = 0; i < N; ++i) {
-    std::memcpy(proprio.data() + i * Pd, data->proprio(i), sizeof(float) * Pd);
-    std::memcpy(actions.data() + i * A, data->action(i), sizeof(float) * A);
-  }
-  std::vector<int64_t> lengths = data->lengths();
+  infos += "]";
   auto encoder_json = ReadTextFile(encoder_dir + "/encoder.json");
   if (!encoder_json.ok()) return encoder_json.status();
   const int64_t num_episodes = static_cast<int64_t>(lengths.size());
@@ -69,7 +97,8 @@ absl::Status BuildFeatureCache(const std::string& dataset_dir, const std::string
                                {"actions", io::DType::kF32, {N, A}, actions.data()},
                                {"lengths", io::DType::kI64, {num_episodes}, lengths.data()}},
                               {{"format", kFeatureCacheFormat},
-                               {"dataset", sim::DatasetInfoToJson(data->info())},
+                               {"dataset", sim::DatasetInfoToJson(first)},
+                               {"datasets", infos},
                                {"encoder", *encoder_json}});
 }
 

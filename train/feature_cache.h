@@ -1,8 +1,9 @@
 // FeatureCache: a dataset encoded once by the frozen encoder, the predictor's training data.
 //
 // File (safetensors): visual F16 (N, P, E) patch tokens after the final norm; cls F32 (N, E); proprio F32
-// (N, Pd) and actions F32 (N, A), raw; lengths I64 (episodes); metadata "dataset" (the dataset.json text),
-// "encoder" (the encoder run's encoder.json text), "format" = "sparseplan.feature-cache/1".
+// (N, Pd) and actions F32 (N, A), raw; lengths I64 (episodes); metadata "dataset" (the first dataset's
+// dataset.json text), "datasets" (a JSON array of every cached dataset's, in order), "encoder" (the encoder
+// run's encoder.json text), "format" = "sparseplan.feature-cache/1".
 #ifndef SPARSEPLAN_TRAIN_FEATURE_CACHE_H_
 #define SPARSEPLAN_TRAIN_FEATURE_CACHE_H_
 
@@ -30,9 +31,12 @@ struct FeatureCache {
   std::vector<int64_t> lengths;    // episode lengths, summing to N
 };
 
-// Encodes every frame of the dataset in `dataset_dir` with the encoder in `encoder_dir` (encoder.json +
-// encoder.safetensors, as TrainEncoder writes them) in batches, and writes the cache to `out_path`.
-absl::Status BuildFeatureCache(const std::string& dataset_dir, const std::string& encoder_dir,
+// Encodes every frame of the datasets in `dataset_dirs` (their episodes concatenated in that order, so the
+// last dataset's last episodes are the trainer's held-out ones) with the encoder in `encoder_dir`
+// (encoder.json + encoder.safetensors, as TrainEncoder writes them) in batches, and writes the cache to
+// `out_path`. The datasets must share env, layout, frame size, frameskip and dims (InvalidArgument naming
+// the one that differs); the model's normalization statistics stay the encoder run's.
+absl::Status BuildFeatureCache(const std::vector<std::string>& dataset_dirs, const std::string& encoder_dir,
                                const std::string& out_path, int batch);
 
 // Loads a cache; errors name the file and the problem (wrong format, inconsistent shapes).

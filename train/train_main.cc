@@ -2,8 +2,8 @@
 //
 //   sparseplan-train encoder   --data DATASET --out RUN [--image-size 64 --patch 8 --width 32 ...]
 //       masked-autoencoder pre-training of the ViT encoder on the dataset's frames (no labels).
-//   sparseplan-train cache     --data DATASET --encoder RUN --out CACHE.safetensors
-//       encodes every frame once with the frozen encoder.
+//   sparseplan-train cache     --data DATASET [--data DATASET ...] --encoder RUN --out CACHE.safetensors
+//       encodes every frame once with the frozen encoder (several datasets: their episodes in order).
 //   sparseplan-train predictor --cache CACHE --encoder RUN --out RUN2 --mode grouped|full|cls [...]
 //       trains the predictor and exports the engine bundle to RUN2/bundle.
 //   sparseplan-train validate  --cache CACHE --bundle NAME=DIR [--bundle NAME=DIR ...] [--out REPORT]
@@ -84,10 +84,16 @@ int Run(int argc, char** argv) {
   encoder->add_option("--stop-after", enc.stop_after,
                       "stop after N steps of this run (checkpointed; rerun resumes)");
 
-  std::string cache_data, cache_encoder, cache_out;
+  std::vector<std::string> cache_data;
+  std::string cache_encoder, cache_out;
   int cache_batch = 256;
   CLI::App* cache = app.add_subcommand("cache", "encode a dataset once with a frozen encoder");
-  cache->add_option("--data", cache_data, "dataset folder")->required();
+  cache
+      ->add_option(
+          "--data", cache_data,
+          "dataset folder; repeat to cache several datasets of one env together (episodes in order: the "
+          "last one's last episodes are held out)")
+      ->required();
   cache->add_option("--encoder", cache_encoder, "encoder run folder")->required();
   cache->add_option("--out", cache_out, "cache file (.safetensors)")->required();
   cache->add_option("--batch", cache_batch, "frames per encoder call")->capture_default_str();

@@ -67,7 +67,7 @@ class TinyTraining : public ::testing::Test {
     ASSERT_TRUE(summary.ok()) << summary.status();
     encoder_summary_ = new TrainSummary(*summary);
     ASSERT_TRUE(
-        BuildFeatureCache(*root_ + "/data", *root_ + "/encoder", *root_ + "/cache.safetensors", 64).ok());
+        BuildFeatureCache({*root_ + "/data"}, *root_ + "/encoder", *root_ + "/cache.safetensors", 64).ok());
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
@@ -111,6 +111,47 @@ TEST_F(TinyTraining, EncoderLossFallsAndRunIsExportedForTheCache) {
   EXPECT_EQ(cache->visual.size(1), 16);
   EXPECT_EQ(cache->visual.size(2), 16);
   EXPECT_TRUE(torch::isfinite(cache->visual).all().item<bool>());
+}
+
+TEST_F(TinyTraining, SeveralDatasetsCacheTogetherInOrder) {
+  sim::DatagenOptions d;
+  d.env = "pointmaze";
+  d.out_dir = *root_ + "/data-b";
+  d.episodes = 5;
+  d.steps = 30;
+  d.image_size = 32;
+  d.seed = 11;
+  d.threads = 1;
+  ASSERT_TRUE(sim::RunDatagen(d).ok());
+  const std::string both = *root_ + "/cache-both.safetensors";
+  ASSERT_TRUE(BuildFeatureCache({*root_ + "/data-b", *root_ + "/data"}, *root_ + "/encoder", both, 64).ok());
+  const std::string alone = *root_ + "/cache-b.safetensors";
+  ASSERT_TRUE(BuildFeatureCache({*root_ + "/data-b"}, *root_ + "/encoder", alone, 64).ok());
+  auto merged = LoadFeatureCache(both);
+  auto b = LoadFeatureCache(alone);
+  auto a = LoadFeatureCache(*root_ + "/cache.safetensors");
+  ASSERT_TRUE(merged.ok() && a.ok() && b.ok());
+  // The second dataset's episodes follow the first's, row for row.
+  ASSERT_EQ(merged->lengths.size(), 5u + 24u);
+  EXPECT_EQ(merged->lengths[0], 30);
+  EXPECT_EQ(merged->lengths[5], 40);
+  ASSERT_EQ(merged->visual.size(0), 5 * 30 + 24 * 40);
+  EXPECT_TRUE(torch::equal(merged->visual.slice(0, 0, 150), b->visual));
+  EXPECT_TRUE(torch::equal(merged->visual.slice(0, 150), a->visual));
+  EXPECT_TRUE(torch::equal(merged->actions.slice(0, 150), a->actions));
+  EXPECT_TRUE(torch::equal(merged->proprio.slice(0, 0, 150), b->proprio));
+
+  // Datasets of another frame size do not cache together, and the error names the one that differs.
+  d.out_dir = *root_ + "/data-64";
+  d.image_size = 64;
+  d.episodes = 2;
+  ASSERT_TRUE(sim::RunDatagen(d).ok());
+  auto s = BuildFeatureCache({*root_ + "/data", *root_ + "/data-64"}, *root_ + "/encoder",
+                             *root_ + "/cache-bad.safetensors", 64);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()), HasSubstr("data-64"));
+  EXPECT_EQ(BuildFeatureCache({}, *root_ + "/encoder", *root_ + "/cache-none.safetensors", 64).code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST_F(TinyTraining, GroupedPredictorLossFallsResumesDeterministicallyAndValidates) {
