@@ -186,9 +186,18 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
   const std::string checkpoint = o.out_dir + "/checkpoint.safetensors";
   int64_t step = 0;
   if (!o.init_bundle.empty() && !std::filesystem::exists(checkpoint)) {
+    // A bundle folder, or a run's checkpoint file (its "param/" tensors), e.g. one taken mid-run.
+    const bool from_checkpoint = std::filesystem::is_regular_file(o.init_bundle);
+    const std::string weights = from_checkpoint ? o.init_bundle : o.init_bundle + "/weights.safetensors";
     std::map<std::string, torch::Tensor> init;
-    const std::string weights = o.init_bundle + "/weights.safetensors";
     if (auto s = ReadTensors(weights, &init); !s.ok()) return s;
+    if (from_checkpoint) {
+      std::map<std::string, torch::Tensor> params;
+      for (auto& [name, t] : init) {
+        if (name.rfind("param/", 0) == 0) params[name.substr(6)] = t;
+      }
+      init = std::move(params);
+    }
     for (const char* prefix : {"predictor.", "action_encoder.", "proprio_encoder."}) {
       if (auto s = store.Assign(init, prefix, weights); !s.ok()) return s;
     }

@@ -59,8 +59,9 @@ struct PredictorTrainOptions {
   int64_t eval_every = 500;  // held-out loss every this many steps
   bool bf16 = true;
   int64_t stop_after = 0;  // > 0: stop (checkpointed) after this many steps of this invocation
-  // A bundle of the same architecture (and encoder) whose predictor, action and proprio encoders start
-  // this run (continued training: a fresh optimizer and learning-rate schedule); "": random init.
+  // A bundle folder of the same architecture (and encoder) whose predictor, action and proprio encoders
+  // start this run (continued training: a fresh optimizer and learning-rate schedule), or a predictor
+  // run's checkpoint.safetensors (its weights at the step it was saved); "": random init.
   // Ignored when resuming from this run's own checkpoint.
   std::string init_bundle;
 };

@@ -150,8 +150,8 @@ int Run(int argc, char** argv) {
                         "stop after N steps of this run (checkpointed; rerun resumes)");
   predictor->add_option(
       "--init", pred.init_bundle,
-      "bundle folder (same architecture and encoder) whose predictor starts this run (continued "
-      "training with a fresh optimizer and schedule)");
+      "bundle folder (same architecture and encoder), or a predictor run's checkpoint.safetensors, "
+      "whose predictor starts this run (continued training with a fresh optimizer and schedule)");
 
   std::string val_cache, val_out;
   std::vector<std::string> val_bundles;

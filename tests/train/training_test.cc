@@ -246,6 +246,31 @@ TEST_F(TinyTraining, MultiStepRolloutLossTrainsAndKeepsItsCheckpointApart) {
   EXPECT_THAT(std::string(bad.status().message()), HasSubstr("--rollout"));
 }
 
+TEST_F(TinyTraining, ContinuedTrainingStartsFromABundleOrACheckpointAlike) {
+  PredictorTrainOptions source = Predictor("init-source", AttentionMode::kGrouped);
+  source.steps = 60;
+  ASSERT_TRUE(TrainPredictor(source).ok());
+  // The finished run's checkpoint holds the weights its bundle exported: continuing from either is the
+  // same run, bit for bit; from nothing it is another.
+  auto continued = [&](const std::string& out, const std::string& init) {
+    PredictorTrainOptions p = Predictor(out, AttentionMode::kGrouped);
+    p.steps = 30;
+    p.init_bundle = init;
+    auto run = TrainPredictor(p);
+    EXPECT_TRUE(run.ok()) << run.status();
+    return ReadAll(p.out_dir + "/bundle/weights.safetensors");
+  };
+  const std::string from_bundle = continued("init-bundle", source.out_dir + "/bundle");
+  const std::string from_checkpoint =
+      continued("init-checkpoint", source.out_dir + "/checkpoint.safetensors");
+  EXPECT_FALSE(from_bundle.empty());
+  EXPECT_EQ(from_bundle, from_checkpoint);
+  EXPECT_NE(from_bundle, continued("init-none", ""));
+  PredictorTrainOptions missing = Predictor("init-missing", AttentionMode::kGrouped);
+  missing.init_bundle = *root_ + "/no-such-run";
+  EXPECT_FALSE(TrainPredictor(missing).ok());
+}
+
 TEST_F(TinyTraining, BadInputsGiveClearErrors) {
   PredictorTrainOptions p = Predictor("bad", AttentionMode::kGrouped);
   p.cache_path = *root_ + "/nope.safetensors";
