@@ -34,15 +34,7 @@ class TinyTraining : public ::testing::Test {
     root_ = new std::string(
         (fs::temp_directory_path() / ("sparseplan_train_test_" + std::to_string(::getpid()))).string());
     fs::create_directories(*root_);
-    sim::DatagenOptions d;
-    d.env = "pointmaze";
-    d.out_dir = *root_ + "/data";
-    d.episodes = 24;
-    d.steps = 40;
-    d.image_size = 32;
-    d.seed = 3;
-    d.threads = 2;
-    auto r = sim::RunDatagen(d);
+    auto r = sim::RunDatagen(PointMazeData("data", 24, 40, 32, 3));
     ASSERT_TRUE(r.ok()) << r.status();
 
     EncoderTrainOptions e;
@@ -73,6 +65,20 @@ class TinyTraining : public ::testing::Test {
     fs::remove_all(*root_);
     delete root_;
     delete encoder_summary_;
+  }
+
+  // A random-action PointMaze dataset in root_/folder.
+  static sim::DatagenOptions PointMazeData(const std::string& folder, int episodes, int steps, int size,
+                                           uint64_t seed) {
+    sim::DatagenOptions d;
+    d.env = "pointmaze";
+    d.out_dir = *root_ + "/" + folder;
+    d.episodes = episodes;
+    d.steps = steps;
+    d.image_size = size;
+    d.seed = seed;
+    d.threads = 2;
+    return d;
   }
 
   static PredictorTrainOptions Predictor(const std::string& out, AttentionMode mode) {
@@ -114,15 +120,7 @@ TEST_F(TinyTraining, EncoderLossFallsAndRunIsExportedForTheCache) {
 }
 
 TEST_F(TinyTraining, SeveralDatasetsCacheTogetherInOrder) {
-  sim::DatagenOptions d;
-  d.env = "pointmaze";
-  d.out_dir = *root_ + "/data-b";
-  d.episodes = 5;
-  d.steps = 30;
-  d.image_size = 32;
-  d.seed = 11;
-  d.threads = 1;
-  ASSERT_TRUE(sim::RunDatagen(d).ok());
+  ASSERT_TRUE(sim::RunDatagen(PointMazeData("data-b", 5, 30, 32, 11)).ok());
   const std::string both = *root_ + "/cache-both.safetensors";
   ASSERT_TRUE(BuildFeatureCache({*root_ + "/data-b", *root_ + "/data"}, *root_ + "/encoder", both, 64).ok());
   const std::string alone = *root_ + "/cache-b.safetensors";
@@ -142,10 +140,7 @@ TEST_F(TinyTraining, SeveralDatasetsCacheTogetherInOrder) {
   EXPECT_TRUE(torch::equal(merged->proprio.slice(0, 0, 150), b->proprio));
 
   // Datasets of another frame size do not cache together, and the error names the one that differs.
-  d.out_dir = *root_ + "/data-64";
-  d.image_size = 64;
-  d.episodes = 2;
-  ASSERT_TRUE(sim::RunDatagen(d).ok());
+  ASSERT_TRUE(sim::RunDatagen(PointMazeData("data-64", 2, 30, 64, 11)).ok());
   auto s = BuildFeatureCache({*root_ + "/data", *root_ + "/data-64"}, *root_ + "/encoder",
                              *root_ + "/cache-bad.safetensors", 64);
   EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
