@@ -22,7 +22,6 @@ trainer checkpoint (checkpoint.safetensors; its predictor goes into --base's bun
 import argparse
 import json
 import os
-import struct
 import sys
 
 import numpy as np
@@ -30,24 +29,12 @@ import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "reference"))
 from reference_model import load_bundle, rollout  # noqa: E402
-from safetensors_io import load_file  # noqa: E402
+from safetensors_io import load_file, load_rows  # noqa: E402
 
 # Rendered colours of sim/assets/push_t.xml (agent rgba 0.25 0.41 0.88, block rgba 0.47 0.53 0.6).
 AGENT_RGB = np.array([64, 105, 224])
 BLOCK_RGB = np.array([120, 135, 153])
 CLASSES = ("static", "agent", "block-only")
-
-
-def read_rows(path, name, first, count):
-    """Rows [first, first + count) of tensor `name` of a safetensors file, without reading the rest."""
-    with open(path, "rb") as f:
-        n = struct.unpack("<Q", f.read(8))[0]
-        header = json.loads(f.read(n))
-        v = header[name]
-        dtype = {"U8": np.uint8, "F32": np.float32, "F16": np.float16, "F64": np.float64}[v["dtype"]]
-        row = int(np.prod(v["shape"][1:])) * np.dtype(dtype).itemsize
-        f.seek(8 + n + v["data_offsets"][0] + first * row)
-        return np.frombuffer(f.read(count * row), dtype=dtype).reshape([count] + v["shape"][1:])
 
 
 def episode_frames(work, dataset, episode):
@@ -56,7 +43,7 @@ def episode_frames(work, dataset, episode):
     for shard in dataset["shards"]:
         if episode < first + shard["episodes"]:
             length = dataset["episode_length"]
-            return read_rows(os.path.join(work, "data", shard["file"]), "frames", (episode - first) * length, length)
+            return load_rows(os.path.join(work, "data", shard["file"]), "frames", (episode - first) * length, length)
         first += shard["episodes"]
     raise SystemExit(f"episode {episode} is not in the dataset")
 
@@ -102,7 +89,7 @@ def main():
     first_val = total - max(1, min(total - 1, round(total * args.val_fraction)))
     count = min(args.episodes, total - first_val)
     cache = os.path.join(args.work, "cache.safetensors")
-    rows = lambda name: read_rows(cache, name, first_val * length, count * length)  # noqa: E731
+    rows = lambda name: load_rows(cache, name, first_val * length, count * length)  # noqa: E731
     visual, proprio, actions = rows("visual").astype(np.float32), rows("proprio"), rows("actions")
     frames = [episode_frames(args.work, dataset, first_val + e) for e in range(count)]
     print(f"held-out episodes {first_val}..{first_val + count - 1}{', shuffled actions' if args.shuffle_actions else ''}")

@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/io/safetensors.h"
 #include "train/bundle_export.h"
 #include "train/dataset_frames.h"
@@ -33,13 +34,15 @@ absl::Status BuildFeatureCache(const std::vector<std::string>& dataset_dirs, con
   for (const std::string& dir : dataset_dirs) {
     auto data = DatasetFrames::Open(dir);
     if (!data.ok()) return data.status();
-    const sim::DatasetInfo& a = datasets.empty() ? data->info() : datasets.front().info();
     const sim::DatasetInfo& b = data->info();
-    if (a.env != b.env || a.variant != b.variant || a.image_size != b.image_size ||
-        a.frameskip != b.frameskip || a.proprio_dim != b.proprio_dim || a.action_dim != b.action_dim) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(dir, ": not the same env, layout, frame size, frameskip or action/proprio dims as ",
-                       dataset_dirs.front(), " (datasets cached together must match)"));
+    if (!datasets.empty()) {
+      const sim::DatasetInfo& a = datasets.front().info();
+      if (a.env != b.env || a.variant != b.variant || a.image_size != b.image_size ||
+          a.frameskip != b.frameskip || a.proprio_dim != b.proprio_dim || a.action_dim != b.action_dim) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(dir, ": not the same env, layout, frame size, frameskip or action/proprio dims as ",
+                         dataset_dirs.front(), " (datasets cached together must match)"));
+      }
     }
     datasets.push_back(*std::move(data));
   }
@@ -56,7 +59,7 @@ absl::Status BuildFeatureCache(const std::vector<std::string>& dataset_dirs, con
   std::vector<float> cls(static_cast<size_t>(N * E)), proprio(static_cast<size_t>(N * Pd)),
       actions(static_cast<size_t>(N * A));
   std::vector<int64_t> lengths;
-  std::string infos = "[";
+  std::vector<std::string> infos;  // each dataset's dataset.json, for the "datasets" metadata
   torch::NoGradGuard no_grad;
   int64_t batches = 0;
   for (const DatasetFrames& d : datasets) batches += (d.num_frames() + batch - 1) / batch;
@@ -83,10 +86,9 @@ absl::Status BuildFeatureCache(const std::vector<std::string>& dataset_dirs, con
       std::memcpy(actions.data() + (offset + i) * A, data.action(i), sizeof(float) * A);
     }
     lengths.insert(lengths.end(), data.lengths().begin(), data.lengths().end());
-    absl::StrAppend(&infos, infos.size() > 1 ? "," : "", sim::DatasetInfoToJson(data.info()));
+    infos.push_back(sim::DatasetInfoToJson(data.info()));
     offset += n_data;
   }
-  infos += "]";
   auto encoder_json = ReadTextFile(encoder_dir + "/encoder.json");
   if (!encoder_json.ok()) return encoder_json.status();
   const int64_t num_episodes = static_cast<int64_t>(lengths.size());
@@ -98,7 +100,7 @@ absl::Status BuildFeatureCache(const std::vector<std::string>& dataset_dirs, con
                                {"lengths", io::DType::kI64, {num_episodes}, lengths.data()}},
                               {{"format", kFeatureCacheFormat},
                                {"dataset", sim::DatasetInfoToJson(first)},
-                               {"datasets", infos},
+                               {"datasets", absl::StrCat("[", absl::StrJoin(infos, ","), "]")},
                                {"encoder", *encoder_json}});
 }
 

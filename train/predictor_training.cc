@@ -191,13 +191,7 @@ absl::StatusOr<TrainSummary> TrainPredictor(const PredictorTrainOptions& o) {
     const std::string weights = from_checkpoint ? o.init_bundle : o.init_bundle + "/weights.safetensors";
     std::map<std::string, torch::Tensor> init;
     if (auto s = ReadTensors(weights, &init); !s.ok()) return s;
-    if (from_checkpoint) {
-      std::map<std::string, torch::Tensor> params;
-      for (auto& [name, t] : init) {
-        if (name.rfind("param/", 0) == 0) params[name.substr(6)] = t;
-      }
-      init = std::move(params);
-    }
+    if (from_checkpoint) init = CheckpointParams(init);
     for (const char* prefix : {"predictor.", "action_encoder.", "proprio_encoder."}) {
       if (auto s = store.Assign(init, prefix, weights); !s.ok()) return s;
     }

@@ -29,16 +29,29 @@ Bf16Autocast::~Bf16Autocast() {
   at::autocast::clear_cache();
 }
 
+namespace {
+constexpr char kParamPrefix[] = "param/";
+}  // namespace
+
 absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, const AdamW& optimizer,
                             int64_t step, const std::map<std::string, std::string>& extra) {
   std::vector<std::pair<std::string, torch::Tensor>> tensors;
   for (size_t i = 0; i < store.names().size(); ++i)
-    tensors.emplace_back("param/" + store.names()[i], store.tensors()[i]);
+    tensors.emplace_back(kParamPrefix + store.names()[i], store.tensors()[i]);
   optimizer.AppendState(&tensors);
   std::map<std::string, std::string> meta = extra;
   meta["step"] = absl::StrCat(step);
   meta["format"] = "sparseplan.checkpoint/1";
   return WriteTensors(path, tensors, meta);
+}
+
+std::map<std::string, torch::Tensor> CheckpointParams(const std::map<std::string, torch::Tensor>& tensors) {
+  std::map<std::string, torch::Tensor> params;
+  const size_t n = sizeof(kParamPrefix) - 1;
+  for (const auto& [name, t] : tensors) {
+    if (name.compare(0, n, kParamPrefix) == 0) params[name.substr(n)] = t;
+  }
+  return params;
 }
 
 absl::Status MaybeResume(const std::string& path, const std::string& config_text, ParamStore* store,
@@ -56,11 +69,7 @@ absl::Status MaybeResume(const std::string& path, const std::string& config_text
   int64_t saved = 0;
   if (!absl::SimpleAtoi(meta["step"], &saved))
     return absl::InvalidArgumentError(absl::StrCat(path, ": bad step"));
-  std::map<std::string, torch::Tensor> params;
-  for (auto& [name, t] : tensors) {
-    if (name.rfind("param/", 0) == 0) params[name.substr(6)] = t;
-  }
-  if (auto s = store->Assign(params, "", path); !s.ok()) return s;
+  if (auto s = store->Assign(CheckpointParams(tensors), "", path); !s.ok()) return s;
   if (auto s = optimizer->LoadState(tensors, saved); !s.ok()) return s;
   *step = saved;
   return absl::OkStatus();

@@ -32,6 +32,8 @@ class Bf16Autocast {
 // checkpoint.safetensors: parameters ("param/<name>"), optimizer state, metadata step + `extra`.
 absl::Status SaveCheckpoint(const std::string& path, const ParamStore& store, const AdamW& optimizer,
                             int64_t step, const std::map<std::string, std::string>& extra);
+// The parameters among a checkpoint's tensors: its "param/<name>" entries, keyed by <name>.
+std::map<std::string, torch::Tensor> CheckpointParams(const std::map<std::string, torch::Tensor>& tensors);
 // Loads a checkpoint into store + optimizer when `path` exists; *step = 0 when there is none. A checkpoint
 // whose "config" metadata differs from `config_text` is refused (FailedPrecondition), so a changed command
 // line never resumes into a different model.

@@ -120,3 +120,18 @@ def load_file(path, convert_float=True):
             arr = arr.astype(np.float32)
         out[name] = arr
     return out, metadata
+
+
+def load_rows(path, name, first, count):
+    """Rows [first, first + count) of tensor `name` (U8, F16, F32 or F64, no conversion), reading only them:
+    for slices of files too large to load whole (a feature cache, a dataset shard)."""
+    with open(path, "rb") as f:
+        (n,) = struct.unpack("<Q", f.read(8))
+        info = json.loads(f.read(n).decode("utf-8"))[name]
+        dt = _ST_TO_NP[info["dtype"]].newbyteorder("<")
+        shape = info["shape"]
+        row = int(np.prod(shape[1:])) * dt.itemsize
+        if first < 0 or count < 0 or first + count > shape[0]:
+            raise ValueError(f"{path}: {name}: rows {first}..{first + count} outside 0..{shape[0]}")
+        f.seek(8 + n + info["data_offsets"][0] + first * row)
+        return np.frombuffer(f.read(count * row), dtype=dt).reshape([count] + shape[1:])
