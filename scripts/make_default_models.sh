@@ -17,11 +17,18 @@
 #        sizes train into run folders pred-<mode>-d<DEPTH>m<MLP> (beside the default ones).
 #        CONTINUE_STEPS (default 15000): the grouped predictor then trains this many more steps from its
 #        first run's bundle (fresh AdamW, lr 5e-4 warmup + cosine); 0 ships the first run.
+#        EXTRA_DATA="POLICY:NOISE:EPISODES ..." adds datasets of the same env (the i-th with seed 10 x seed
+#        + i; datagen --policy, --noise), cached ahead of the main one, whose last episodes stay the held-out
+#        ones; the encoder still learns from the main dataset only. The cache and the runs then end in
+#        -plus-<POLICY><NOISE>x<EPISODES>...
+#        DROPOUT, CHANGE_WEIGHT and VAL_FRACTION pass to the predictors' training (sparseplan-train
+#        predictor --dropout, --change-weight, --val-fraction; validation uses the same split); the runs
+#        then end in -dropout<D>, -cw<W>, -val<F>.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
 # about 3 min per 1000 steps (30 min at the default 10000, 45 min more for the continued grouped run), the
 # CLS predictor 2 min: ~2 h 10 min per env.
 set -euo pipefail
-case "${1:-}" in -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+case "${1:-}" in -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
 
 envs=("$@")
@@ -52,6 +59,27 @@ predictor_mlp="${PREDICTOR_MLP:-128}"
 predictor_arch=(--depth "$predictor_depth" --heads 4 --dim-head 16 --mlp "$predictor_mlp" --num-hist 3)
 runs_suffix=""
 [ "$predictor_depth-$predictor_mlp" = "3-128" ] || runs_suffix="-d${predictor_depth}m${predictor_mlp}"
+extra_data=(${EXTRA_DATA:-})
+mix_suffix=""
+for item in "${extra_data[@]}"; do
+  IFS=: read -r x_policy x_noise x_episodes <<< "$item"
+  [ -n "$x_policy" ] && [ -n "$x_noise" ] && [ -n "$x_episodes" ] || {
+    echo "make_default_models: EXTRA_DATA item '$item' is not POLICY:NOISE:EPISODES" >&2; exit 2; }
+  mix_suffix+="-plus-$x_policy${x_noise}x$x_episodes"
+done
+runs_suffix+="$mix_suffix"
+train_knobs=()
+[ -z "${DROPOUT:-}" ] || { train_knobs+=(--dropout "$DROPOUT"); runs_suffix+="-dropout$DROPOUT"; }
+[ -z "${CHANGE_WEIGHT:-}" ] || { train_knobs+=(--change-weight "$CHANGE_WEIGHT"); runs_suffix+="-cw$CHANGE_WEIGHT"; }
+val_split=()
+[ -z "${VAL_FRACTION:-}" ] || { val_split+=(--val-fraction "$VAL_FRACTION"); runs_suffix+="-val$VAL_FRACTION"; }
+# The settings this run was given, for the model card's command (it remakes these models).
+settings=""
+for knob in EPISODES STEPS_ENCODER STEPS_PREDICTOR CONTINUE_STEPS MODES VARIANT POLICY EXPERT_NOISE \
+            EXPERT_MAX_STEP PREDICTOR_DEPTH PREDICTOR_MLP EXTRA_DATA DROPOUT CHANGE_WEIGHT VAL_FRACTION; do
+  value="${!knob:-}"
+  [ -z "$value" ] || { [[ "$value" == *" "* ]] && settings+="$knob=\"$value\" " || settings+="$knob=$value "; }
+done
 
 if [ ! -x "$bin/train/sparseplan-train" ] || [ ! -x "$bin/sim/sparseplan-datagen" ] || \
    [ ! -x "$bin/bench/eval/sparseplan-eval" ]; then
@@ -83,22 +111,37 @@ for env in "${envs[@]}"; do
   echo "== $env: encoder (MAE, $steps_encoder steps)"
   timed encoder "$bin/train/sparseplan-train" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
     --steps "$steps_encoder" --seed "$seed"
+  cache_data=()  # the extra datasets first, the main one last (its last episodes are the held-out ones)
+  i=0
+  for item in "${extra_data[@]}"; do
+    i=$((i + 1))
+    IFS=: read -r x_policy x_noise x_episodes <<< "$item"
+    x_dir="$w/extra$i-$x_policy${x_noise}x$x_episodes"
+    echo "== $env: extra dataset $i ($x_episodes episodes, policy $x_policy, noise $x_noise, seed $((10 * seed + i)))"
+    timed "datagen-extra$i" "$bin/sim/sparseplan-datagen" --env "$env" --out "$x_dir" --episodes "$x_episodes" \
+      --steps 100 --size 64 --seed "$((10 * seed + i))" --policy "$x_policy" --noise "$x_noise" \
+      ${expert_max_step:+--expert-max-step "$expert_max_step"} ${variant:+--variant "$variant"} --quiet
+    cache_data+=(--data "$x_dir")
+  done
+  cache_data+=(--data "$w/data")
+  cache="$w/cache$mix_suffix.safetensors"
   echo "== $env: feature cache"
-  [ -s "$w/cache.safetensors" ] || timed cache "$bin/train/sparseplan-train" cache --data "$w/data" \
-    --encoder "$w/encoder" --out "$w/cache.safetensors"
+  [ -s "$cache" ] || timed "cache$mix_suffix" "$bin/train/sparseplan-train" cache "${cache_data[@]}" \
+    --encoder "$w/encoder" --out "$cache"
   for mode in "${modes[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     echo "== $env: predictor $mode ($steps_predictor steps)"
-    timed "predictor-$mode" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
+    timed "predictor-$mode$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
       --encoder "$w/encoder" --out "$w/pred-$mode$runs_suffix" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
-      --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000
+      --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000 \
+      "${train_knobs[@]}" "${val_split[@]}"
   done
   if [[ " ${modes[*]} " == *" grouped "* ]] && [ "$continue_steps" -gt 0 ]; then
     echo "== $env: predictor grouped, continued ($continue_steps more steps)"
-    timed "predictor-grouped-continued" "$bin/train/sparseplan-train" predictor --cache "$w/cache.safetensors" \
+    timed "predictor-grouped-continued$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
       --encoder "$w/encoder" --out "$w/pred-grouped-cont$runs_suffix" --mode grouped --name "$env" "${predictor_arch[@]}" \
       --alpha "$alpha" --steps "$continue_steps" --lr 5e-4 --seed "$((seed + 10))" --eval-every 1000 \
-      --init "$w/pred-grouped$runs_suffix/bundle"
+      "${train_knobs[@]}" "${val_split[@]}" --init "$w/pred-grouped$runs_suffix/bundle"
   fi
   # The bundle each mode ships: the grouped model's continued run when there is one.
   shipped() { if [ "$1" = grouped ] && [ -s "$w/pred-grouped-cont$runs_suffix/bundle/model.json" ]; then
@@ -108,11 +151,13 @@ for env in "${envs[@]}"; do
   for mode in grouped full cls; do
     [ -s "$(shipped $mode)/model.json" ] && bundles+=(--bundle "$mode=$(shipped $mode)")
   done
-  "$bin/train/sparseplan-train" validate --cache "$w/cache.safetensors" "${bundles[@]}" --out "$w/validation.json" \
-    | tee "$w/validation.md"
+  "$bin/train/sparseplan-train" validate --cache "$cache" "${bundles[@]}" "${val_split[@]}" \
+    --out "$w/validation$runs_suffix.json" | tee "$w/validation$runs_suffix.md"
   echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0 "$w/cem_full.json" 5
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 "$w/cem_half.json" 5
+  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0 \
+    "$w/cem_full$runs_suffix.json" 5
+  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 \
+    "$w/cem_half$runs_suffix.json" 5
   for mode in "${modes[@]}"; do
     name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
     rm -rf "${models_out:?}/$name"
@@ -123,6 +168,8 @@ for env in "${envs[@]}"; do
   done
   /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models "$models_out" \
     --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor" \
-    --continue-steps "$continue_steps" --runs-suffix "$runs_suffix"
+    --continue-steps "$continue_steps" --runs-suffix="$runs_suffix" --mix-suffix="$mix_suffix" --settings "$settings" \
+    --extra-data "${extra_data[*]}" --dropout "${DROPOUT:-0.1}" --change-weight "${CHANGE_WEIGHT:-0}" \
+    --val-fraction "${VAL_FRACTION:-0.1}"
 done
 du -ch "$models_out"/*/weights.safetensors | tail -1

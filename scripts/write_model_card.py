@@ -7,7 +7,7 @@ import json
 import os
 import re
 
-def limits(env, episodes, variant, policy, noise, max_step):
+def limits(env, episodes, variant, policy, noise, max_step, extra_sets):
     if env == "wall" and variant in ("", "reference"):
         kind = {"walk": "heading-walk", "random": "random-action"}.get(policy, policy)
         return [
@@ -32,9 +32,11 @@ def limits(env, episodes, variant, policy, noise, max_step):
         ],
         "pusht": [
             f"Trained on noisy scripted-expert trajectories ({episodes} episodes x 100 steps, action noise {noise:g}, "
-            f"largest step {max_step:g}: segment goals from an expert with other settings are out of distribution), "
-            "a tenth of the reference's 20000; pushes the expert never makes (other contact faces, large "
-            "rotations) are out of distribution.",
+            f"largest step {max_step:g}: segment goals from an expert with other settings are out of distribution)"
+            + "".join(f", {e} {p} episodes" + (f" (noise {n:g})" if p == "expert" else "") for p, n, e, _, _ in extra_sets)
+            + f"; {episodes + sum(e for _, _, e, _, _ in extra_sets)} episodes in all against the reference's ~18500; "
+            "pushes that neither the expert nor random actions make (other contact faces, large rotations) are "
+            "rare in the data.",
             "64 px frames and 8 px patches: the T block spans a few patches and its angle, which success "
             "requires within pi/9, is resolved coarsely (the reference uses 224 px DINO features).",
         ],
@@ -60,15 +62,15 @@ def fmt_time(s):
 
 
 def held_out_curve(log_path):
-    curve = []
+    curve = {}  # step -> loss; a resumed run logs again the steps after its last checkpoint: the last wins
     if not os.path.exists(log_path):
-        return curve
+        return []
     with open(log_path) as f:
         for line in f:
             m = re.search(r"step (\d+): train loss [0-9.eE+-]+, held-out loss ([0-9.eE+-]+)", line)
             if m:
-                curve.append((int(m.group(1)), float(m.group(2))))
-    return curve
+                curve[int(m.group(1))] = float(m.group(2))
+    return sorted(curve.items())
 
 
 def last_held_out(log_path):
@@ -103,16 +105,36 @@ def main():
     ap.add_argument("--continue-steps", type=int, default=0,
                     help="steps of the grouped predictor's continued run (pred-grouped-cont), 0: none")
     ap.add_argument("--runs-suffix", default="",
-                    help="the predictor run folders' suffix (pred-<mode><suffix>; non-default predictor sizes)")
+                    help="the predictor run folders' suffix (pred-<mode><suffix>; non-default predictor sizes, "
+                         "data or training settings)")
+    ap.add_argument("--mix-suffix", default="", help="the feature cache's suffix (cache<suffix>: extra datasets)")
+    ap.add_argument("--settings", default=None,
+                    help="the script's settings this run was given (VAR=value ...), for the card's command; "
+                         "without it the command is derived from the data and the models")
+    ap.add_argument("--extra-data", default="", help="the extra datasets, POLICY:NOISE:EPISODES ...")
+    ap.add_argument("--dropout", type=float, default=0.1)
+    ap.add_argument("--change-weight", type=float, default=0)
+    ap.add_argument("--val-fraction", type=float, default=0.1)
     a = ap.parse_args()
 
     w = a.work
-    times = read_times(os.path.join(w, "times"))
-    validation = json.load(open(os.path.join(w, "validation.json")))
+    # This generation's stages only: the shared ones (data, encoder) and its own cache and predictor runs.
+    times = {k: v for k, v in read_times(os.path.join(w, "times")).items()
+             if not k.startswith(("cache", "predictor-", "datagen-extra")) or k == "cache" + a.mix_suffix
+             or k in (f"datagen-extra{i}" for i in range(1, len(a.extra_data.split()) + 1))
+             or (k.startswith("predictor-") and k.endswith(a.runs_suffix)
+                 and k[len("predictor-"):len(k) - len(a.runs_suffix)] in ("grouped", "full", "cls",
+                                                                          "grouped-continued"))}
+    def shown(stage):  # a stage's name without this generation's suffixes
+        for suffix in (a.runs_suffix, a.mix_suffix):
+            if suffix and stage.endswith(suffix):
+                return stage[:-len(suffix)]
+        return stage
+    validation = json.load(open(os.path.join(w, f"validation{a.runs_suffix}.json")))
     def cem(name):
-        path = os.path.join(w, name)
+        path = os.path.join(w, f"{name}{a.runs_suffix}.json")
         return json.load(open(path))["mpc_step"] if os.path.exists(path) else None
-    cem_full, cem_half = cem("cem_full.json"), cem("cem_half.json")
+    cem_full, cem_half = cem("cem_full"), cem("cem_half")
     cont_run = "pred-grouped-cont" + a.runs_suffix
     continued = a.continue_steps > 0 and os.path.exists(os.path.join(w, cont_run, "bundle", "model.json"))
     grouped_run = cont_run if continued else "pred-grouped" + a.runs_suffix
@@ -142,12 +164,23 @@ def main():
         script_env += "CONTINUE_STEPS=0 "
     if (pred["depth"], pred["mlp_width"]) != (3, 128):  # the script's default predictor size
         script_env += f"PREDICTOR_DEPTH={pred['depth']} PREDICTOR_MLP={pred['mlp_width']} "
+    if a.settings is not None:  # what the script was given, but MODES as the models in the work folder say
+        script_env = re.sub(r'MODES=("[^"]*"|\S+) ', "", a.settings)
+        if trained != ["grouped", "full", "cls"]:
+            script_env = 'MODES="' + " ".join(trained) + '" ' + script_env
+    extra_sets = []  # (policy, noise, episodes, seed, folder), as the script made them
+    for i, item in enumerate(a.extra_data.split(), start=1):
+        x_policy, x_noise, x_episodes = item.split(":")
+        extra_sets.append((x_policy, float(x_noise), int(x_episodes), 10 * a.seed + i,
+                           f"extra{i}-{x_policy}{x_noise}x{x_episodes}"))
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
              for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls")) if m in trained}
     training = {
         "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": 64,
         "encoder_steps": a.steps_encoder, "predictor_steps": a.steps_predictor,
         "predictor_continued_steps": a.continue_steps if continued else 0,
+        "extra_datasets": [{"policy": p, "noise": n, "episodes": e, "seed": sd} for p, n, e, sd, _ in extra_sets],
+        "dropout": a.dropout, "change_weight": a.change_weight, "val_fraction": a.val_fraction,
         "stage_seconds": times, "validation": validation,
         "mpc_cem_step_seconds": ({"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]}
                                  if cem_full and cem_half else None),
@@ -199,15 +232,22 @@ def main():
 Made by `{script_env}bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
 by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline)""" + (
         ", same encoder and data." if not stale else
-        (f"; {' and '.join(a.env + '-' + m for m in old)} not yet retrained with this encoder: the previous "
-         "generation (their own encoder, 600 episodes, 2000 predictor steps)" if old else "") +
+        (f"; {' and '.join(a.env + '-' + m for m in old)} not yet retrained with this recipe: the previous "
+         "generation (their README says how they were made)" if old else "") +
         (f"; {' and '.join(a.env + '-' + m for m in missing)} not made yet" if missing else "") +
         " (`MODES=\"" + " ".join(stale) + "\" bash scripts/make_default_models.sh " + a.env + "` makes them).") + f"""
 
 ## Data
 `sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}{layout}`:
 {dataset['num_episodes']} episodes of the reference policy ({dataset['policy']}), 64 x 64 RGB frames, frameskip
-{dataset['frameskip']}. The last 10% of episodes are held out (validation below); the rest train.
+{dataset['frameskip']}.""" + ("".join(
+        f"""
+Before it in the feature cache (the predictor trains on these too; the encoder learns from the dataset above
+only): """ + "; ".join(f"`sparseplan-datagen --env {a.env} --episodes {e} --steps 100 --size 64 --seed {sd} --policy {p}"
+                       + (f" --noise {n:g} --expert-max-step {max_step:g}" if p == "expert" else "") + f"` ({e} episodes)"
+                       for p, n, e, sd, _ in extra_sets) + ".") if extra_sets else "") + f"""
+The last {100 * a.val_fraction:g}% of the cache's episodes""" + (
+        " (all from the dataset above)" if extra_sets else "") + f""" are held out (validation below); the rest train.
 
 ## Architecture
 - Encoder: ViT ({enc['variant']} layout), {enc['image_size']} px, patch {enc['patch_size']} ->
@@ -217,15 +257,16 @@ by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS
 - Predictor: width {enc['width'] + 20} (visual {enc['width']} + proprio 10 + action 10), depth {pred['depth']},
   {pred['heads']} heads x {pred['dim_head']}, MLP {pred['mlp_width']}, {pred['pos_embedding']} positional
   embedding, num_hist {pred['num_hist']}, frameskip {model['action']['frameskip']}; trained {a.steps_predictor}
-  steps (batch 32, AdamW, lr 1e-3 warmup + cosine, dropout 0.1, bf16 autocast) with randomized grouped
-  attention""" + (f""", then {a.continue_steps} more steps from that model (`--init`: a fresh AdamW, lr 5e-4
+  steps (batch 32, AdamW, lr 1e-3 warmup + cosine, dropout {a.dropout:g}, bf16 autocast""" + (
+        f", the changing tokens' error weighted {1 + a.change_weight:g}x" if a.change_weight > 0 else "") + f""") with
+  randomized grouped attention""" + (f""", then {a.continue_steps} more steps from that model (`--init`: a fresh AdamW, lr 5e-4
   warmup + cosine, another batch order)""" if continued else "") + f""". Objective alpha {model['objective']['alpha']}.
 - Weights: {sizes['grouped'] / 1e6:.2f} MB (float32).
 
 ## Training time (this machine: 2 cores, no GPU)
 | stage | time |
 |---|---|
-""" + "\n".join(f"| {k} | {fmt_time(v)} |" for k, v in times.items()) + f"""
+""" + "\n".join(f"| {shown(k)} | {fmt_time(v)} |" for k, v in times.items()) + f"""
 | total | {fmt_time(total)} |
 
 ## Validation (held-out episodes)
@@ -273,7 +314,7 @@ no other work on the machine).""" if cem_full and cem_half else
 
 ## Known limits
 """ + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""), dataset.get("policy", ""),
-                                           noise, max_step)) + """
+                                           noise, max_step, extra_sets)) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).
