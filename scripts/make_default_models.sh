@@ -20,7 +20,7 @@
 #        EXTRA_DATA="POLICY:NOISE:EPISODES ..." adds datasets of the same env (the i-th with seed 10 x seed
 #        + i; datagen --policy, --noise), cached ahead of the main one, whose last episodes stay the held-out
 #        ones; the encoder still learns from the main dataset only. The cache and the runs then end in
-#        -plus-<POLICY><NOISE>x<EPISODES>...
+#        -plus-<POLICY><NOISE>x<EPISODES>-...
 #        DROPOUT, CHANGE_WEIGHT and VAL_FRACTION pass to the predictors' training (sparseplan-train
 #        predictor --dropout, --change-weight, --val-fraction; validation uses the same split); the runs
 #        then end in -dropout<D>, -cw<W>, -val<F>.
@@ -65,8 +65,9 @@ for item in "${extra_data[@]}"; do
   IFS=: read -r x_policy x_noise x_episodes <<< "$item"
   [ -n "$x_policy" ] && [ -n "$x_noise" ] && [ -n "$x_episodes" ] || {
     echo "make_default_models: EXTRA_DATA item '$item' is not POLICY:NOISE:EPISODES" >&2; exit 2; }
-  mix_suffix+="-plus-$x_policy${x_noise}x$x_episodes"
+  mix_suffix+="-$x_policy${x_noise}x$x_episodes"
 done
+[ -z "$mix_suffix" ] || mix_suffix="-plus$mix_suffix"
 runs_suffix+="$mix_suffix"
 train_knobs=()
 [ -z "${DROPOUT:-}" ] || { train_knobs+=(--dropout "$DROPOUT"); runs_suffix+="-dropout$DROPOUT"; }

@@ -232,10 +232,11 @@ def main():
 Made by `{script_env}bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
 by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline)""" + (
         ", same encoder and data." if not stale else
-        (f"; {' and '.join(a.env + '-' + m for m in old)} not yet retrained with this recipe: the previous "
-         "generation (their README says how they were made)" if old else "") +
+        (f"; {' and '.join(a.env + '-' + m for m in old)} are the previous generation, not yet retrained with "
+         "this recipe (their README says how they were made)" if old else "") +
         (f"; {' and '.join(a.env + '-' + m for m in missing)} not made yet" if missing else "") +
-        " (`MODES=\"" + " ".join(stale) + "\" bash scripts/make_default_models.sh " + a.env + "` makes them).") + f"""
+        "; `MODES=\"" + " ".join(stale) + "\" " + re.sub(r'MODES=("[^"]*"|\S+) ', "", script_env) +
+        "bash scripts/make_default_models.sh " + a.env + "` makes them.") + f"""
 
 ## Data
 `sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}{layout}`:
