@@ -59,12 +59,12 @@ predictor_mlp="${PREDICTOR_MLP:-128}"
 predictor_arch=(--depth "$predictor_depth" --heads 4 --dim-head 16 --mlp "$predictor_mlp" --num-hist 3)
 runs_suffix=""
 [ "$predictor_depth-$predictor_mlp" = "3-128" ] || runs_suffix="-d${predictor_depth}m${predictor_mlp}"
-extra_data=(${EXTRA_DATA:-})
-mix_suffix=""
-for item in "${extra_data[@]}"; do
+extra_policy=(); extra_noise=(); extra_episodes=(); mix_suffix=""  # EXTRA_DATA, item by item
+for item in ${EXTRA_DATA:-}; do
   IFS=: read -r x_policy x_noise x_episodes <<< "$item"
   [ -n "$x_policy" ] && [ -n "$x_noise" ] && [ -n "$x_episodes" ] || {
     echo "make_default_models: EXTRA_DATA item '$item' is not POLICY:NOISE:EPISODES" >&2; exit 2; }
+  extra_policy+=("$x_policy"); extra_noise+=("$x_noise"); extra_episodes+=("$x_episodes")
   mix_suffix+="-$x_policy${x_noise}x$x_episodes"
 done
 [ -z "$mix_suffix" ] || mix_suffix="-plus$mix_suffix"
@@ -113,10 +113,8 @@ for env in "${envs[@]}"; do
   timed encoder "$bin/train/sparseplan-train" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
     --steps "$steps_encoder" --seed "$seed"
   cache_data=()  # the extra datasets first, the main one last (its last episodes are the held-out ones)
-  i=0
-  for item in "${extra_data[@]}"; do
-    i=$((i + 1))
-    IFS=: read -r x_policy x_noise x_episodes <<< "$item"
+  for j in "${!extra_policy[@]}"; do
+    i=$((j + 1)); x_policy=${extra_policy[j]}; x_noise=${extra_noise[j]}; x_episodes=${extra_episodes[j]}
     x_dir="$w/extra$i-$x_policy${x_noise}x$x_episodes"
     echo "== $env: extra dataset $i ($x_episodes episodes, policy $x_policy, noise $x_noise, seed $((10 * seed + i)))"
     timed "datagen-extra$i" "$bin/sim/sparseplan-datagen" --env "$env" --out "$x_dir" --episodes "$x_episodes" \
@@ -169,8 +167,6 @@ for env in "${envs[@]}"; do
   done
   /usr/bin/python3 scripts/write_model_card.py --env "$env" --work "$w" --models "$models_out" \
     --episodes "$episodes" --seed "$seed" --steps-encoder "$steps_encoder" --steps-predictor "$steps_predictor" \
-    --continue-steps "$continue_steps" --runs-suffix="$runs_suffix" --mix-suffix="$mix_suffix" --settings "$settings" \
-    --extra-data "${extra_data[*]}" --dropout "${DROPOUT:-0.1}" --change-weight "${CHANGE_WEIGHT:-0}" \
-    --val-fraction "${VAL_FRACTION:-0.1}"
+    --continue-steps "$continue_steps" --runs-suffix="$runs_suffix" --mix-suffix="$mix_suffix" --settings "$settings"
 done
 du -ch "$models_out"/*/weights.safetensors | tail -1

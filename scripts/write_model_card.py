@@ -6,6 +6,10 @@ import argparse
 import json
 import os
 import re
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "reference"))
+from safetensors_io import load_metadata  # noqa: E402
 
 def limits(env, episodes, variant, policy, noise, max_step, extra_sets):
     if env == "wall" and variant in ("", "reference"):
@@ -33,8 +37,9 @@ def limits(env, episodes, variant, policy, noise, max_step, extra_sets):
         "pusht": [
             f"Trained on noisy scripted-expert trajectories ({episodes} episodes x 100 steps, action noise {noise:g}, "
             f"largest step {max_step:g}: segment goals from an expert with other settings are out of distribution)"
-            + "".join(f", {e} {p} episodes" + (f" (noise {n:g})" if p == "expert" else "") for p, n, e, _, _ in extra_sets)
-            + f"; {episodes + sum(e for _, _, e, _, _ in extra_sets)} episodes in all against the reference's ~18500; "
+            + "".join(f", {x['num_episodes']} {x['policy']} episodes"
+                      + (f" (noise {x['action_noise']:g})" if x["policy"] == "expert" else "") for x in extra_sets)
+            + f"; {episodes + sum(x['num_episodes'] for x in extra_sets)} episodes in all against the reference's ~18500; "
             "pushes that neither the expert nor random actions make (other contact faces, large rotations) are "
             "rare in the data.",
             "64 px frames and 8 px patches: the T block spans a few patches and its angle, which success "
@@ -111,25 +116,21 @@ def main():
     ap.add_argument("--settings", default=None,
                     help="the script's settings this run was given (VAR=value ...), for the card's command; "
                          "without it the command is derived from the data and the models")
-    ap.add_argument("--extra-data", default="", help="the extra datasets, POLICY:NOISE:EPISODES ...")
-    ap.add_argument("--dropout", type=float, default=0.1)
-    ap.add_argument("--change-weight", type=float, default=0)
-    ap.add_argument("--val-fraction", type=float, default=0.1)
     a = ap.parse_args()
 
     w = a.work
-    # This generation's stages only: the shared ones (data, encoder) and its own cache and predictor runs.
-    times = {k: v for k, v in read_times(os.path.join(w, "times")).items()
-             if not k.startswith(("cache", "predictor-", "datagen-extra")) or k == "cache" + a.mix_suffix
-             or k in (f"datagen-extra{i}" for i in range(1, len(a.extra_data.split()) + 1))
-             or (k.startswith("predictor-") and k.endswith(a.runs_suffix)
-                 and k[len("predictor-"):len(k) - len(a.runs_suffix)] in ("grouped", "full", "cls",
-                                                                          "grouped-continued"))}
-    def shown(stage):  # a stage's name without this generation's suffixes
-        for suffix in (a.runs_suffix, a.mix_suffix):
-            if suffix and stage.endswith(suffix):
-                return stage[:-len(suffix)]
-        return stage
+    # The cache's datasets in order (the extra ones, then the main one; caches from before several datasets
+    # could be cached together record only "dataset").
+    cache_meta = load_metadata(os.path.join(w, f"cache{a.mix_suffix}.safetensors"))
+    extra_sets = json.loads(cache_meta.get("datasets", "[]"))[:-1]
+    # This generation's stages only (shown without its suffixes): the shared ones and its cache and runs.
+    stages = {"datagen": "datagen", "encoder": "encoder"}
+    stages.update({f"datagen-extra{i}": f"datagen-extra{i}" for i in range(1, len(extra_sets) + 1)})
+    stages["cache" + a.mix_suffix] = "cache"
+    stages.update({f"predictor-{m}{a.runs_suffix}": f"predictor-{m}"
+                   for m in ("grouped", "full", "cls", "grouped-continued")})
+    stage_seconds = {k: v for k, v in read_times(os.path.join(w, "times")).items() if k in stages}
+    times = {stages[k]: v for k, v in stage_seconds.items()}
     validation = json.load(open(os.path.join(w, f"validation{a.runs_suffix}.json")))
     def cem(name):
         path = os.path.join(w, f"{name}{a.runs_suffix}.json")
@@ -139,6 +140,12 @@ def main():
     continued = a.continue_steps > 0 and os.path.exists(os.path.join(w, cont_run, "bundle", "model.json"))
     grouped_run = cont_run if continued else "pred-grouped" + a.runs_suffix
     model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
+    # The training settings as the run recorded them (its checkpoint's "config").
+    run_config = load_metadata(os.path.join(w, grouped_run, "checkpoint.safetensors"))["config"]
+    def knob(name, default):  # absent when the run used the trainer's default (change_weight)
+        m = re.search(rf" {name} (\S+)", run_config)
+        return float(m.group(1)) if m else default
+    dropout, change_weight, val_fraction = knob("dropout", 0.1), knob("change_weight", 0.0), knob("val", 0.1)
     dataset = json.load(open(os.path.join(w, "data", "dataset.json")))
     # The datagen flags beyond the defaults (a layout variant, a non-default policy), and the script's.
     default_policy = {"pusht": "expert", "blockpush": "expert", "wall": "walk"}.get(a.env, "random")
@@ -164,24 +171,21 @@ def main():
         script_env += "CONTINUE_STEPS=0 "
     if (pred["depth"], pred["mlp_width"]) != (3, 128):  # the script's default predictor size
         script_env += f"PREDICTOR_DEPTH={pred['depth']} PREDICTOR_MLP={pred['mlp_width']} "
+    without_modes = lambda settings: re.sub(r'MODES=("[^"]*"|\S+) ', "", settings)
     if a.settings is not None:  # what the script was given, but MODES as the models in the work folder say
-        script_env = re.sub(r'MODES=("[^"]*"|\S+) ', "", a.settings)
+        script_env = without_modes(a.settings)
         if trained != ["grouped", "full", "cls"]:
             script_env = 'MODES="' + " ".join(trained) + '" ' + script_env
-    extra_sets = []  # (policy, noise, episodes, seed, folder), as the script made them
-    for i, item in enumerate(a.extra_data.split(), start=1):
-        x_policy, x_noise, x_episodes = item.split(":")
-        extra_sets.append((x_policy, float(x_noise), int(x_episodes), 10 * a.seed + i,
-                           f"extra{i}-{x_policy}{x_noise}x{x_episodes}"))
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
              for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls")) if m in trained}
     training = {
         "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": 64,
         "encoder_steps": a.steps_encoder, "predictor_steps": a.steps_predictor,
         "predictor_continued_steps": a.continue_steps if continued else 0,
-        "extra_datasets": [{"policy": p, "noise": n, "episodes": e, "seed": sd} for p, n, e, sd, _ in extra_sets],
-        "dropout": a.dropout, "change_weight": a.change_weight, "val_fraction": a.val_fraction,
-        "stage_seconds": times, "validation": validation,
+        "extra_datasets": [{"policy": x["policy"], "noise": x["action_noise"], "episodes": x["num_episodes"],
+                            "seed": x["seed"]} for x in extra_sets],
+        "dropout": dropout, "change_weight": change_weight, "val_fraction": val_fraction,
+        "stage_seconds": stage_seconds, "validation": validation,
         "mpc_cem_step_seconds": ({"full_tokens": cem_full["seconds"], "drop_0.5": cem_half["seconds"]}
                                  if cem_full and cem_half else None),
         "weights_bytes": sizes,
@@ -235,7 +239,7 @@ by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS
         (f"; {' and '.join(a.env + '-' + m for m in old)} are the previous generation, not yet retrained with "
          "this recipe (their README says how they were made)" if old else "") +
         (f"; {' and '.join(a.env + '-' + m for m in missing)} not made yet" if missing else "") +
-        "; `MODES=\"" + " ".join(stale) + "\" " + re.sub(r'MODES=("[^"]*"|\S+) ', "", script_env) +
+        "; `MODES=\"" + " ".join(stale) + "\" " + without_modes(script_env) +
         "bash scripts/make_default_models.sh " + a.env + "` makes them.") + f"""
 
 ## Data
@@ -244,10 +248,12 @@ by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS
 {dataset['frameskip']}.""" + ("".join(
         f"""
 Before it in the feature cache (the predictor trains on these too; the encoder learns from the dataset above
-only): """ + "; ".join(f"`sparseplan-datagen --env {a.env} --episodes {e} --steps 100 --size 64 --seed {sd} --policy {p}"
-                       + (f" --noise {n:g} --expert-max-step {max_step:g}" if p == "expert" else "") + f"` ({e} episodes)"
-                       for p, n, e, sd, _ in extra_sets) + ".") if extra_sets else "") + f"""
-The last {100 * a.val_fraction:g}% of the cache's episodes""" + (
+only): """ + "; ".join(f"`sparseplan-datagen --env {a.env} --episodes {x['num_episodes']} --steps 100 --size 64 "
+                       f"--seed {x['seed']} --policy {x['policy']}"
+                       + (f" --noise {x['action_noise']:g} --expert-max-step {x['expert_max_step']:g}"
+                          if x["policy"] == "expert" else "") + f"` ({x['num_episodes']} episodes)"
+                       for x in extra_sets) + ".") if extra_sets else "") + f"""
+The last {100 * val_fraction:g}% of the cache's episodes""" + (
         " (all from the dataset above)" if extra_sets else "") + f""" are held out (validation below); the rest train.
 
 ## Architecture
@@ -258,8 +264,8 @@ The last {100 * a.val_fraction:g}% of the cache's episodes""" + (
 - Predictor: width {enc['width'] + 20} (visual {enc['width']} + proprio 10 + action 10), depth {pred['depth']},
   {pred['heads']} heads x {pred['dim_head']}, MLP {pred['mlp_width']}, {pred['pos_embedding']} positional
   embedding, num_hist {pred['num_hist']}, frameskip {model['action']['frameskip']}; trained {a.steps_predictor}
-  steps (batch 32, AdamW, lr 1e-3 warmup + cosine, dropout {a.dropout:g}, bf16 autocast""" + (
-        f", the changing tokens' error weighted {1 + a.change_weight:g}x" if a.change_weight > 0 else "") + f""") with
+  steps (batch 32, AdamW, lr 1e-3 warmup + cosine, dropout {dropout:g}, bf16 autocast""" + (
+        f", the changing tokens' error weighted {1 + change_weight:g}x" if change_weight > 0 else "") + f""") with
   randomized grouped attention""" + (f""", then {a.continue_steps} more steps from that model (`--init`: a fresh AdamW, lr 5e-4
   warmup + cosine, another batch order)""" if continued else "") + f""". Objective alpha {model['objective']['alpha']}.
 - Weights: {sizes['grouped'] / 1e6:.2f} MB (float32).
@@ -267,7 +273,7 @@ The last {100 * a.val_fraction:g}% of the cache's episodes""" + (
 ## Training time (this machine: 2 cores, no GPU)
 | stage | time |
 |---|---|
-""" + "\n".join(f"| {shown(k)} | {fmt_time(v)} |" for k, v in times.items()) + f"""
+""" + "\n".join(f"| {k} | {fmt_time(v)} |" for k, v in times.items()) + f"""
 | total | {fmt_time(total)} |
 
 ## Validation (held-out episodes)

@@ -122,12 +122,24 @@ def load_file(path, convert_float=True):
     return out, metadata
 
 
+def _read_header(f):
+    """The open file's JSON header and its length in bytes."""
+    (n,) = struct.unpack("<Q", f.read(8))
+    return json.loads(f.read(n).decode("utf-8")), n
+
+
+def load_metadata(path):
+    """The "__metadata__" dict of a safetensors file, reading only its header (e.g. a multi-GB cache's)."""
+    with open(path, "rb") as f:
+        return _read_header(f)[0].get("__metadata__", {}) or {}
+
+
 def load_rows(path, name, first, count):
     """Rows [first, first + count) of tensor `name` (U8, F16, F32 or F64, no conversion), reading only them:
     for slices of files too large to load whole (a feature cache, a dataset shard)."""
     with open(path, "rb") as f:
-        (n,) = struct.unpack("<Q", f.read(8))
-        info = json.loads(f.read(n).decode("utf-8"))[name]
+        header, n = _read_header(f)
+        info = header[name]
         dt = _ST_TO_NP[info["dtype"]].newbyteorder("<")
         shape = info["shape"]
         row = int(np.prod(shape[1:])) * dt.itemsize
