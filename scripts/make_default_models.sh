@@ -15,8 +15,9 @@
 #        ends in -noise<N>-step<S>. MODELS_OUT=folder receives the models (default models).
 #        PREDICTOR_DEPTH (default 3) and PREDICTOR_MLP (default 128) size the patch-token predictors; other
 #        sizes train into run folders pred-<mode>-d<DEPTH>m<MLP> (beside the default ones).
-#        CONTINUE_STEPS (default 15000): the grouped predictor then trains this many more steps from its
-#        first run's bundle (fresh AdamW, lr 5e-4 warmup + cosine); 0 ships the first run.
+#        CONTINUE_STEPS (default 15000): each predictor then trains this many more steps from its first
+#        run's bundle (fresh AdamW, lr 5e-4 warmup + cosine; run folder pred-<mode>-cont); 0 ships the
+#        first run.
 #        EXTRA_DATA="POLICY:NOISE:EPISODES ..." adds datasets of the same env (the i-th with seed 10 x seed
 #        + i; datagen --policy, --noise), cached ahead of the main one, whose last episodes stay the held-out
 #        ones; the encoder still learns from the main dataset only. The cache and the runs then end in
@@ -24,9 +25,9 @@
 #        DROPOUT, CHANGE_WEIGHT and VAL_FRACTION pass to the predictors' training (sparseplan-train
 #        predictor --dropout, --change-weight, --val-fraction; validation uses the same split); the runs
 #        then end in -dropout<D>, -cw<W>, -val<F>.
-# Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, each patch-token predictor
-# about 3 min per 1000 steps (30 min at the default 10000, 45 min more for the continued grouped run), the
-# CLS predictor 2 min: ~2 h 10 min per env.
+# Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, the grouped predictor 27 min at
+# the default 10000 steps and 56 min more for its continued run (models/pointmaze's card), the full-attention
+# one about 1.5x that, the CLS predictor a few minutes: ~4 h per env at the defaults.
 set -euo pipefail
 case "${1:-}" in -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
@@ -135,16 +136,19 @@ for env in "${envs[@]}"; do
       --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000 \
       "${train_knobs[@]}" "${val_split[@]}"
   done
-  if [[ " ${modes[*]} " == *" grouped "* ]] && [ "$continue_steps" -gt 0 ]; then
-    echo "== $env: predictor grouped, continued ($continue_steps more steps)"
-    timed "predictor-grouped-continued$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
-      --encoder "$w/encoder" --out "$w/pred-grouped-cont$runs_suffix" --mode grouped --name "$env" "${predictor_arch[@]}" \
-      --alpha "$alpha" --steps "$continue_steps" --lr 5e-4 --seed "$((seed + 10))" --eval-every 1000 \
-      "${train_knobs[@]}" "${val_split[@]}" --init "$w/pred-grouped$runs_suffix/bundle"
-  fi
-  # The bundle each mode ships: the grouped model's continued run when there is one.
-  shipped() { if [ "$1" = grouped ] && [ -s "$w/pred-grouped-cont$runs_suffix/bundle/model.json" ]; then
-                echo "$w/pred-grouped-cont$runs_suffix/bundle"; else echo "$w/pred-$1$runs_suffix/bundle"; fi; }
+  # Every mode trains on the same schedule, so the siblings compare with the grouped model step for step.
+  for mode in "${modes[@]}"; do
+    [ "$continue_steps" -gt 0 ] || break
+    name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
+    echo "== $env: predictor $mode, continued ($continue_steps more steps)"
+    timed "predictor-$mode-continued$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
+      --encoder "$w/encoder" --out "$w/pred-$mode-cont$runs_suffix" --mode "$mode" --name "$name" \
+      "${predictor_arch[@]}" --alpha "$alpha" --steps "$continue_steps" --lr 5e-4 --seed "$((seed + 10))" \
+      --eval-every 1000 "${train_knobs[@]}" "${val_split[@]}" --init "$w/pred-$mode$runs_suffix/bundle"
+  done
+  # The bundle each mode ships: its continued run when there is one.
+  shipped() { if [ -s "$w/pred-$1-cont$runs_suffix/bundle/model.json" ]; then
+                echo "$w/pred-$1-cont$runs_suffix/bundle"; else echo "$w/pred-$1$runs_suffix/bundle"; fi; }
   echo "== $env: validation"
   bundles=()  # every predictor trained so far (this run's or an earlier run's), for the card's comparison
   for mode in grouped full cls; do

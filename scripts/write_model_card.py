@@ -108,7 +108,7 @@ def main():
     ap.add_argument("--steps-encoder", type=int, required=True)
     ap.add_argument("--steps-predictor", type=int, required=True)
     ap.add_argument("--continue-steps", type=int, default=0,
-                    help="steps of the grouped predictor's continued run (pred-grouped-cont), 0: none")
+                    help="steps of each predictor's continued run (pred-<mode>-cont), 0: none")
     ap.add_argument("--runs-suffix", default="",
                     help="the predictor run folders' suffix (pred-<mode><suffix>; non-default predictor sizes, "
                          "data or training settings)")
@@ -128,7 +128,7 @@ def main():
     stages.update({f"datagen-extra{i}": f"datagen-extra{i}" for i in range(1, len(extra_sets) + 1)})
     stages["cache" + a.mix_suffix] = "cache"
     stages.update({f"predictor-{m}{a.runs_suffix}": f"predictor-{m}"
-                   for m in ("grouped", "full", "cls", "grouped-continued")})
+                   for m in ("grouped", "full", "cls", "grouped-continued", "full-continued", "cls-continued")})
     stage_seconds = {k: v for k, v in read_times(os.path.join(w, "times")).items() if k in stages}
     times = {stages[k]: v for k, v in stage_seconds.items()}
     validation = json.load(open(os.path.join(w, f"validation{a.runs_suffix}.json")))
@@ -136,8 +136,11 @@ def main():
         path = os.path.join(w, f"{name}{a.runs_suffix}.json")
         return json.load(open(path))["mpc_step"] if os.path.exists(path) else None
     cem_full, cem_half = cem("cem_full"), cem("cem_half")
+    def was_continued(mode):  # its continued run's bundle is in this work folder
+        return a.continue_steps > 0 and os.path.exists(
+            os.path.join(w, f"pred-{mode}-cont{a.runs_suffix}", "bundle", "model.json"))
     cont_run = "pred-grouped-cont" + a.runs_suffix
-    continued = a.continue_steps > 0 and os.path.exists(os.path.join(w, cont_run, "bundle", "model.json"))
+    continued = was_continued("grouped")
     grouped_run = cont_run if continued else "pred-grouped" + a.runs_suffix
     model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
     # The training settings as the run recorded them (its checkpoint's "config").
@@ -332,10 +335,13 @@ no other work on the machine).""" if cem_full and cem_half else
                        ("cls", "the CLS-token baseline (the world model over the encoder's single CLS token)")):
         if mode not in trained:
             continue
+        schedule = (f"{a.steps_predictor} steps" +
+                    (f", then {a.continue_steps} more from that model" if was_continued(mode) else ""))
+        same = ("same data, encoder, predictor size and schedule as" if was_continued(mode) == continued else
+                f"trained {schedule}, with the same data, encoder and predictor size as")
         with open(os.path.join(a.models, f"{a.env}-{mode}", "README.md"), "w") as f:
-            f.write(f"# {a.env}-{mode}\n\n{what[0].upper() + what[1:]} for `{a.env}`: same data, encoder, "
-                    f"predictor size and schedule as `models/{a.env}` (see its README.md for data, training "
-                    f"time and the validation table).\n")
+            f.write(f"# {a.env}-{mode}\n\n{what[0].upper() + what[1:]} for `{a.env}`: {same} `models/{a.env}` "
+                    f"(see its README.md for data, training time and the validation table).\n")
 
 
 if __name__ == "__main__":
