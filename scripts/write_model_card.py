@@ -212,7 +212,7 @@ def main():
         if "changed_error" in g:
             changed_rows.append(f"| {g['drop_ratio']:.1f} | {g['changed_fraction']:.3f} | {g['changed_error']:.4f} | "
                                 f"{val(match('full', g), 'changed_error')} | {g['changed_copy']:.4f} |")
-    cls_err = validation["cls"][0]["error"] if "cls" in validation else None
+    cls_err, cls_copy = (validation["cls"][0]["error"], validation["cls"][0]["copy"]) if "cls" in validation else (None, None)
     siblings = [m for m in ("full", "cls") if m in trained]
     stale = [m for m in ("full", "cls") if m not in trained]
     stop = {}
@@ -239,8 +239,10 @@ def main():
 Made by `{script_env}bash scripts/make_default_models.sh {a.env}` (seed {a.seed}); this card and `TRAINING.json` are written
 by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS-token baseline)""" + (
         ", same encoder and data." if not stale else
-        (f"; {' and '.join(a.env + '-' + m for m in old)} are the previous generation, not yet retrained with "
-         "this recipe (their README says how they were made)" if old else "") +
+        (f"; {' and '.join(a.env + '-' + m for m in old)} " +
+         ("are" if len(old) > 1 else "is") + " the previous generation, not yet retrained with this recipe (" +
+         ("their" if len(old) > 1 else "its") + " README says how " + ("they were" if len(old) > 1 else "it was") +
+         " made)" if old else "") +
         (f"; {' and '.join(a.env + '-' + m for m in missing)} not made yet" if missing else "") +
         "; `MODES=\"" + " ".join(stale) + "\" " + without_modes(script_env) +
         "bash scripts/make_default_models.sh " + a.env + "` makes them.") + f"""
@@ -283,7 +285,8 @@ The last {100 * val_fraction:g}% of the cache's episodes""" + (
 Normalized L2 error of the kept tokens' next-frame prediction (sum ||pred - target||^2 / sum ||target||^2 over
 the visual slice, teacher-forced, a random subset per batch shared by all frames;
 `sparseplan-train validate`). "copy" predicts no change, the floor a useful model must beat.""" + (
-        f" The CLS-token baseline's error on its single token is {cls_err:.4f}." if cls_err is not None else "") + f"""
+        f" The CLS-token baseline's error on its single token is {cls_err:.2g} (copy {cls_copy:.2g})."
+        if cls_err is not None else "") + f"""
 
 | drop ratio | tokens kept | grouped (this model) | full attention | copy |
 |---|---|---|---|---|
