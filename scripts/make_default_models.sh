@@ -91,6 +91,7 @@ fi
 mkdir -p "$work"
 
 now() { date +%s.%N; }
+model_name() { if [ "$2" = grouped ]; then echo "$1"; else echo "$1-$2"; fi; }  # model_name ENV MODE
 timed() {  # timed NAME command...: runs it, records seconds in $work/$env/times
   local name=$1; shift
   local t0; t0=$(now)
@@ -129,7 +130,7 @@ for env in "${envs[@]}"; do
   [ -s "$cache" ] || timed "cache$mix_suffix" "$bin/train/sparseplan-train" cache "${cache_data[@]}" \
     --encoder "$w/encoder" --out "$cache"
   for mode in "${modes[@]}"; do
-    name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
+    name=$(model_name "$env" "$mode")
     echo "== $env: predictor $mode ($steps_predictor steps)"
     timed "predictor-$mode$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
       --encoder "$w/encoder" --out "$w/pred-$mode$runs_suffix" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
@@ -137,15 +138,16 @@ for env in "${envs[@]}"; do
       "${train_knobs[@]}" "${val_split[@]}"
   done
   # Every mode trains on the same schedule, so the siblings compare with the grouped model step for step.
-  for mode in "${modes[@]}"; do
-    [ "$continue_steps" -gt 0 ] || break
-    name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
-    echo "== $env: predictor $mode, continued ($continue_steps more steps)"
-    timed "predictor-$mode-continued$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
-      --encoder "$w/encoder" --out "$w/pred-$mode-cont$runs_suffix" --mode "$mode" --name "$name" \
-      "${predictor_arch[@]}" --alpha "$alpha" --steps "$continue_steps" --lr 5e-4 --seed "$((seed + 10))" \
-      --eval-every 1000 "${train_knobs[@]}" "${val_split[@]}" --init "$w/pred-$mode$runs_suffix/bundle"
-  done
+  if [ "$continue_steps" -gt 0 ]; then
+    for mode in "${modes[@]}"; do
+      echo "== $env: predictor $mode, continued ($continue_steps more steps)"
+      timed "predictor-$mode-continued$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
+        --encoder "$w/encoder" --out "$w/pred-$mode-cont$runs_suffix" --mode "$mode" \
+        --name "$(model_name "$env" "$mode")" "${predictor_arch[@]}" --alpha "$alpha" --steps "$continue_steps" \
+        --lr 5e-4 --seed "$((seed + 10))" --eval-every 1000 "${train_knobs[@]}" "${val_split[@]}" \
+        --init "$w/pred-$mode$runs_suffix/bundle"
+    done
+  fi
   # The bundle each mode ships: its continued run when there is one.
   shipped() { if [ -s "$w/pred-$1-cont$runs_suffix/bundle/model.json" ]; then
                 echo "$w/pred-$1-cont$runs_suffix/bundle"; else echo "$w/pred-$1$runs_suffix/bundle"; fi; }
@@ -162,7 +164,7 @@ for env in "${envs[@]}"; do
   /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 \
     "$w/cem_half$runs_suffix.json" 5
   for mode in "${modes[@]}"; do
-    name="$env"; [ "$mode" = grouped ] || name="$env-$mode"
+    name=$(model_name "$env" "$mode")
     rm -rf "${models_out:?}/$name"
     mkdir -p "$models_out/$name"
     cp "$(shipped $mode)/model.json" "$(shipped $mode)/weights.safetensors" "$models_out/$name/"

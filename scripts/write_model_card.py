@@ -139,9 +139,8 @@ def main():
     def was_continued(mode):  # its continued run's bundle is in this work folder
         return a.continue_steps > 0 and os.path.exists(
             os.path.join(w, f"pred-{mode}-cont{a.runs_suffix}", "bundle", "model.json"))
-    cont_run = "pred-grouped-cont" + a.runs_suffix
     continued = was_continued("grouped")
-    grouped_run = cont_run if continued else "pred-grouped" + a.runs_suffix
+    grouped_run = f"pred-grouped{'-cont' if continued else ''}{a.runs_suffix}"  # the run models/<env> ships
     model = json.load(open(os.path.join(w, grouped_run, "bundle", "model.json")))
     # The training settings as the run recorded them (its checkpoint's "config").
     run_config = load_metadata(os.path.join(w, grouped_run, "checkpoint.safetensors"))["config"]
@@ -212,7 +211,7 @@ def main():
         if "changed_error" in g:
             changed_rows.append(f"| {g['drop_ratio']:.1f} | {g['changed_fraction']:.3f} | {g['changed_error']:.4f} | "
                                 f"{val(match('full', g), 'changed_error')} | {g['changed_copy']:.4f} |")
-    cls_err, cls_copy = (validation["cls"][0]["error"], validation["cls"][0]["copy"]) if "cls" in validation else (None, None)
+    cls = validation["cls"][0] if "cls" in validation else None
     siblings = [m for m in ("full", "cls") if m in trained]
     stale = [m for m in ("full", "cls") if m not in trained]
     stop = {}
@@ -227,7 +226,7 @@ def main():
     first_log = os.path.join(w, "pred-grouped" + a.runs_suffix, "train.log")
     curve = held_out_curve(first_log) if os.path.exists(first_log) else []
     if continued:
-        curve += [(a.steps_predictor + s, v) for s, v in held_out_curve(os.path.join(w, cont_run, "train.log"))]
+        curve += [(a.steps_predictor + s, v) for s, v in held_out_curve(os.path.join(w, grouped_run, "train.log"))]
     total = sum(times.values())
     # Siblings that exist but were not trained in this work folder are an earlier generation; missing ones
     # were never made.
@@ -285,8 +284,8 @@ The last {100 * val_fraction:g}% of the cache's episodes""" + (
 Normalized L2 error of the kept tokens' next-frame prediction (sum ||pred - target||^2 / sum ||target||^2 over
 the visual slice, teacher-forced, a random subset per batch shared by all frames;
 `sparseplan-train validate`). "copy" predicts no change, the floor a useful model must beat.""" + (
-        f" The CLS-token baseline's error on its single token is {cls_err:.2g} (copy {cls_copy:.2g})."
-        if cls_err is not None else "") + f"""
+        f" The CLS-token baseline's error on its single token is {cls['error']:.2g} (copy {cls['copy']:.2g})."
+        if cls else "") + f"""
 
 | drop ratio | tokens kept | grouped (this model) | full attention | copy |
 |---|---|---|---|---|
