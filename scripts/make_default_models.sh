@@ -158,11 +158,16 @@ for env in "${envs[@]}"; do
   done
   "$bin/train/sparseplan-train" validate --cache "$cache" "${bundles[@]}" "${val_split[@]}" \
     --out "$w/validation$runs_suffix.json" | tee "$w/validation$runs_suffix.md"
-  echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0 \
-    "$w/cem_full$runs_suffix.json" 5
-  /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 \
-    "$w/cem_half$runs_suffix.json" 5
+  # The card's CEM step times are the grouped model's: measured when this run trains it (or none exist yet),
+  # so a siblings-only run beside other work leaves an earlier quiet measurement alone.
+  if [[ " ${modes[*]} " == *" grouped "* ]] || [ ! -s "$w/cem_full$runs_suffix.json" ] || \
+     [ ! -s "$w/cem_half$runs_suffix.json" ]; then
+    echo "== $env: MPC-CEM step time (median of 5; meaningful on a quiet machine only)"
+    /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0 \
+      "$w/cem_full$runs_suffix.json" 5
+    /usr/bin/python3 scripts/measure_cem_step.py "$bin/tools/sparseplan-engine" "$(shipped grouped)" 0.5 \
+      "$w/cem_half$runs_suffix.json" 5
+  fi
   for mode in "${modes[@]}"; do
     name=$(model_name "$env" "$mode")
     rm -rf "${models_out:?}/$name"
