@@ -25,6 +25,9 @@
 #        DROPOUT, CHANGE_WEIGHT and VAL_FRACTION pass to the predictors' training (sparseplan-train
 #        predictor --dropout, --change-weight, --val-fraction; validation uses the same split); the runs
 #        then end in -dropout<D>, -cw<W>, -val<F>.
+#        TRAIN_THREADS=N gives sparseplan-train N intra-op threads (default: all cores). A run reproduces
+#        bit for bit at the same thread count only (the float sums split by thread); the shipped models were
+#        made with all cores of a 2-core machine.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, the grouped predictor 27 min at
 # the default 10000 steps and 56 min more for its continued run (models/pointmaze's card), the full-attention
 # one about 1.5x that, the CLS predictor a few minutes: ~4 h per env at the defaults.
@@ -44,6 +47,8 @@ modes=(${MODES:-grouped full cls})
 variant="${VARIANT:-}"
 policy="${POLICY:-}"
 models_out="${MODELS_OUT:-models}"
+train=("$bin/train/sparseplan-train")
+[ -z "${TRAIN_THREADS:-}" ] || train+=(--threads "$TRAIN_THREADS")
 datagen_layout=()
 [ -z "$variant" ] || datagen_layout+=(--variant "$variant")
 [ -z "$policy" ] || datagen_layout+=(--policy "$policy")
@@ -112,7 +117,7 @@ for env in "${envs[@]}"; do
   timed datagen "$bin/sim/sparseplan-datagen" --env "$env" --out "$w/data" --episodes "$episodes" --steps 100 \
     --size 64 --seed "$seed" "${datagen_layout[@]}" --quiet
   echo "== $env: encoder (MAE, $steps_encoder steps)"
-  timed encoder "$bin/train/sparseplan-train" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
+  timed encoder "${train[@]}" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
     --steps "$steps_encoder" --seed "$seed"
   cache_data=()  # the extra datasets first, the main one last (its last episodes are the held-out ones)
   for j in "${!extra_policy[@]}"; do
@@ -127,12 +132,12 @@ for env in "${envs[@]}"; do
   cache_data+=(--data "$w/data")
   cache="$w/cache$mix_suffix.safetensors"
   echo "== $env: feature cache"
-  [ -s "$cache" ] || timed "cache$mix_suffix" "$bin/train/sparseplan-train" cache "${cache_data[@]}" \
+  [ -s "$cache" ] || timed "cache$mix_suffix" "${train[@]}" cache "${cache_data[@]}" \
     --encoder "$w/encoder" --out "$cache"
   for mode in "${modes[@]}"; do
     name=$(model_name "$env" "$mode")
     echo "== $env: predictor $mode ($steps_predictor steps)"
-    timed "predictor-$mode$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
+    timed "predictor-$mode$runs_suffix" "${train[@]}" predictor --cache "$cache" \
       --encoder "$w/encoder" --out "$w/pred-$mode$runs_suffix" --mode "$mode" --name "$name" "${predictor_arch[@]}" \
       --alpha "$alpha" --steps "$steps_predictor" --lr 1e-3 --seed "$seed" --eval-every 1000 \
       "${train_knobs[@]}" "${val_split[@]}"
@@ -141,7 +146,7 @@ for env in "${envs[@]}"; do
   if [ "$continue_steps" -gt 0 ]; then
     for mode in "${modes[@]}"; do
       echo "== $env: predictor $mode, continued ($continue_steps more steps)"
-      timed "predictor-$mode-continued$runs_suffix" "$bin/train/sparseplan-train" predictor --cache "$cache" \
+      timed "predictor-$mode-continued$runs_suffix" "${train[@]}" predictor --cache "$cache" \
         --encoder "$w/encoder" --out "$w/pred-$mode-cont$runs_suffix" --mode "$mode" \
         --name "$(model_name "$env" "$mode")" "${predictor_arch[@]}" --alpha "$alpha" --steps "$continue_steps" \
         --lr 5e-4 --seed "$((seed + 10))" --eval-every 1000 "${train_knobs[@]}" "${val_split[@]}" \
@@ -156,7 +161,7 @@ for env in "${envs[@]}"; do
   for mode in grouped full cls; do
     [ -s "$(shipped $mode)/model.json" ] && bundles+=(--bundle "$mode=$(shipped $mode)")
   done
-  "$bin/train/sparseplan-train" validate --cache "$cache" "${bundles[@]}" "${val_split[@]}" \
+  "${train[@]}" validate --cache "$cache" "${bundles[@]}" "${val_split[@]}" \
     --out "$w/validation$runs_suffix.json" | tee "$w/validation$runs_suffix.md"
   # The card's CEM step times are the grouped model's: measured when this run trains it (or none exist yet),
   # so a siblings-only run beside other work leaves an earlier quiet measurement alone.
