@@ -13,6 +13,8 @@
 #        work folder is then <env>-<variant>. EXPERT_NOISE and EXPERT_MAX_STEP set the scripted expert's
 #        action noise and largest step (pusht; datagen --noise, --expert-max-step); the work folder then
 #        ends in -noise<N>-step<S>. MODELS_OUT=folder receives the models (default models).
+#        IMAGE_SIZE (default 64) and PATCH (default 8) set the frames' size in px and the encoder's patch
+#        (IMAGE_SIZE / PATCH squared tokens per frame); other sizes use the work folder <env>...-px<S>p<P>.
 #        PREDICTOR_DEPTH (default 3) and PREDICTOR_MLP (default 128) size the patch-token predictors; other
 #        sizes train into run folders pred-<mode>-d<DEPTH>m<MLP> (beside the default ones).
 #        CONTINUE_STEPS (default 15000): each predictor then trains this many more steps from its first
@@ -25,9 +27,9 @@
 #        DROPOUT, CHANGE_WEIGHT and VAL_FRACTION pass to the predictors' training (sparseplan-train
 #        predictor --dropout, --change-weight, --val-fraction; validation uses the same split); the runs
 #        then end in -dropout<D>, -cw<W>, -val<F>.
-#        TRAIN_THREADS=N gives sparseplan-train N intra-op threads (default: all cores). A run reproduces
-#        bit for bit at the same thread count only (the float sums split by thread); the shipped models were
-#        made with all cores of a 2-core machine.
+#        TRAIN_THREADS=N gives sparseplan-train N compute threads (torch's and OpenBLAS's; default: all
+#        cores); 1 when runs share the 2 cores. A run reproduces bit for bit at the same thread count only
+#        (the float sums split by thread); the shipped models were made with all cores of a 2-core machine.
 # Time on 2 cores (AVX-512): datagen 2.5 min, encoder 6 min, cache 11 min, the grouped predictor 27 min at
 # the default 10000 steps and 56 min more for its continued run (models/pointmaze's card), the full-attention
 # one about 1.5x that, the CLS predictor a few minutes: ~4 h per env at the defaults.
@@ -55,11 +57,16 @@ datagen_layout=()
 expert_noise="${EXPERT_NOISE:-}"
 expert_max_step="${EXPERT_MAX_STEP:-}"
 expert_suffix=""
+image_size="${IMAGE_SIZE:-64}"
+patch="${PATCH:-8}"
+frames_suffix=""
+[ "$image_size-$patch" = "64-8" ] || frames_suffix="-px${image_size}p${patch}"
 [ -z "$expert_noise" ] || { datagen_layout+=(--noise "$expert_noise"); expert_suffix+="-noise$expert_noise"; }
 [ -z "$expert_max_step" ] || { datagen_layout+=(--expert-max-step "$expert_max_step"); expert_suffix+="-step$expert_max_step"; }
-# Architecture: 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads, MLP 128);
-# predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under 2 s.
-encoder_arch=(--image-size 64 --patch 8 --width 32 --depth 4 --heads 4 --mlp 128)
+# Architecture (the defaults): 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads,
+# MLP 128); predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under
+# 2 s.
+encoder_arch=(--image-size "$image_size" --patch "$patch" --width 32 --depth 4 --heads 4 --mlp 128)
 predictor_depth="${PREDICTOR_DEPTH:-3}"
 predictor_mlp="${PREDICTOR_MLP:-128}"
 predictor_arch=(--depth "$predictor_depth" --heads 4 --dim-head 16 --mlp "$predictor_mlp" --num-hist 3)
@@ -83,7 +90,8 @@ val_split=()
 # The settings this run was given, for the model card's command (it remakes these models).
 settings=""
 for knob in EPISODES STEPS_ENCODER STEPS_PREDICTOR CONTINUE_STEPS MODES VARIANT POLICY EXPERT_NOISE \
-            EXPERT_MAX_STEP PREDICTOR_DEPTH PREDICTOR_MLP EXTRA_DATA DROPOUT CHANGE_WEIGHT VAL_FRACTION; do
+            EXPERT_MAX_STEP IMAGE_SIZE PATCH PREDICTOR_DEPTH PREDICTOR_MLP EXTRA_DATA DROPOUT CHANGE_WEIGHT \
+            VAL_FRACTION; do
   value="${!knob:-}"
   [ -z "$value" ] || { [[ "$value" == *" "* ]] && settings+="$knob=\"$value\" " || settings+="$knob=$value "; }
 done
@@ -111,11 +119,11 @@ for env in "${envs[@]}"; do
     pusht) seed=3; alpha=1.0 ;;
     *) echo "make_default_models: unknown env '$env' (pointmaze, wall or pusht)" >&2; exit 2 ;;
   esac
-  w="$work/$env${variant:+-$variant}$expert_suffix"
+  w="$work/$env${variant:+-$variant}$expert_suffix$frames_suffix"
   mkdir -p "$w"
-  echo "== $env: datagen ($episodes episodes x 100 steps, 64 px, seed $seed${variant:+, layout $variant}${policy:+, policy $policy}${expert_suffix:+, expert$expert_suffix})"
+  echo "== $env: datagen ($episodes episodes x 100 steps, $image_size px, seed $seed${variant:+, layout $variant}${policy:+, policy $policy}${expert_suffix:+, expert$expert_suffix})"
   timed datagen "$bin/sim/sparseplan-datagen" --env "$env" --out "$w/data" --episodes "$episodes" --steps 100 \
-    --size 64 --seed "$seed" "${datagen_layout[@]}" --quiet
+    --size "$image_size" --seed "$seed" "${datagen_layout[@]}" --quiet
   echo "== $env: encoder (MAE, $steps_encoder steps)"
   timed encoder "${train[@]}" encoder --data "$w/data" --out "$w/encoder" "${encoder_arch[@]}" \
     --steps "$steps_encoder" --seed "$seed"
@@ -124,8 +132,8 @@ for env in "${envs[@]}"; do
     i=$((j + 1)); x_policy=${extra_policy[j]}; x_noise=${extra_noise[j]}; x_episodes=${extra_episodes[j]}
     x_dir="$w/extra$i-$x_policy${x_noise}x$x_episodes"
     echo "== $env: extra dataset $i ($x_episodes episodes, policy $x_policy, noise $x_noise, seed $((10 * seed + i)))"
-    timed "datagen-extra$i" "$bin/sim/sparseplan-datagen" --env "$env" --out "$x_dir" --episodes "$x_episodes" \
-      --steps 100 --size 64 --seed "$((10 * seed + i))" --policy "$x_policy" --noise "$x_noise" \
+    timed "datagen-${x_dir##*/}" "$bin/sim/sparseplan-datagen" --env "$env" --out "$x_dir" --episodes "$x_episodes" \
+      --steps 100 --size "$image_size" --seed "$((10 * seed + i))" --policy "$x_policy" --noise "$x_noise" \
       ${expert_max_step:+--expert-max-step "$expert_max_step"} ${variant:+--variant "$variant"} --quiet
     cache_data+=(--data "$x_dir")
   done

@@ -11,20 +11,23 @@ import sys
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "reference"))
 from safetensors_io import load_metadata  # noqa: E402
 
-def limits(env, episodes, variant, policy, noise, max_step, extra_sets):
+def limits(env, episodes, variant, policy, noise, max_step, extra_sets, px, patch):
+    frames = f"{px} px frames and {patch} px patches"
     if env == "wall" and variant in ("", "reference"):
         kind = {"walk": "heading-walk", "random": "random-action"}.get(policy, policy)
         return [
             f"Trained on {kind} trajectories ({episodes} episodes x 100 steps) of the reference layout "
             "(the door in the middle, 4 px reach per step); other door positions are out of distribution.",
-            "64 px frames and 8 px patches (the reference uses 224 px DINO features): the door's jambs end "
+            f"{frames} (the reference uses 224 px DINO features): the door's jambs end "
             "inside patches, and contact at a jamb is the finest thing the predictor has to get right.",
         ]
     return {
         "pointmaze": [
             f"Trained on random-action trajectories of the U-maze only ({episodes} episodes x 100 steps); the "
             "medium maze and goals far outside the visited states are out of distribution.",
-            "64 px frames and 8 px patches: the ball covers about half a patch, so most visual tokens are walls "
+            f"{frames}: the ball covers about "
+            + ("half a patch" if px == 8 * patch else f"{px / patch / 16:.2g} of a patch")
+            + ", so most visual tokens are walls "
             "and floor; the proprio term (alpha 1) carries much of the cost's signal (with the simulator's own "
             "dynamics, the visual cost alone plans worse than with alpha 1: docs/RESULTS.md).",
         ],
@@ -32,7 +35,7 @@ def limits(env, episodes, variant, policy, noise, max_step, extra_sets):
             f"Trained on random-action trajectories ({episodes} episodes x 100 steps) of the random-door layout "
             "(a door position drawn per episode); crossings through the door are rare in random data, so "
             "long-horizon plans through it are the weakest part of the model.",
-            "64 px frames and 8 px patches (the reference uses 224 px DINO features).",
+            f"{frames} (the reference uses 224 px DINO features).",
         ],
         "pusht": [
             f"Trained on noisy scripted-expert trajectories ({episodes} episodes x 100 steps, action noise {noise:g}, "
@@ -42,7 +45,7 @@ def limits(env, episodes, variant, policy, noise, max_step, extra_sets):
             + f"; {episodes + sum(x['num_episodes'] for x in extra_sets)} episodes in all against the reference's ~18500; "
             "pushes that neither the expert nor random actions make (other contact faces, large rotations) are "
             "rare in the data.",
-            "64 px frames and 8 px patches: the T block spans a few patches and its angle, which success "
+            f"{frames}: the T block spans a few patches and its angle, which success "
             "requires within pi/9, is resolved coarsely (the reference uses 224 px DINO features).",
         ],
     }.get(env, [])
@@ -125,7 +128,10 @@ def main():
     extra_sets = json.loads(cache_meta.get("datasets", "[]"))[:-1]
     # This generation's stages only (shown without its suffixes): the shared ones and its cache and runs.
     stages = {"datagen": "datagen", "encoder": "encoder"}
-    stages.update({f"datagen-extra{i}": f"datagen-extra{i}" for i in range(1, len(extra_sets) + 1)})
+    # An extra dataset's stage is named by its index and the pieces of the cache's suffix (its policy, noise and
+    # episodes as the script was given them), so another mix in the same work folder keeps its own times.
+    pieces = a.mix_suffix.removeprefix("-plus-").split("-") if a.mix_suffix else []
+    stages.update({f"datagen-extra{i}-{piece}": f"datagen-extra{i}" for i, piece in enumerate(pieces, 1)})
     stages["cache" + a.mix_suffix] = "cache"
     stages.update({f"predictor-{m}{a.runs_suffix}": f"predictor-{m}"
                    for m in ("grouped", "full", "cls", "grouped-continued", "full-continued", "cls-continued")})
@@ -165,12 +171,15 @@ def main():
         layout += f" --noise {noise:g} --expert-max-step {max_step:g}"
         script_env += f"EXPERT_NOISE={noise:g} EXPERT_MAX_STEP={max_step:g} "
     enc, pred = model["encoder"], model["predictor"]
+    px = enc["image_size"]
     trained = [m for m in ("grouped", "full", "cls") if m in validation]
     # The script's settings that differ from its defaults, so the card's command remakes these models.
     if trained != ["grouped", "full", "cls"]:
         script_env += 'MODES="' + " ".join(trained) + '" '
     if a.continue_steps == 0:
         script_env += "CONTINUE_STEPS=0 "
+    if (px, enc["patch_size"]) != (64, 8):  # the script's default frames
+        script_env += f"IMAGE_SIZE={px} PATCH={enc['patch_size']} "
     if (pred["depth"], pred["mlp_width"]) != (3, 128):  # the script's default predictor size
         script_env += f"PREDICTOR_DEPTH={pred['depth']} PREDICTOR_MLP={pred['mlp_width']} "
     without_modes = lambda settings: re.sub(r'MODES=("[^"]*"|\S+) ', "", settings)
@@ -181,7 +190,7 @@ def main():
     sizes = {m: os.path.getsize(os.path.join(a.models, n, "weights.safetensors"))
              for m, n in (("grouped", a.env), ("full", a.env + "-full"), ("cls", a.env + "-cls")) if m in trained}
     training = {
-        "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": 64,
+        "env": a.env, "seed": a.seed, "episodes": a.episodes, "steps_per_episode": 100, "image_size": px,
         "encoder_steps": a.steps_encoder, "predictor_steps": a.steps_predictor,
         "predictor_continued_steps": a.continue_steps if continued else 0,
         "extra_datasets": [{"policy": x["policy"], "noise": x["action_noise"], "episodes": x["num_episodes"],
@@ -247,12 +256,12 @@ by it. Siblings: `{a.env}-full` (full-attention baseline) and `{a.env}-cls` (CLS
         "bash scripts/make_default_models.sh " + a.env + "` makes them.") + f"""
 
 ## Data
-`sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size 64 --seed {a.seed}{layout}`:
-{dataset['num_episodes']} episodes of the reference policy ({dataset['policy']}), 64 x 64 RGB frames, frameskip
+`sparseplan-datagen --env {a.env} --episodes {a.episodes} --steps 100 --size {px} --seed {a.seed}{layout}`:
+{dataset['num_episodes']} episodes of the reference policy ({dataset['policy']}), {px} x {px} RGB frames, frameskip
 {dataset['frameskip']}.""" + ("".join(
         f"""
 Before it in the feature cache (the predictor trains on these too; the encoder learns from the dataset above
-only): """ + "; ".join(f"`sparseplan-datagen --env {a.env} --episodes {x['num_episodes']} --steps 100 --size 64 "
+only): """ + "; ".join(f"`sparseplan-datagen --env {a.env} --episodes {x['num_episodes']} --steps 100 --size {px} "
                        f"--seed {x['seed']} --policy {x['policy']}"
                        + (f" --noise {x['action_noise']:g} --expert-max-step {x['expert_max_step']:g}"
                           if x["policy"] == "expert" else "") + f"` ({x['num_episodes']} episodes)"
@@ -326,7 +335,7 @@ no other work on the machine).""" if cem_full and cem_half else
 
 ## Known limits
 """ + "\n".join(f"- {x}" for x in limits(a.env, a.episodes, dataset.get("variant", ""), dataset.get("policy", ""),
-                                           noise, max_step, extra_sets)) + """
+                                           noise, max_step, extra_sets, px, enc["patch_size"])) + """
 - Small, CPU-trained models: they are the project's working defaults, not a reproduction of the paper's
   DINO-based models (no pre-trained DINO weights can be obtained here; `tools/dinowm_export` converts real
   ones when available).

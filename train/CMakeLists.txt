@@ -22,7 +22,7 @@ add_library(sparseplan_train
 target_include_directories(sparseplan_train PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sparseplan_train
   PUBLIC sparseplan_core sparseplan_sim_data sparseplan_sim torch absl::status absl::statusor absl::strings
-         nlohmann_json::nlohmann_json)
+         nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 # One precompiled torch header: each libtorch translation unit otherwise spends most of its time in it.
 target_precompile_headers(sparseplan_train PRIVATE <torch/torch.h>)
 

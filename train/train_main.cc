@@ -26,6 +26,7 @@
 #include "train/encoder_training.h"
 #include "train/feature_cache.h"
 #include "train/predictor_training.h"
+#include "train/training_common.h"
 #include "train/validation.h"
 
 namespace sparseplan::train {
@@ -48,7 +49,7 @@ int Run(int argc, char** argv) {
   CLI::App app{"sparseplan-train: trains encoders and world models for sparseplan (libtorch, CPU)"};
   app.require_subcommand(1);
   int threads = 0;
-  app.add_option("--threads", threads, "intra-op threads (0: all cores)");
+  app.add_option("--threads", threads, "compute threads, torch's and OpenBLAS's (0: all cores)");
 
   EncoderTrainOptions enc;
   enc.encoder.image_size = 64;
@@ -176,7 +177,7 @@ int Run(int argc, char** argv) {
 
   if (auto exit_status = sparseplan::cli::ParseCommandLine(app, argc, argv, "sparseplan-train"))
     return *exit_status;
-  if (threads > 0) torch::set_num_threads(threads);
+  if (threads > 0) sparseplan::train::SetComputeThreads(threads);
 
   if (*encoder) {
     auto s = TrainEncoder(enc);

@@ -1,6 +1,7 @@
 #include "train/training_common.h"
 
 #include <ATen/autocast_mode.h>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -10,6 +11,15 @@
 #include "sim/random.h"
 
 namespace sparseplan::train {
+
+void SetComputeThreads(int threads) {
+  torch::set_num_threads(threads);
+  // Looked up at run time: libtorch reaches BLAS through Debian's libblas.so.3 alternative, which may or may
+  // not be OpenBLAS, so the symbol is absent from some installs.
+  using SetBlasThreads = void (*)(int);
+  if (auto set_blas = reinterpret_cast<SetBlasThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads")))
+    set_blas(threads);
+}
 
 uint64_t SeedStep(uint64_t seed, int64_t step) {
   const uint64_t s = sim::MixSeed(seed, static_cast<uint64_t>(step));

@@ -16,6 +16,11 @@
 
 namespace sparseplan::train {
 
+// Runs torch's intra-op work on `threads` threads, and the BLAS under it too when that is OpenBLAS, whose own
+// pool would otherwise keep one thread per core spinning in every matrix product (two runs on two cores
+// then stall each other). Call before any training work; `threads` > 0.
+void SetComputeThreads(int threads);
+
 // Seeds torch's global generator and returns a 64-bit stream for step `step` of a run with `seed`.
 uint64_t SeedStep(uint64_t seed, int64_t step);
 
