@@ -130,10 +130,16 @@ absl::StatusOr<FeatureCache> LoadFeatureCache(const std::string& path) {
     *t = FromFloats(values->data(), view->shape);
     return absl::OkStatus();
   };
-  for (auto [name, t] : {std::pair{"visual", &out.visual},
-                         {"cls", &out.cls},
-                         {"proprio", &out.proprio},
-                         {"actions", &out.actions}}) {
+  // The patch tokens stay float16 as stored (an 18000-episode PushT cache is 7.6 GB so, 15 GB as float32);
+  // GatherWindows converts the rows it gathers. Other dtypes load as float32.
+  const io::TensorView* visual = (*file)->Find("visual");
+  if (visual != nullptr && visual->dtype == io::DType::kF16) {
+    out.visual = torch::empty(visual->shape, torch::kHalf);
+    std::memcpy(out.visual.data_ptr(), visual->bytes.data(), visual->bytes.size());
+  } else if (auto s = read("visual", &out.visual); !s.ok()) {
+    return s;
+  }
+  for (auto [name, t] : {std::pair{"cls", &out.cls}, {"proprio", &out.proprio}, {"actions", &out.actions}}) {
     if (auto s = read(name, t); !s.ok()) return s;
   }
   const io::TensorView* lengths = (*file)->Find("lengths");
@@ -180,8 +186,9 @@ WindowBatch GatherWindows(const FeatureCache& cache, const io::ModelConfig& c,
   if (cls) {
     out.visual = cache.cls.index_select(0, frame_rows).view({B, Fr, 1, -1});
   } else {
-    out.visual =
-        cache.visual.index_select(0, frame_rows).view({B, Fr, cache.visual.size(1), cache.visual.size(2)});
+    out.visual = cache.visual.index_select(0, frame_rows)
+                     .to(torch::kFloat)
+                     .view({B, Fr, cache.visual.size(1), cache.visual.size(2)});
   }
   torch::Tensor pm = torch::tensor(c.proprio.mean), ps = torch::tensor(c.proprio.std);
   torch::Tensor am = torch::tensor(c.action.mean), as = torch::tensor(c.action.std);

@@ -24,7 +24,7 @@ inline constexpr char kFeatureCacheFormat[] = "sparseplan.feature-cache/1";
 struct FeatureCache {
   sim::DatasetInfo dataset;
   io::ModelConfig encoder_config;  // the encoder run's config (encoder part + dataset statistics)
-  torch::Tensor visual;            // (N, P, E) float32
+  torch::Tensor visual;            // (N, P, E) float16 as the file stores it (GatherWindows: float32)
   torch::Tensor cls;               // (N, E)
   torch::Tensor proprio;           // (N, Pd) raw
   torch::Tensor actions;           // (N, A) raw
