@@ -57,12 +57,12 @@ datagen_layout=()
 expert_noise="${EXPERT_NOISE:-}"
 expert_max_step="${EXPERT_MAX_STEP:-}"
 expert_suffix=""
+[ -z "$expert_noise" ] || { datagen_layout+=(--noise "$expert_noise"); expert_suffix+="-noise$expert_noise"; }
+[ -z "$expert_max_step" ] || { datagen_layout+=(--expert-max-step "$expert_max_step"); expert_suffix+="-step$expert_max_step"; }
 image_size="${IMAGE_SIZE:-64}"
 patch="${PATCH:-8}"
 frames_suffix=""
 [ "$image_size-$patch" = "64-8" ] || frames_suffix="-px${image_size}p${patch}"
-[ -z "$expert_noise" ] || { datagen_layout+=(--noise "$expert_noise"); expert_suffix+="-noise$expert_noise"; }
-[ -z "$expert_max_step" ] || { datagen_layout+=(--expert-max-step "$expert_max_step"); expert_suffix+="-step$expert_max_step"; }
 # Architecture (the defaults): 64 px frames, 8 px patches (P = 64 tokens), encoder E = 32 (4 blocks, 4 heads,
 # MLP 128); predictor width D = 52, depth 3, 4 heads x 16, MLP 128: one MPC-CEM step (100 x 10 x 5) stays under
 # 2 s.
