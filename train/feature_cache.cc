@@ -130,8 +130,8 @@ absl::StatusOr<FeatureCache> LoadFeatureCache(const std::string& path) {
     *t = FromFloats(values->data(), view->shape);
     return absl::OkStatus();
   };
-  // The patch tokens stay float16 as stored (an 18000-episode PushT cache is 7.6 GB so, 15 GB as float32);
-  // GatherWindows converts the rows it gathers. Other dtypes load as float32.
+  // The patch tokens stay float16 as stored (7.6 GB for an 18000-episode PushT cache, 15 GB as float32);
+  // GatherWindows converts the rows it gathers. A visual tensor of another dtype loads as float32.
   const io::TensorView* visual = (*file)->Find("visual");
   if (visual != nullptr && visual->dtype == io::DType::kF16) {
     out.visual = torch::empty(visual->shape, torch::kHalf);
