@@ -91,7 +91,7 @@ val_split=()
 settings=""
 for knob in EPISODES STEPS_ENCODER STEPS_PREDICTOR CONTINUE_STEPS MODES VARIANT POLICY EXPERT_NOISE \
             EXPERT_MAX_STEP IMAGE_SIZE PATCH PREDICTOR_DEPTH PREDICTOR_MLP EXTRA_DATA DROPOUT CHANGE_WEIGHT \
-            VAL_FRACTION; do
+            VAL_FRACTION TRAIN_THREADS; do
   value="${!knob:-}"
   [ -z "$value" ] || { [[ "$value" == *" "* ]] && settings+="$knob=\"$value\" " || settings+="$knob=$value "; }
 done
